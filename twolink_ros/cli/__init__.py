@@ -1,0 +1,1 @@
+"""The ``twolink`` user command: offline simulation, graph runs, bags and reports."""

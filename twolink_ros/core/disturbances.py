@@ -1,0 +1,149 @@
+"""External disturbances as functions of time, for the joints and for the tip.
+
+Each profile is sampled at the control instants and held (zero-order hold) by the
+plant, so a feature shorter than one control period is not seen: widths are checked
+against the period where the period is known (``Scenario``).
+The joint disturbance ``tau_d`` is a load torque in the sense of eq. (1); the tip force
+adds to the contact force ``h_e`` and reaches the joints as J^T(q) h_e, eq. (36).
+"""
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from twolink_ros.core.errors import ConfigError
+from twolink_ros.core.validate import finite, non_negative, positive, vector
+
+
+@dataclass(frozen=True)
+class Pulse:
+    """``amplitude`` (per axis) for start <= t < start + width."""
+
+    start: float = 6.0
+    width: float = 0.1
+    amplitude: tuple = (0.0, 0.0)
+
+    def __post_init__(self):
+        object.__setattr__(self, 'start', finite('pulse.start', self.start))
+        object.__setattr__(self, 'width', positive('pulse.width', self.width))
+        object.__setattr__(self, 'amplitude', vector('pulse.amplitude', self.amplitude))
+
+    def value(self, t: float) -> np.ndarray:
+        """Value at ``t`` [s]."""
+        on = self.start <= t < self.start + self.width
+        return np.asarray(self.amplitude) if on else np.zeros(2)
+
+
+@dataclass(frozen=True)
+class Impulse:
+    """An approximate Dirac impulse: ``area`` (per axis, N m s) spread over ``width`` s."""
+
+    time: float = 6.0
+    width: float = 0.01
+    area: tuple = (0.0, 0.0)
+
+    def __post_init__(self):
+        object.__setattr__(self, 'time', finite('impulse.time', self.time))
+        object.__setattr__(self, 'width', positive('impulse.width', self.width))
+        object.__setattr__(self, 'area', vector('impulse.area', self.area))
+
+    def value(self, t: float) -> np.ndarray:
+        """Value at ``t`` [s]: area / width inside the window, else zero."""
+        on = self.time <= t < self.time + self.width
+        return np.asarray(self.area) / self.width if on else np.zeros(2)
+
+
+@dataclass(frozen=True)
+class Step:
+    """``amplitude`` for t >= start."""
+
+    start: float = 0.0
+    amplitude: tuple = (0.0, 0.0)
+
+    def __post_init__(self):
+        object.__setattr__(self, 'start', finite('step.start', self.start))
+        object.__setattr__(self, 'amplitude', vector('step.amplitude', self.amplitude))
+
+    def value(self, t: float) -> np.ndarray:
+        """Value at ``t`` [s]."""
+        return np.asarray(self.amplitude) if t >= self.start else np.zeros(2)
+
+
+@dataclass(frozen=True)
+class Sine:
+    """``amplitude sin(frequency (t - start))`` for t >= start; frequency in rad/s."""
+
+    start: float = 0.0
+    amplitude: tuple = (0.0, 0.0)
+    frequency: float = 1.0
+
+    def __post_init__(self):
+        object.__setattr__(self, 'start', finite('sine.start', self.start))
+        object.__setattr__(self, 'amplitude', vector('sine.amplitude', self.amplitude))
+        object.__setattr__(self, 'frequency', non_negative('sine.frequency', self.frequency))
+
+    def value(self, t: float) -> np.ndarray:
+        """Value at ``t`` [s]."""
+        if t < self.start:
+            return np.zeros(2)
+        return np.asarray(self.amplitude) * np.sin(self.frequency * (t - self.start))
+
+
+@dataclass(frozen=True)
+class Noise:
+    """Zero-mean Gaussian noise with standard deviation ``std`` per axis.
+
+    The draw at time t depends only on (seed, t in ns), so a replay or a second node
+    computing the same instant gets the same value; no generator state is shared.
+    """
+
+    std: tuple = (0.0, 0.0)
+    seed: int = 0
+
+    def __post_init__(self):
+        object.__setattr__(self, 'std', vector('noise.std', self.std, check=non_negative))
+        if int(self.seed) != self.seed or self.seed < 0:
+            raise ConfigError(f'noise.seed: must be a non-negative integer, got {self.seed}')
+        object.__setattr__(self, 'seed', int(self.seed))
+
+    def value(self, t: float) -> np.ndarray:
+        """Value at ``t`` [s]."""
+        std = np.asarray(self.std)
+        if not std.any():
+            return np.zeros(2)
+        rng = np.random.default_rng([self.seed, int(round(t * 1e9))])
+        return std * rng.standard_normal(2)
+
+
+@dataclass(frozen=True)
+class DisturbanceSet:
+    """Sum of one profile of each kind; a profile with zero amplitude contributes nothing."""
+
+    pulse: Pulse = field(default_factory=Pulse)
+    impulse: Impulse = field(default_factory=Impulse)
+    step: Step = field(default_factory=Step)
+    sine: Sine = field(default_factory=Sine)
+    noise: Noise = field(default_factory=Noise)
+
+    def value(self, t: float) -> np.ndarray:
+        """Total value at ``t`` [s], shape (2,)."""
+        return (self.pulse.value(t) + self.impulse.value(t) + self.step.value(t)
+                + self.sine.value(t) + self.noise.value(t))
+
+    def shortest_width(self) -> float:
+        """Shortest active feature width [s] (inf if none), to check against the period."""
+        widths = [p.width for p in (self.pulse, self.impulse)
+                  if np.any(np.asarray(getattr(p, 'amplitude', getattr(p, 'area', 0))))]
+        return min(widths, default=float('inf'))
+
+
+@dataclass(frozen=True)
+class DisturbanceConfig:
+    """Joint-torque disturbance ``torque`` [N m] and extra tip force ``tip`` [N]."""
+
+    torque: DisturbanceSet = field(default_factory=DisturbanceSet)
+    tip: DisturbanceSet = field(default_factory=DisturbanceSet)
+
+    def sample(self, t: float):
+        """(tau_d, tip force) at ``t`` [s], each (2,)."""
+        return self.torque.value(t), self.tip.value(t)

@@ -1,0 +1,137 @@
+"""Lagrange model of the paper's planar two-link arm, eq. (27)-(37).
+
+Frame (DESIGN.md): the base x axis points along gravity and joint angles are measured
+from it, so q = 0 hangs straight down. With that frame the printed potential (29),
+gravity terms D1, D2 of (31)/(33) and the Jacobian (37) agree. Two printing errors are
+resolved rather than copied: D21 = D12 (symmetry of B), and the velocity terms follow
+the scalar forms (30)/(32), not the matrix form (34).
+
+Names follow Pinocchio: ``q, v (= dq), a (= ddq), tau``. Every array is shape (2,)
+or (2, 2), SI units (rad, rad/s, N m, N).
+"""
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from twolink_ros.core.validate import non_negative, positive, vector
+
+
+@dataclass(frozen=True)
+class ArmParameters:
+    """Inertial and geometric parameters of the arm; defaults are the paper's Table 1.
+
+    Masses in kg, lengths in m, centroidal inertias in kg m^2, gravity in m/s^2.
+    ``p1``/``p2`` are the distances from each joint to its link's centre of mass.
+    """
+
+    m1: float = 0.1
+    m2: float = 0.1
+    l1: float = 0.8
+    l2: float = 0.4
+    p1: float = 0.4
+    p2: float = 0.2
+    I1: float = 0.064
+    I2: float = 0.016
+    g: float = 9.81
+
+    def __post_init__(self):
+        for name in ('m1', 'm2', 'l1', 'l2', 'I1', 'I2'):
+            object.__setattr__(self, name, positive(name, getattr(self, name)))
+        for name in ('p1', 'p2', 'g'):
+            object.__setattr__(self, name, non_negative(name, getattr(self, name)))
+
+    def with_mass_scale(self, scale: float) -> 'ArmParameters':
+        """Return a copy with both link masses and inertias multiplied by ``scale``."""
+        scale = positive('mass_scale', scale)
+        return replace(self, m1=self.m1 * scale, m2=self.m2 * scale,
+                       I1=self.I1 * scale, I2=self.I2 * scale)
+
+
+@dataclass(frozen=True)
+class Friction:
+    """Joint friction of eq. (27): viscous ``F_v dq`` [N m s/rad] plus Coulomb ``F_s sgn(dq)`` [N m]."""
+
+    viscous: tuple = (0.0, 0.0)
+    coulomb: tuple = (0.0, 0.0)
+
+    def __post_init__(self):
+        object.__setattr__(self, 'viscous', vector('friction.viscous', self.viscous,
+                                                   check=non_negative))
+        object.__setattr__(self, 'coulomb', vector('friction.coulomb', self.coulomb,
+                                                   check=non_negative))
+
+    def torque(self, v: np.ndarray) -> np.ndarray:
+        """Friction torque F_v v + F_s sgn(v), shape (2,)."""
+        return np.asarray(self.viscous) * v + np.asarray(self.coulomb) * np.sign(v)
+
+
+class TwoLinkModel:
+    """Rigid-body terms of the arm: B(q), C(q, v), g(q), J(q) and tip kinematics.
+
+    Constant groups of Table 1 parameters are computed once; each method is a pure
+    function of its arguments.
+    """
+
+    def __init__(self, params: ArmParameters = ArmParameters()):
+        self.params = params
+        p = params
+        # B11 = a + 2 b c2, B12 = B21 = d + b c2, B22 = d  -- (31), (33), (35)
+        self._a = p.I1 + p.I2 + p.m1 * p.p1 ** 2 + p.m2 * p.p2 ** 2 + p.m2 * p.l1 ** 2
+        self._b = p.m2 * p.l1 * p.p2
+        self._d = p.I2 + p.m2 * p.p2 ** 2
+        self._g1 = (p.m1 * p.p1 + p.m2 * p.l1) * p.g
+        self._g2 = p.m2 * p.p2 * p.g
+
+    def inertia(self, q: np.ndarray) -> np.ndarray:
+        """Inertia matrix B(q) with centroidal inertias, eq. (35); symmetric, (2, 2)."""
+        c2 = np.cos(q[1])
+        b12 = self._d + self._b * c2
+        return np.array([[self._a + 2.0 * self._b * c2, b12], [b12, self._d]])
+
+    def coriolis(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """Christoffel-form C(q, v), so that dB/dt - 2C is skew-symmetric, eq. (40)."""
+        hs = self._b * np.sin(q[1])
+        return np.array([[-hs * v[1], -hs * (v[0] + v[1])], [hs * v[0], 0.0]])
+
+    def coriolis_torque(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """C(q, v) v from the scalar forms: D112 v1 v2 + D122 v2^2 and D211 v1^2."""
+        hs = self._b * np.sin(q[1])
+        return np.array([-hs * (2.0 * v[0] * v[1] + v[1] ** 2), hs * v[0] ** 2])
+
+    def gravity(self, q: np.ndarray) -> np.ndarray:
+        """Gravity torque g(q) = (D1, D2) of (31), (33)."""
+        s12 = np.sin(q[0] + q[1])
+        return np.array([self._g1 * np.sin(q[0]) + self._g2 * s12, self._g2 * s12])
+
+    def potential_energy(self, q: np.ndarray) -> float:
+        """U = -m1 g p1 c1 - m2 g (l1 c1 + p2 c12) in J (x axis along gravity)."""
+        c1, c12 = np.cos(q[0]), np.cos(q[0] + q[1])
+        return float(-self._g1 * c1 - self._g2 * c12)
+
+    def kinetic_energy(self, q: np.ndarray, v: np.ndarray) -> float:
+        """Kinetic energy 1/2 v^T B(q) v in J, eq. (18)."""
+        return float(0.5 * v @ self.inertia(q) @ v)
+
+    def jacobian(self, q: np.ndarray) -> np.ndarray:
+        """Tip velocity Jacobian J(q) of eq. (37), (2, 2), tip (x, y) per joint rate."""
+        p = self.params
+        s1, c1 = np.sin(q[0]), np.cos(q[0])
+        s12, c12 = np.sin(q[0] + q[1]), np.cos(q[0] + q[1])
+        return np.array([[-p.l1 * s1 - p.l2 * s12, -p.l2 * s12],
+                         [p.l1 * c1 + p.l2 * c12, p.l2 * c12]])
+
+    def tip_position(self, q: np.ndarray) -> np.ndarray:
+        """Tip position (x along gravity, y) in m."""
+        p = self.params
+        return np.array([p.l1 * np.cos(q[0]) + p.l2 * np.cos(q[0] + q[1]),
+                         p.l1 * np.sin(q[0]) + p.l2 * np.sin(q[0] + q[1])])
+
+    def inverse_dynamics(self, q, v, a) -> np.ndarray:
+        """Rigid-body torque B a + C v + g, no friction or contact."""
+        return self.inertia(q) @ a + self.coriolis_torque(q, v) + self.gravity(q)
+
+    def forward_dynamics(self, q, v, tau) -> np.ndarray:
+        """Rigid-body acceleration B^-1 (tau - C v - g), eq. (38) without friction."""
+        return np.linalg.solve(self.inertia(q),
+                               tau - self.coriolis_torque(q, v) - self.gravity(q))

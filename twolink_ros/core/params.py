@@ -1,0 +1,243 @@
+"""Declarative parameter schema of every node, and builders from flat parameter dicts.
+
+One table per node section of the params file (ROS 2 ``--params-file`` format); nested
+YAML keys become dotted names (``absmc.k2``). The offline simulation and the nodes read
+the same table: the nodes declare each entry as a ROS parameter with its description,
+range and read-only flag, the simulation takes the YAML values through the same
+builders. Defaults come from the dataclasses, so they live in one place.
+"""
+
+from dataclasses import dataclass
+from typing import Any, Dict, List, Optional
+
+from twolink_ros.core.controllers import (AbsmcGains, ComputedTorqueGains, ControllerConfig,
+                                          PdGravityGains, SmcGains)
+from twolink_ros.core.disturbances import (DisturbanceConfig, DisturbanceSet, Impulse, Noise,
+                                           Pulse, Sine, Step)
+from twolink_ros.core.errors import ConfigError
+from twolink_ros.core.model import ArmParameters, Friction
+from twolink_ros.core.plant import PlantConfig
+from twolink_ros.core.references import QuinticReference, SineReference, WaypointReference
+from twolink_ros.core.validate import choice
+
+DEFAULT_JOINTS = ('joint1', 'joint2')
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    """One parameter: dotted name, default (fixes the type), description and limits."""
+
+    name: str
+    default: Any
+    description: str
+    read_only: bool = False
+    minimum: Optional[float] = None
+    maximum: Optional[float] = None
+
+
+def _arm_specs(prefix: str, what: str) -> List[ParamSpec]:
+    units = {'m1': 'kg', 'm2': 'kg', 'l1': 'm', 'l2': 'm', 'p1': 'm', 'p2': 'm',
+             'I1': 'kg m^2', 'I2': 'kg m^2', 'g': 'm/s^2'}
+    return [ParamSpec(f'{prefix}.{k}', float(getattr(ArmParameters, k)),
+                      f'{what} {k} [{u}] (Table 1)', minimum=0.0) for k, u in units.items()]
+
+
+def _disturbance_specs(prefix: str, unit: str) -> List[ParamSpec]:
+    p = f'{prefix}.'
+    return [
+        ParamSpec(p + 'pulse.start', Pulse.start, 'pulse start [s]'),
+        ParamSpec(p + 'pulse.width', Pulse.width, 'pulse width [s]', minimum=0.0),
+        ParamSpec(p + 'pulse.amplitude', list(Pulse.amplitude), f'pulse amplitude [{unit}]'),
+        ParamSpec(p + 'impulse.time', Impulse.time, 'impulse time [s]'),
+        ParamSpec(p + 'impulse.width', Impulse.width, 'impulse width [s]', minimum=0.0),
+        ParamSpec(p + 'impulse.area', list(Impulse.area), f'impulse area [{unit} s]'),
+        ParamSpec(p + 'step.start', Step.start, 'step start [s]'),
+        ParamSpec(p + 'step.amplitude', list(Step.amplitude), f'step amplitude [{unit}]'),
+        ParamSpec(p + 'sine.start', Sine.start, 'sine start [s]'),
+        ParamSpec(p + 'sine.amplitude', list(Sine.amplitude), f'sine amplitude [{unit}]'),
+        ParamSpec(p + 'sine.frequency', Sine.frequency, 'sine frequency [rad/s]', minimum=0.0),
+        ParamSpec(p + 'noise.std', list(Noise.std), f'noise standard deviation [{unit}]'),
+        ParamSpec(p + 'noise.seed', Noise.seed, 'noise seed', minimum=0),
+    ]
+
+
+COMMON = [
+    ParamSpec('joints', list(DEFAULT_JOINTS), 'joint names, in the order of every array',
+              read_only=True),
+    ParamSpec('mode', 'lockstep', 'lockstep (plant owns sim time, waits for every input) '
+              'or realtime (wall clock, zero-order hold)', read_only=True),
+    ParamSpec('rate', PlantConfig.rate, 'control and publish rate [Hz]', read_only=True,
+              minimum=1.0, maximum=20000.0),
+]
+
+PLANT = COMMON + [
+    ParamSpec('substeps', PlantConfig.substeps, 'RK4 substeps per control period',
+              read_only=True, minimum=1, maximum=1000),
+    ParamSpec('duration', 20.0, 'run length [s]; the plant stops after it (0 = forever)',
+              minimum=0.0),
+    ParamSpec('initial_position', list(PlantConfig.initial_position), 'q(0) [rad]',
+              read_only=True),
+    ParamSpec('initial_velocity', list(PlantConfig.initial_velocity), 'dq(0) [rad/s]',
+              read_only=True),
+    ParamSpec('tip_force', list(PlantConfig.tip_force), 'constant tip contact force h_e [N]'),
+    ParamSpec('friction.viscous', list(Friction.viscous), 'viscous friction F_v [N m s/rad]'),
+    ParamSpec('friction.coulomb', list(Friction.coulomb), 'Coulomb friction F_s [N m]'),
+    ParamSpec('input_timeout', 5.0, 'lockstep: report a silent input after this [s] (wall)',
+              minimum=0.01),
+    ParamSpec('command_timeout', 0.05, 'realtime: hold zero torque when the command is '
+              'older than this [s]', minimum=0.0),
+] + _arm_specs('arm', 'plant')
+
+TRAJECTORY = COMMON + [
+    ParamSpec('type', 'sine', 'sine, quintic or waypoints', read_only=True),
+    ParamSpec('sine.amplitude', list(SineReference.amplitude), 'amplitude [rad]'),
+    ParamSpec('sine.frequency', list(SineReference.frequency), 'frequency [rad/s]'),
+    ParamSpec('sine.phase', list(SineReference.phase), 'phase [rad]'),
+    ParamSpec('sine.offset', list(SineReference.offset), 'offset [rad]'),
+    ParamSpec('quintic.start', list(QuinticReference.start), 'start position [rad]'),
+    ParamSpec('quintic.goal', list(QuinticReference.goal), 'goal position [rad]'),
+    ParamSpec('quintic.t0', QuinticReference.t0, 'start time [s]'),
+    ParamSpec('quintic.duration', QuinticReference.duration, 'move time [s]', minimum=0.0),
+    ParamSpec('waypoints.times', [0.0, 1.0], 'waypoint times [s]'),
+    ParamSpec('waypoints.positions', [0.0, 0.0, 0.0, 0.0],
+              'waypoint positions, row-major (one row of joint values per time) [rad]'),
+    ParamSpec('waypoints.velocities', [0.0], 'waypoint velocities like positions, '
+              'or [0.0] to stop at every waypoint [rad/s]'),
+]
+
+DISTURBANCE = COMMON + [
+    ParamSpec('publish_tip', False, 'also publish the tip force as a WrenchStamped',
+              read_only=True),
+] + _disturbance_specs('torque', 'N m') + _disturbance_specs('tip', 'N')
+
+CONTROLLER = COMMON + [
+    ParamSpec('type', ControllerConfig.kind, 'absmc, computed_torque, smc or pd_gravity',
+              read_only=True),
+    ParamSpec('absmc.lam', list(AbsmcGains.lam), 'sliding surface gain lambda, eq. (50)'),
+    ParamSpec('absmc.k1', list(AbsmcGains.k1), 'backstepping gain k1, eq. (46)'),
+    ParamSpec('absmc.h', list(AbsmcGains.h), 'reaching gain h, eq. (47)'),
+    ParamSpec('absmc.k2', AbsmcGains.k2, 'adaptation gain k2, eq. (53)-(54); '
+              'dphi_hat/dt = -B^-T s / k2', minimum=0.0),
+    ParamSpec('absmc.phi_hat_limit', AbsmcGains.phi_hat_limit,
+              'projection bound on each phi_hat component [N m]', minimum=0.0),
+    ParamSpec('computed_torque.kp', list(ComputedTorqueGains.kp), 'proportional gain [1/s^2]'),
+    ParamSpec('computed_torque.kd', list(ComputedTorqueGains.kd), 'derivative gain [1/s]'),
+    ParamSpec('smc.lam', list(SmcGains.lam), 'sliding surface gain [1/s]'),
+    ParamSpec('smc.k', list(SmcGains.k), 'switching gain [rad/s^2]'),
+    ParamSpec('smc.boundary_layer', list(SmcGains.boundary_layer), 'boundary layer [rad/s]'),
+    ParamSpec('pd_gravity.kp', list(PdGravityGains.kp), 'proportional gain [N m/rad]'),
+    ParamSpec('pd_gravity.kd', list(PdGravityGains.kd), 'derivative gain [N m s/rad]'),
+    ParamSpec('model.mass_scale', 1.0, 'controller model masses and inertias x this '
+              '(1 = exact model)', read_only=True, minimum=0.0),
+    ParamSpec('gravity_compensation', ControllerConfig.gravity_compensation,
+              'include g(q) in the law; false for drivers that compensate gravity',
+              read_only=True),
+] + _arm_specs('model', 'controller model')
+
+SCHEMAS: Dict[str, List[ParamSpec]] = {
+    'plant': PLANT, 'trajectory': TRAJECTORY, 'disturbance': DISTURBANCE,
+    'controller': CONTROLLER,
+}
+
+
+def with_defaults(schema: List[ParamSpec], values: Dict[str, Any], section: str,
+                  strict: bool = True) -> Dict[str, Any]:
+    """Merge ``values`` over the schema defaults; unknown names are an error if strict."""
+    known = {spec.name: spec for spec in schema}
+    if strict:
+        unknown = sorted(set(values) - set(known))
+        if unknown:
+            raise ConfigError(f'{section}.{unknown[0]}: unknown parameter')
+    merged = {name: spec.default for name, spec in known.items()}
+    merged.update({k: v for k, v in values.items() if k in known})
+    return merged
+
+
+def _arm(p: Dict[str, Any], prefix: str) -> ArmParameters:
+    return ArmParameters(**{k: p[f'{prefix}.{k}'] for k in
+                            ('m1', 'm2', 'l1', 'l2', 'p1', 'p2', 'I1', 'I2', 'g')})
+
+
+def joints_from_params(p: Dict[str, Any]) -> tuple:
+    """The joint names; exactly two, unique, non-empty."""
+    joints = tuple(p['joints'])
+    if len(joints) != 2 or len(set(joints)) != 2 or not all(joints):
+        raise ConfigError(f'joints: expected two distinct names, got {list(joints)}')
+    return joints
+
+
+def plant_from_params(p: Dict[str, Any]) -> PlantConfig:
+    """PlantConfig from a flat parameter dict (``with_defaults`` applied)."""
+    choice('plant.mode', p['mode'], ('lockstep', 'realtime'))
+    return PlantConfig(arm=_arm(p, 'arm'),
+                       friction=Friction(p['friction.viscous'], p['friction.coulomb']),
+                       tip_force=p['tip_force'], initial_position=p['initial_position'],
+                       initial_velocity=p['initial_velocity'], rate=p['rate'],
+                       substeps=p['substeps'])
+
+
+def reference_from_params(p: Dict[str, Any]):
+    """The reference object selected by ``type``."""
+    kind = choice('trajectory.type', p['type'], ('sine', 'quintic', 'waypoints'))
+    if kind == 'sine':
+        return SineReference(p['sine.amplitude'], p['sine.frequency'], p['sine.phase'],
+                             p['sine.offset'])
+    if kind == 'quintic':
+        return QuinticReference(p['quintic.start'], p['quintic.goal'], p['quintic.t0'],
+                                p['quintic.duration'])
+    times = list(p['waypoints.times'])
+    flat = list(p['waypoints.positions'])
+    if len(flat) != 2 * len(times):
+        raise ConfigError(f'trajectory.waypoints.positions: expected {2 * len(times)} '
+                          f'values (2 per time), got {len(flat)}')
+    vel = list(p['waypoints.velocities'])
+    velocities = None if vel == [0.0] else [vel[i:i + 2] for i in range(0, len(vel), 2)]
+    return WaypointReference(times, [flat[i:i + 2] for i in range(0, len(flat), 2)],
+                             velocities)
+
+
+def _disturbance_set(p: Dict[str, Any], prefix: str) -> DisturbanceSet:
+    g = {k[len(prefix) + 1:]: v for k, v in p.items() if k.startswith(prefix + '.')}
+    try:
+        return DisturbanceSet(
+            pulse=Pulse(g['pulse.start'], g['pulse.width'], g['pulse.amplitude']),
+            impulse=Impulse(g['impulse.time'], g['impulse.width'], g['impulse.area']),
+            step=Step(g['step.start'], g['step.amplitude']),
+            sine=Sine(g['sine.start'], g['sine.amplitude'], g['sine.frequency']),
+            noise=Noise(g['noise.std'], g['noise.seed']))
+    except ConfigError as err:
+        raise ConfigError(f'disturbance.{prefix}.{err}') from None
+
+
+def disturbance_from_params(p: Dict[str, Any]) -> DisturbanceConfig:
+    """DisturbanceConfig from a flat parameter dict."""
+    return DisturbanceConfig(torque=_disturbance_set(p, 'torque'),
+                             tip=_disturbance_set(p, 'tip'))
+
+
+def gains_from_params(p: Dict[str, Any], kind: str):
+    """Validated gains of law ``kind``; raises ConfigError naming the bad gain."""
+    if kind == 'absmc':
+        return AbsmcGains(p['absmc.lam'], p['absmc.k1'], p['absmc.h'], p['absmc.k2'],
+                          p['absmc.phi_hat_limit'])
+    if kind == 'computed_torque':
+        return ComputedTorqueGains(p['computed_torque.kp'], p['computed_torque.kd'])
+    if kind == 'smc':
+        return SmcGains(p['smc.lam'], p['smc.k'], p['smc.boundary_layer'])
+    if kind == 'pd_gravity':
+        return PdGravityGains(p['pd_gravity.kp'], p['pd_gravity.kd'])
+    raise ConfigError(f'controller.type: unknown controller {kind!r}')
+
+
+def controller_from_params(p: Dict[str, Any]) -> ControllerConfig:
+    """ControllerConfig from a flat parameter dict."""
+    kind = choice('controller.type', p['type'], ('absmc', 'computed_torque', 'smc',
+                                                 'pd_gravity'))
+    model = _arm(p, 'model').with_mass_scale(p['model.mass_scale'])
+    defaults = ControllerConfig()
+    sections = {name: getattr(defaults, name) for name in
+                ('absmc', 'computed_torque', 'smc', 'pd_gravity')}
+    sections[kind] = gains_from_params(p, kind)
+    return ControllerConfig(kind=kind, model=model,
+                            gravity_compensation=bool(p['gravity_compensation']),
+                            **sections)

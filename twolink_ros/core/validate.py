@@ -1,0 +1,54 @@
+"""Small validators shared by the config dataclasses; each names the bad field."""
+
+import math
+
+import numpy as np
+
+from twolink_ros.core.errors import ConfigError
+
+
+def finite(name: str, value: float) -> float:
+    """Return ``value`` as float, or raise ConfigError naming ``name``."""
+    try:
+        value = float(value)
+    except (TypeError, ValueError):
+        raise ConfigError(f'{name}: expected a number, got {value!r}') from None
+    if not math.isfinite(value):
+        raise ConfigError(f'{name}: must be finite, got {value}')
+    return value
+
+
+def positive(name: str, value: float) -> float:
+    """Return ``value`` if finite and > 0."""
+    value = finite(name, value)
+    if value <= 0.0:
+        raise ConfigError(f'{name}: must be > 0, got {value}')
+    return value
+
+
+def non_negative(name: str, value: float) -> float:
+    """Return ``value`` if finite and >= 0."""
+    value = finite(name, value)
+    if value < 0.0:
+        raise ConfigError(f'{name}: must be >= 0, got {value}')
+    return value
+
+
+def vector(name: str, value, size: int = 2, check=finite) -> tuple:
+    """Return ``value`` as a tuple of ``size`` floats, each passing ``check``."""
+    if np.isscalar(value):
+        value = [value] * size
+    try:
+        items = list(value)
+    except TypeError:
+        raise ConfigError(f'{name}: expected a list of {size} numbers, got {value!r}') from None
+    if len(items) != size:
+        raise ConfigError(f'{name}: expected {size} values, got {len(items)}')
+    return tuple(check(f'{name}[{i}]', v) for i, v in enumerate(items))
+
+
+def choice(name: str, value: str, options) -> str:
+    """Return ``value`` if it is one of ``options``."""
+    if value not in options:
+        raise ConfigError(f'{name}: must be one of {sorted(options)}, got {value!r}')
+    return value

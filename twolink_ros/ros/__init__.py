@@ -1,0 +1,1 @@
+"""Thin rclpy shells over the core: topics, QoS, conversions and one node per role."""

@@ -1,0 +1,44 @@
+"""Every topic name and QoS profile of the graph, in one place.
+
+Names are relative (no leading slash, except /clock and /diagnostics, which are global
+by ROS convention), so ``--ros-args -r`` remapping and namespaces work. Private names
+(``~/...``) expand to ``/<namespace>/<node name>/...``.
+"""
+
+from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy)
+
+CLOCK = '/clock'
+DIAGNOSTICS = '/diagnostics'
+JOINT_STATES = 'joint_states'
+REFERENCE = 'reference'
+DISTURBANCE_TORQUE = 'disturbance/torque'
+DISTURBANCE_TIP = 'disturbance/tip_wrench'
+# Published by the controller as ~/commands and ~/state; the plant subscribes to the
+# expanded name of the default controller node.
+COMMANDS_PRIVATE = '~/commands'
+CONTROLLER_STATE_PRIVATE = '~/state'
+COMMANDS = 'controller/commands'
+CONTROLLER_STATE = 'controller/state'
+LUMPED_DISTURBANCE_PRIVATE = '~/lumped_disturbance'
+LUMPED_DISTURBANCE = 'plant/lumped_disturbance'
+
+# Lockstep exchange: nothing may be lost, order kept; transient-local so a reader that
+# matches a moment late still receives the step it missed.
+LOCKSTEP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=50,
+                          reliability=ReliabilityPolicy.RELIABLE,
+                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+# Real-time control loop: only the newest sample matters (ros2/demos pendulum_control).
+REALTIME_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                          reliability=ReliabilityPolicy.RELIABLE,
+                          durability=DurabilityPolicy.VOLATILE)
+
+# Monitoring topics (controller state, ground truth, diagnostics): keep up, never block.
+MONITOR_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+                         reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.VOLATILE)
+
+
+def control_qos(mode: str) -> QoSProfile:
+    """QoS of the control-loop topics for ``mode`` ('lockstep' or 'realtime')."""
+    return LOCKSTEP_QOS if mode == 'lockstep' else REALTIME_QOS
