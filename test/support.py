@@ -1,0 +1,58 @@
+"""Helpers for tests that start real node processes and talk to them over DDS."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+BIN = Path(sys.executable).parent
+
+
+class ProcessGroup:
+    """Child processes of one test; each is stopped by its own PID."""
+
+    def __init__(self):
+        self.procs = []
+
+    def start(self, args, env=None, **kwargs) -> subprocess.Popen:
+        """Start ``args`` (first item: a console script in the venv, or a path)."""
+        exe = BIN / args[0]
+        cmd = [str(exe) if exe.exists() else args[0], *args[1:]]
+        proc = subprocess.Popen(cmd, cwd=ROOT, env={**os.environ, **(env or {})},
+                                stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                                text=True, **kwargs)
+        self.procs.append(proc)
+        return proc
+
+    def stop(self, proc, sig=signal.SIGINT, timeout=10.0) -> str:
+        """Signal ``proc`` by PID, wait up to ``timeout`` s, kill if needed; return output."""
+        if proc.poll() is None:
+            os.kill(proc.pid, sig)
+            try:
+                proc.wait(timeout=timeout)
+            except subprocess.TimeoutExpired:
+                os.kill(proc.pid, signal.SIGKILL)
+                proc.wait(timeout=timeout)
+        out = proc.stdout.read() if proc.stdout else ''
+        return out
+
+    def stop_all(self):
+        """Stop every process still running."""
+        for proc in reversed(self.procs):
+            try:
+                self.stop(proc)
+            except (ProcessLookupError, ValueError):
+                pass
+
+
+def spin_until(executor, predicate, timeout: float, step: float = 0.05) -> bool:
+    """Spin ``executor`` until ``predicate()`` is true or ``timeout`` s pass."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if predicate():
+            return True
+        executor.spin_once(timeout_sec=step)
+    return predicate()
