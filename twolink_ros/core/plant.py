@@ -1,4 +1,6 @@
-"""The simulated arm, eq. (27)/(36): B ddq + C dq + F_v dq + F_s sgn(dq) + g = tau - J^T h_e - tau_d.
+"""The simulated arm, eq. (27)/(36).
+
+    B ddq + C dq + F_v dq + F_s sgn(dq) + g = tau - J^T h_e - tau_d
 
 ``tau_d`` is the external disturbance torque in the sense of eq. (1) (a load on the
 joint) and ``h_e`` the force the tip exerts on its environment (x, y) in N. Their sum
@@ -6,6 +8,7 @@ with friction is the lumped disturbance phi that ABSMC estimates, eq. (43).
 """
 
 from dataclasses import dataclass
+import math
 
 import numpy as np
 
@@ -67,6 +70,15 @@ class PlantSimulator:
         h_e = np.asarray(self.config.tip_force) + tip_force
         return self.friction.torque(v) + self.model.jacobian(q).T @ h_e + tau_d
 
+    def _lumped_disturbance_series(self, q, v, tau_d, tip_force) -> np.ndarray:
+        """``lumped_disturbance`` row by row over a run: every argument (N, 2) -> (N, 2)."""
+        q, v = np.asarray(q, float), np.asarray(v, float)
+        h_e = np.asarray(self.config.tip_force) + np.asarray(tip_force, float)
+        jac = self.model.jacobian(q.T)  # (2, 2, N): J[i, j] per row
+        jth = np.stack([jac[0, 0] * h_e[:, 0] + jac[1, 0] * h_e[:, 1],
+                        jac[0, 1] * h_e[:, 0] + jac[1, 1] * h_e[:, 1]], axis=1)
+        return self.friction.torque(v) + jth + tau_d
+
     def dynamics(self, t: float, x: np.ndarray, u: np.ndarray) -> np.ndarray:
         """dx/dt for x = (q, dq), u = (tau, tau_d, h_e extra) of shape (6,)."""
         q, v = x[:2], x[2:]
@@ -75,6 +87,89 @@ class PlantSimulator:
         return np.concatenate([v, a])
 
     def step(self, t: float, dt: float, tau, tau_d=(0.0, 0.0), tip_force=(0.0, 0.0)):
-        """Advance the state by ``dt`` seconds holding all inputs (zero-order hold)."""
+        """Advance the state by ``dt`` seconds holding all inputs (zero-order hold).
+
+        This is ``rk4(self.dynamics, t, x, u, dt, substeps)``; unless a subclass
+        overrides ``dynamics`` it runs as the same arithmetic on Python floats
+        (closed-form 2x2 solve), which agrees with the array form to round-off.
+        """
         u = np.concatenate([tau, tau_d, tip_force]).astype(float)
+        if u.shape == (6,) and type(self).dynamics is PlantSimulator.dynamics:
+            try:
+                self.x = np.array(self._rk4_floats(self.x.tolist(), u.tolist(), dt))
+                return
+            except (ValueError, ZeroDivisionError):
+                pass  # non-finite state (math.sin(inf)): the array form gives NaN as before
         self.x = rk4(self.dynamics, t, self.x, u, dt, self.config.substeps)
+
+    def _rk4_floats(self, x, u, dt):
+        """RK4 of ``dynamics`` on Python floats: x (4 floats), u (6 floats) -> new x (list).
+
+        Inlines eq. (27)/(36): friction, J^T(q) h_e, C(q, dq) dq, g(q) and B(q)^-1 solved
+        in closed form. Operation order follows ``dynamics`` term by term.
+        """
+        key, consts = self.__dict__.get('_fast_cache', ((None, None, None), None))
+        if key[0] is not self.model or key[1] is not self.friction or key[2] is not self.config:
+            consts = self._fast_constants()
+        a0, b0, d0, g1, g2, l1, l2, fv1, fv2, fs1, fs2, he1c, he2c = consts
+        sin, cos = math.sin, math.cos
+        tau1, tau2, td1, td2 = u[0], u[1], u[2], u[3]
+        he1, he2 = he1c + u[4], he2c + u[5]
+        n = self.config.substeps
+        h = dt / n
+        hh = 0.5 * h
+        h6 = h / 6.0
+
+        def f(q1, q2, v1, v2):
+            s1, c1 = sin(q1), cos(q1)
+            s12, c12 = sin(q1 + q2), cos(q1 + q2)
+            s2, c2 = sin(q2), cos(q2)
+            # phi = F_v v + F_s sgn(v) + J^T h_e + tau_d
+            sg1 = (v1 > 0.0) - (v1 < 0.0)
+            sg2 = (v2 > 0.0) - (v2 < 0.0)
+            j11 = -l1 * s1 - l2 * s12
+            j12 = -l2 * s12
+            j21 = l1 * c1 + l2 * c12
+            j22 = l2 * c12
+            phi1 = (fv1 * v1 + fs1 * sg1) + (j11 * he1 + j21 * he2) + td1
+            phi2 = (fv2 * v2 + fs2 * sg2) + (j12 * he1 + j22 * he2) + td2
+            # r = (tau - phi) - C v - g
+            hs = b0 * s2
+            r1 = ((tau1 - phi1) - (-hs * (2.0 * v1 * v2 + v2 * v2))) - (g1 * s1 + g2 * s12)
+            r2 = ((tau2 - phi2) - hs * (v1 * v1)) - g2 * s12
+            b12 = d0 + b0 * c2
+            b11 = a0 + 2.0 * b0 * c2
+            det = b11 * d0 - b12 * b12
+            return (d0 * r1 - b12 * r2) / det, (b11 * r2 - b12 * r1) / det
+
+        q1, q2, v1, v2 = x
+        for _ in range(n):
+            a1, a2 = f(q1, q2, v1, v2)
+            k1q1, k1q2, k1v1, k1v2 = v1, v2, a1, a2
+            y1, y2, w1, w2 = q1 + hh * k1q1, q2 + hh * k1q2, v1 + hh * k1v1, v2 + hh * k1v2
+            a1, a2 = f(y1, y2, w1, w2)
+            k2q1, k2q2, k2v1, k2v2 = w1, w2, a1, a2
+            y1, y2, w1, w2 = q1 + hh * k2q1, q2 + hh * k2q2, v1 + hh * k2v1, v2 + hh * k2v2
+            a1, a2 = f(y1, y2, w1, w2)
+            k3q1, k3q2, k3v1, k3v2 = w1, w2, a1, a2
+            y1, y2, w1, w2 = q1 + h * k3q1, q2 + h * k3q2, v1 + h * k3v1, v2 + h * k3v2
+            a1, a2 = f(y1, y2, w1, w2)
+            q1 = q1 + h6 * (k1q1 + 2.0 * k2q1 + 2.0 * k3q1 + w1)
+            q2 = q2 + h6 * (k1q2 + 2.0 * k2q2 + 2.0 * k3q2 + w2)
+            v1 = v1 + h6 * (k1v1 + 2.0 * k2v1 + 2.0 * k3v1 + a1)
+            v2 = v2 + h6 * (k1v2 + 2.0 * k2v2 + 2.0 * k3v2 + a2)
+        return [q1, q2, v1, v2]
+
+    def _fast_constants(self) -> tuple:
+        """Model, friction and contact constants as Python floats, cached per instance.
+
+        The cache holds the ``model``, ``friction`` and ``config`` objects it was built
+        from, so replacing any of them (they are immutable) refreshes it.
+        """
+        m, fr = self.model, self.friction
+        p = m.params
+        consts = (float(m._a), float(m._b), float(m._d), float(m._g1), float(m._g2),
+                  float(p.l1), float(p.l2), *map(float, fr.viscous), *map(float, fr.coulomb),
+                  *map(float, self.config.tip_force))
+        self._fast_cache = ((m, fr, self.config), consts)
+        return consts

@@ -1,0 +1,113 @@
+"""The fast paths of PlantSimulator.step and simulate equal the plain array forms.
+
+``PlantSimulator.step`` runs RK4 on Python floats with a closed-form 2x2 solve and
+``simulate`` derives phi and the tip paths after the loop. These tests compare them with
+the array form (``rk4`` of ``PlantSimulator.dynamics``) and with a step-by-step loop that
+records everything per step, as the node graph does.
+"""
+
+from dataclasses import replace
+from pathlib import Path
+import warnings
+
+import numpy as np
+from numpy.testing import assert_allclose
+import pytest
+
+from twolink_ros.core.config import load_scenario
+from twolink_ros.core.controllers import make_controller
+from twolink_ros.core.integrate import rk4
+from twolink_ros.core.plant import PlantSimulator
+from twolink_ros.core.simulation import SimResult, simulate
+
+PAPER = Path(__file__).resolve().parents[1] / 'config' / 'paper.yaml'
+
+
+class ArrayPlant(PlantSimulator):
+    """Overrides ``dynamics`` (unchanged), which makes ``step`` take the array path."""
+
+    def dynamics(self, t, x, u):
+        """Same dx/dt as the base class."""
+        return super().dynamics(t, x, u)
+
+
+@pytest.fixture(scope='module')
+def paper():
+    return load_scenario(PAPER)
+
+
+def _short(scenario, duration=1.0, pulse_start=0.4):
+    """The paper scenario, shortened, with its pulse moved inside the run."""
+    torque = scenario.disturbance.torque
+    torque = replace(torque, pulse=replace(torque.pulse, start=pulse_start))
+    return replace(scenario, duration=duration,
+                   disturbance=replace(scenario.disturbance, torque=torque))
+
+
+def test_fast_step_equals_rk4_of_dynamics(paper):
+    rng = np.random.default_rng(7)
+    plant = PlantSimulator(paper.plant)
+    for i in range(300):
+        x = rng.normal(scale=2.0, size=4)
+        if i % 5 == 0:
+            x[2:] = 0.0  # sgn(0) = 0 in the Coulomb term
+        u = rng.normal(size=6)
+        plant.x = x.copy()
+        plant.step(0.0, 1e-3, u[:2], u[2:4], u[4:])
+        expected = rk4(plant.dynamics, 0.0, x, u, 1e-3, paper.plant.substeps)
+        assert_allclose(plant.x, expected, rtol=0.0, atol=1e-13)
+
+
+def test_subclass_dynamics_is_honoured(paper):
+    class Stiff(PlantSimulator):
+        def dynamics(self, t, x, u):
+            return np.zeros(4)
+
+    plant = Stiff(paper.plant)
+    plant.x = np.array([0.1, 0.2, 0.3, 0.4])
+    plant.step(0.0, 1e-3, [5.0, 5.0])
+    assert_allclose(plant.x, [0.1, 0.2, 0.3, 0.4])
+
+
+def test_non_finite_state_gives_nan_not_an_exception(paper):
+    plant = PlantSimulator(paper.plant)
+    plant.x = np.array([np.inf, 0.0, 0.0, 0.0])
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore', RuntimeWarning)
+        plant.step(0.0, 1e-3, [0.0, 0.0])
+    assert np.all(np.isnan(plant.x))
+
+
+def _step_by_step(scenario, kind=None):
+    """The closed loop one step at a time with the array-form plant, recorded per step."""
+    cfg = scenario.controller if kind is None else replace(scenario.controller, kind=kind)
+    ctrl = make_controller(cfg)
+    plant = ArrayPlant(scenario.plant)
+    n = scenario.steps + 1
+    rec = {name: np.zeros((n, 2)) for name in SimResult.FIELDS}
+    for k in range(n):
+        tk = k * scenario.plant.period_ns * 1e-9
+        q, v = plant.q, plant.v
+        ref = scenario.reference.sample(tk)
+        tau_d, tip = scenario.disturbance.sample(tk)
+        out = ctrl.update(tk, q, v, ref)
+        row = dict(q=q, v=v, q_d=ref.q, v_d=ref.v, a_d=ref.a, tau=out.tau, tau_d=tau_d,
+                   tip_force=tip, phi=plant.lumped_disturbance(q, v, tau_d, tip),
+                   phi_hat=out.phi_hat, e1=out.e1, e2=out.e2, s=out.s,
+                   tip=plant.model.tip_position(q), tip_d=plant.model.tip_position(ref.q))
+        for name, value in row.items():
+            rec[name][k] = value
+        if k + 1 < n:
+            plant.step(tk, scenario.plant.period_ns * 1e-9, out.tau, tau_d, tip)
+    return rec
+
+
+@pytest.mark.parametrize('kind', [None, 'smc'])
+def test_simulate_equals_step_by_step_array_loop(paper, kind):
+    scenario = _short(paper, duration=0.6 if kind else 1.0)
+    result = simulate(scenario, kind)
+    expected = _step_by_step(scenario, kind)
+    for name in SimResult.FIELDS:
+        assert getattr(result, name).shape == expected[name].shape, name
+        assert_allclose(getattr(result, name), expected[name], rtol=0.0, atol=1e-12,
+                        err_msg=name)
