@@ -1,0 +1,340 @@
+"""ABSMC and the baseline laws: gain validation, the closed-form laws, adaptation, safety."""
+
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from twolink_ros.core.config import load_scenario
+from twolink_ros.core.controllers import (Absmc, AbsmcGains, BoundaryLayerSmc,
+                                          ComputedTorque, ComputedTorqueGains,
+                                          ControllerConfig, make_controller, PdGravity,
+                                          PdGravityGains, SmcGains)
+from twolink_ros.core.disturbances import DisturbanceConfig, DisturbanceSet, Step
+from twolink_ros.core.errors import ConfigError, InputError
+from twolink_ros.core.model import ArmParameters, Friction, TwoLinkModel
+from twolink_ros.core.plant import PlantConfig, PlantSimulator
+from twolink_ros.core.references import ReferenceSample, SineReference
+from twolink_ros.core.simulation import simulate
+
+PAPER = Path(__file__).resolve().parents[1] / 'config' / 'paper.yaml'
+MODEL = TwoLinkModel(ArmParameters())
+NAN, INF = float('nan'), float('inf')
+
+
+def random_cases(seed, n=100):
+    """Yield seeded random (q, v, reference sample) triples."""
+    rng = np.random.default_rng(seed)
+    for _ in range(n):
+        ref = ReferenceSample(*(rng.uniform(-1.0, 1.0, 2) for _ in range(3)))
+        yield rng.uniform(-np.pi, np.pi, 2), rng.uniform(-2.0, 2.0, 2), ref
+
+
+@pytest.fixture(scope='module')
+def paper():
+    """The paper scenario, cut to 4 s (the pulse at 6 s is outside)."""
+    return replace(load_scenario(PAPER), duration=4.0)
+
+
+# --- gain validation -------------------------------------------------------------------
+
+VECTOR_GAINS = [(AbsmcGains, 'absmc', name) for name in ('lam', 'k1', 'h')] + [
+    (ComputedTorqueGains, 'computed_torque', 'kp'), (ComputedTorqueGains, 'computed_torque', 'kd'),
+    (SmcGains, 'smc', 'lam'), (SmcGains, 'smc', 'k'), (SmcGains, 'smc', 'boundary_layer'),
+    (PdGravityGains, 'pd_gravity', 'kp'), (PdGravityGains, 'pd_gravity', 'kd')]
+
+
+@pytest.mark.parametrize('cls, section, name', VECTOR_GAINS)
+@pytest.mark.parametrize('bad', [0.0, -1.0, NAN, INF])
+def test_vector_gain_bad_value_named(cls, section, name, bad):
+    """A zero, negative or non-finite diagonal gain is rejected naming gain and index."""
+    with pytest.raises(ConfigError, match=rf'^{section}\.{name}\[1\]:'):
+        cls(**{name: (10.0, bad)})
+
+
+@pytest.mark.parametrize('cls, section, name', VECTOR_GAINS)
+@pytest.mark.parametrize('bad', [(1.0,), (1.0, 2.0, 3.0), 'fast'])
+def test_vector_gain_wrong_length_named(cls, section, name, bad):
+    """A diagonal gain needs exactly one value per joint."""
+    with pytest.raises(ConfigError, match=rf'^{section}\.{name}'):
+        cls(**{name: bad})
+
+
+@pytest.mark.parametrize('name', ['k2', 'phi_hat_limit'])
+@pytest.mark.parametrize('bad', [0.0, -2.0, NAN, INF, (1.0, 2.0), 'big'])
+def test_absmc_scalar_gain_bad_value_named(name, bad):
+    """k2 and the projection bound must be finite scalars > 0."""
+    with pytest.raises(ConfigError, match=rf'^absmc\.{name}:'):
+        AbsmcGains(**{name: bad})
+
+
+def test_indefinite_lyapunov_matrix_rejected():
+    """Positive gains with M of eq. (56) indefinite are rejected.
+
+    Per joint M is [[k1 + h lam^2, h lam - 1/2], [h lam - 1/2, h]], with determinant
+    h (k1 + lam) - 1/4: small h and small k1 + lam make it indefinite.
+    """
+    gains = dict(lam=(5.0, 0.1), k1=(50.0, 0.1), h=(3.0, 0.1))
+    with pytest.raises(ConfigError, match=r'eq\. \(56\)'):
+        AbsmcGains(**gains)
+
+
+def test_lyapunov_condition_matches_closed_form():
+    """Acceptance equals h_i (k1_i + lam_i) > 1/4 for every joint, at random gains."""
+    rng = np.random.default_rng(20)
+    accepted = rejected = 0
+    for _ in range(300):
+        lam, k1, h = (tuple(10.0 ** rng.uniform(-2.0, 1.0, 2)) for _ in range(3))
+        expect_ok = all(hi * (ki + li) > 0.25 for hi, ki, li in zip(h, k1, lam))
+        try:
+            AbsmcGains(lam=lam, k1=k1, h=h)
+            ok = True
+        except ConfigError:
+            ok = False
+        assert ok == expect_ok, (lam, k1, h)
+        accepted, rejected = accepted + ok, rejected + (not ok)
+    assert accepted > 30 and rejected > 30  # both branches exercised
+
+
+def test_paper_gains_lyapunov_matrix_positive_definite():
+    """The paper's lambda, k1, h give a positive definite M of eq. (56)."""
+    m = AbsmcGains().lyapunov_matrix()
+    np.testing.assert_allclose(m, m.T)
+    assert np.linalg.eigvalsh(m).min() > 0.0
+
+
+def test_controller_kind_validated():
+    """An unknown controller type is rejected naming controller.type."""
+    with pytest.raises(ConfigError, match='controller.type'):
+        ControllerConfig(kind='lqr')
+
+
+def test_make_controller_builds_each_kind():
+    """make_controller returns the law named by ``kind`` with its gains."""
+    for kind, cls in (('absmc', Absmc), ('computed_torque', ComputedTorque),
+                      ('smc', BoundaryLayerSmc), ('pd_gravity', PdGravity)):
+        config = ControllerConfig(kind=kind)
+        ctrl = make_controller(config)
+        assert type(ctrl) is cls and ctrl.gains is getattr(config, kind)
+
+
+def test_set_gains_checks_type_and_keeps_estimate():
+    """set_gains rejects another law's gains and keeps phi_hat (bumpless)."""
+    ctrl = Absmc(AbsmcGains())
+    q, v, ref = next(random_cases(21))
+    ctrl.update(0.0, q, v, ref)
+    ctrl.update(0.01, q, v, ref)
+    before = ctrl.phi_hat.copy()
+    assert np.any(before != 0.0)
+    with pytest.raises(ConfigError):
+        ctrl.set_gains(PdGravityGains())
+    ctrl.set_gains(AbsmcGains(k2=20.0))
+    np.testing.assert_array_equal(ctrl.phi_hat, before)
+
+
+# --- the laws against their defining equations -------------------------------------------
+
+def test_absmc_gives_ds_dt_equal_minus_h_s():
+    """On its exact model with phi = phi_hat, ABSMC makes ds/dt = -h s, eq. (47)-(52).
+
+    ds/dt = lam de1 + de2 = (lam + k1)(dq - dq_d) + (ddq - ddq_d) with ddq from the
+    model's forward dynamics under tau - phi.
+    """
+    gains = AbsmcGains(lam=(5.0, 2.0), k1=(50.0, 30.0), h=(3.0, 7.0))
+    lam, k1, h = (np.asarray(x) for x in (gains.lam, gains.k1, gains.h))
+    rng = np.random.default_rng(22)
+    for q, v, ref in random_cases(23):
+        ctrl = Absmc(gains)
+        phi = rng.uniform(-1.0, 1.0, 2)
+        ctrl.phi_hat = phi.copy()
+        out = ctrl.update(0.0, q, v, ref)
+        a = MODEL.forward_dynamics(q, v, out.tau - phi)
+        ds = (lam + k1) * (v - ref.v) + (a - ref.a)
+        np.testing.assert_allclose(ds, -h * out.s, rtol=1e-9, atol=1e-9)
+        np.testing.assert_allclose(out.e1, q - ref.q)
+        np.testing.assert_allclose(out.e2, (v - ref.v) + k1 * (q - ref.q))
+        np.testing.assert_allclose(out.s, lam * out.e1 + out.e2)
+
+
+def test_absmc_one_step_simulation_reduces_s_at_rate_h():
+    """One short step of the real plant: s(t + dt) = s(t) (1 - h dt) + O(dt^2)."""
+    gains = AbsmcGains()
+    ref_fn = SineReference()
+    dt = 1e-6
+    h = np.asarray(gains.h)
+    for q, v, _ in random_cases(24, n=20):
+        plant = PlantSimulator(PlantConfig(initial_position=q, initial_velocity=v))
+        out = Absmc(gains).update(0.0, plant.q, plant.v, ref_fn.sample(0.0))
+        plant.step(0.0, dt, out.tau)
+        s1 = Absmc(gains).update(dt, plant.q, plant.v, ref_fn.sample(dt)).s
+        # O(dt) term: measured |ds/dt + h s| / |h s| <= 1.5e-4 at dt = 1e-6.
+        np.testing.assert_allclose((s1 - out.s) / dt, -h * out.s, rtol=1e-3, atol=1e-6)
+
+
+def test_absmc_adaptation_step_is_euler_of_eq_54():
+    """phi_hat advances by the elapsed time times -(1/k2) B^-T s of the previous instant."""
+    gains = AbsmcGains(k2=4.0)
+    q, v, ref = next(random_cases(25))
+    ctrl = Absmc(gains)
+    s0 = ctrl.update(1.0, q, v, ref).s
+    out = ctrl.update(1.003, q, v, ref)
+    expect = np.clip(-0.003 / 4.0 * np.linalg.solve(MODEL.inertia(q).T, s0), -2.0, 2.0)
+    np.testing.assert_allclose(out.phi_hat, expect, rtol=1e-12)
+
+
+def test_computed_torque_error_dynamics():
+    """Computed torque on the exact model: ddq - ddq_d = -kd de - kp e."""
+    gains = ComputedTorqueGains(kp=(100.0, 60.0), kd=(20.0, 12.0))
+    for q, v, ref in random_cases(26):
+        out = ComputedTorque(gains).update(0.0, q, v, ref)
+        a = MODEL.forward_dynamics(q, v, out.tau)
+        np.testing.assert_allclose(a - ref.a, -np.asarray(gains.kd) * (v - ref.v)
+                                   - np.asarray(gains.kp) * (q - ref.q), rtol=0, atol=1e-9)
+
+
+def test_smc_reaching_law():
+    """Boundary-layer SMC on the exact model: ds/dt = -k sat(s / width)."""
+    gains = SmcGains(lam=(5.0, 3.0), k=(15.0, 9.0), boundary_layer=(0.05, 0.5))
+    lam, k, w = (np.asarray(x) for x in (gains.lam, gains.k, gains.boundary_layer))
+    for q, v, ref in random_cases(27):
+        out = BoundaryLayerSmc(gains).update(0.0, q, v, ref)
+        a = MODEL.forward_dynamics(q, v, out.tau)
+        s = (v - ref.v) + lam * (q - ref.q)
+        np.testing.assert_allclose(out.s, s)
+        np.testing.assert_allclose((a - ref.a) + lam * (v - ref.v),
+                                   -k * np.clip(s / w, -1.0, 1.0), rtol=0, atol=1e-9)
+
+
+def test_pd_gravity_law():
+    """PD + gravity: tau = -kp e - kd de + g(q)."""
+    gains = PdGravityGains(kp=(30.0, 10.0), kd=(3.0, 1.0))
+    for q, v, ref in random_cases(28):
+        out = PdGravity(gains).update(0.0, q, v, ref)
+        np.testing.assert_allclose(out.tau, -np.asarray(gains.kp) * (q - ref.q)
+                                   - np.asarray(gains.kd) * (v - ref.v) + MODEL.gravity(q),
+                                   rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.parametrize('kind', ['absmc', 'computed_torque', 'smc', 'pd_gravity'])
+def test_gravity_compensation_false_drops_g(kind):
+    """With gravity_compensation=False the torque is exactly g(q) lower."""
+    with_g = make_controller(ControllerConfig(kind=kind))
+    without = make_controller(ControllerConfig(kind=kind, gravity_compensation=False))
+    for q, v, ref in random_cases(29, n=20):
+        with_g.reset()
+        without.reset()
+        diff = with_g.update(0.0, q, v, ref).tau - without.update(0.0, q, v, ref).tau
+        np.testing.assert_allclose(diff, MODEL.gravity(q), rtol=0, atol=1e-12)
+
+
+# --- adaptation in closed loop -------------------------------------------------------------
+
+def test_phi_hat_converges_to_constant_disturbance(paper):
+    """With a constant load torque and no friction or contact, phi_hat -> phi (eq. (54) sign).
+
+    Measured: |phi_hat - phi| is 0.16 N m at 0.5 s and 5e-4 N m at 4 s (k2 = 10); the
+    opposite sign of the adaptive law diverges.
+    """
+    phi = (0.3, -0.2)
+    scenario = replace(paper, duration=4.0,
+                       plant=replace(paper.plant, friction=Friction(), tip_force=(0.0, 0.0)),
+                       disturbance=DisturbanceConfig(torque=DisturbanceSet(step=Step(0.0, phi))))
+    run = simulate(scenario)
+    np.testing.assert_allclose(run.phi, np.tile(phi, (len(run.t), 1)), atol=1e-15)
+    err = np.abs(run.phi_hat - run.phi).max(axis=1)
+    early, late = err[np.searchsorted(run.t, 0.5)], err[-1]
+    assert late < 0.01
+    assert late < 0.1 * early
+    assert np.abs(run.e1[run.t >= 3.0]).max() < 1e-3
+
+
+def test_phi_hat_projection_bound():
+    """phi_hat never leaves [-phi_hat_limit, phi_hat_limit], and reaches it under load."""
+    gains = AbsmcGains(phi_hat_limit=0.7, k2=1.0)
+    ctrl = Absmc(gains)
+    ref = ReferenceSample(np.zeros(2), np.zeros(2), np.zeros(2))
+    q, v = np.array([1.0, -1.0]), np.zeros(2)
+    seen = []
+    for k in range(200):
+        seen.append(ctrl.update(k * 1e-3, q, v, ref).phi_hat)
+    seen = np.array(seen)
+    assert np.abs(seen).max() <= 0.7
+    np.testing.assert_allclose(np.abs(seen[-1]), [0.7, 0.7])
+
+
+@pytest.mark.parametrize('kind, bound', [('absmc', (2e-3, 1e-3)), ('smc', (2e-3, 2e-3)),
+                                         ('computed_torque', (0.02, 0.03)),
+                                         ('pd_gravity', (0.02, 0.005))])
+def test_each_controller_tracks_paper_reference(paper, kind, bound):
+    """Closed loop on the paper's plant (friction, contact): |e1| after 2 s below bound.
+
+    Bounds are about twice the measured 4 s run (absmc 6.3e-4 / 1.3e-4, smc 5.9e-4 /
+    9.3e-4, computed torque 8.8e-3 / 1.4e-2, PD + g 9.2e-3 / 2.1e-3 rad); the baselines
+    without an integral or estimate keep an offset from friction and the tip force.
+    Holding still would leave errors of the 0.5 rad amplitude.
+    """
+    run = simulate(paper, controller=kind)
+    assert np.all(np.isfinite(run.q))
+    late = np.abs(run.e1[run.t >= 2.0]).max(axis=0)
+    assert np.all(late < np.asarray(bound)), late
+    assert np.abs(run.e1).max() < 0.05
+
+
+# --- bad inputs -----------------------------------------------------------------------------
+
+def _state(ctrl):
+    return (ctrl._last_t, getattr(ctrl, 'phi_hat', np.zeros(2)).copy(),
+            getattr(ctrl, '_phi_rate', np.zeros(2)).copy())
+
+
+BAD_INPUTS = {
+    'nan q': lambda q, v, ref: ((NAN, q[1]), v, ref),
+    'inf dq': lambda q, v, ref: (q, (v[0], INF), ref),
+    'short q': lambda q, v, ref: (q[:1], v, ref),
+    'long dq': lambda q, v, ref: (q, np.append(v, 0.0), ref),
+    'nan ddq_d': lambda q, v, ref: (q, v, replace(ref, a=np.array([0.0, NAN]))),
+    'matrix q_d': lambda q, v, ref: (q, v, replace(ref, q=np.zeros((2, 2)))),
+}
+
+
+@pytest.mark.parametrize('kind', ['absmc', 'computed_torque', 'smc', 'pd_gravity'])
+@pytest.mark.parametrize('bad', sorted(BAD_INPUTS))
+def test_bad_input_rejected_state_unchanged(kind, bad):
+    """Non-finite or misshapen inputs raise InputError and leave the controller as it was.
+
+    The proof that the state is unchanged: the following good steps give exactly the
+    outputs of a controller that never saw the bad input.
+    """
+    cases = list(random_cases(30, n=4))
+    ctrl, twin = (make_controller(ControllerConfig(kind=kind)) for _ in range(2))
+    for k, (q, v, ref) in enumerate(cases[:2]):
+        ctrl.update(0.001 * k, q, v, ref)
+        twin.update(0.001 * k, q, v, ref)
+    before = _state(ctrl)
+    with pytest.raises(InputError):
+        ctrl.update(0.002, *BAD_INPUTS[bad](*cases[2]))
+    after = _state(ctrl)
+    assert before[0] == after[0]
+    np.testing.assert_array_equal(before[1], after[1])
+    np.testing.assert_array_equal(before[2], after[2])
+    for k, (q, v, ref) in enumerate(cases[2:], start=2):
+        a, b = ctrl.update(0.001 * k, q, v, ref), twin.update(0.001 * k, q, v, ref)
+        np.testing.assert_array_equal(a.tau, b.tau)
+        np.testing.assert_array_equal(a.phi_hat, b.phi_hat)
+
+
+@pytest.mark.parametrize('kind', ['absmc', 'computed_torque', 'smc', 'pd_gravity'])
+def test_time_going_backwards_rejected_state_unchanged(kind):
+    """A stamp earlier than the last one raises InputError; the state is kept."""
+    cases = list(random_cases(31, n=3))
+    ctrl = make_controller(ControllerConfig(kind=kind))
+    ctrl.update(1.0, *cases[0])
+    ctrl.update(1.01, *cases[1])
+    before = _state(ctrl)
+    with pytest.raises(InputError, match='backwards'):
+        ctrl.update(1.005, *cases[2])
+    after = _state(ctrl)
+    assert before[0] == after[0] == 1.01
+    np.testing.assert_array_equal(before[1], after[1])
+    np.testing.assert_array_equal(before[2], after[2])
