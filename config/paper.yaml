@@ -8,6 +8,7 @@
     joints: [joint1, joint2]
     mode: lockstep            # deterministic sim time; the graph equals `twolink sim`
     rate: 1000.0              # 1 kHz control rate: what torque-controlled arms run at
+    use_sim_time: true        # lockstep: every node follows the plant's /clock
 
 plant:
   ros__parameters:

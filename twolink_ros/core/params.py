@@ -35,11 +35,12 @@ class ParamSpec:
     maximum: Optional[float] = None
 
 
-def _arm_specs(prefix: str, what: str) -> List[ParamSpec]:
+def _arm_specs(prefix: str, what: str, read_only: bool = False) -> List[ParamSpec]:
     units = {'m1': 'kg', 'm2': 'kg', 'l1': 'm', 'l2': 'm', 'p1': 'm', 'p2': 'm',
              'I1': 'kg m^2', 'I2': 'kg m^2', 'g': 'm/s^2'}
     return [ParamSpec(f'{prefix}.{k}', float(getattr(ArmParameters, k)),
-                      f'{what} {k} [{u}] (Table 1)', minimum=0.0) for k, u in units.items()]
+                      f'{what} {k} [{u}] (Table 1)', read_only=read_only, minimum=0.0)
+            for k, u in units.items()]
 
 
 def _disturbance_specs(prefix: str, unit: str) -> List[ParamSpec]:
@@ -82,11 +83,15 @@ PLANT = COMMON + [
     ParamSpec('tip_force', list(PlantConfig.tip_force), 'constant tip contact force h_e [N]'),
     ParamSpec('friction.viscous', list(Friction.viscous), 'viscous friction F_v [N m s/rad]'),
     ParamSpec('friction.coulomb', list(Friction.coulomb), 'Coulomb friction F_s [N m]'),
+    ParamSpec('disturbance_input', True, 'lockstep: wait for the joint disturbance each step',
+              read_only=True),
+    ParamSpec('tip_wrench_input', False, 'lockstep: wait for the tip wrench each step',
+              read_only=True),
     ParamSpec('input_timeout', 5.0, 'lockstep: report a silent input after this [s] (wall)',
               minimum=0.01),
     ParamSpec('command_timeout', 0.05, 'realtime: hold zero torque when the command is '
               'older than this [s]', minimum=0.0),
-] + _arm_specs('arm', 'plant')
+] + _arm_specs('arm', 'plant', read_only=True)
 
 TRAJECTORY = COMMON + [
     ParamSpec('type', 'sine', 'sine, quintic or waypoints', read_only=True),
@@ -132,7 +137,7 @@ CONTROLLER = COMMON + [
     ParamSpec('gravity_compensation', ControllerConfig.gravity_compensation,
               'include g(q) in the law; false for drivers that compensate gravity',
               read_only=True),
-] + _arm_specs('model', 'controller model')
+] + _arm_specs('model', 'controller model', read_only=True)
 
 SCHEMAS: Dict[str, List[ParamSpec]] = {
     'plant': PLANT, 'trajectory': TRAJECTORY, 'disturbance': DISTURBANCE,
@@ -140,12 +145,18 @@ SCHEMAS: Dict[str, List[ParamSpec]] = {
 }
 
 
+def _ros_builtin(name: str) -> bool:
+    # Parameters every rclpy node owns; a params file may set them for all nodes.
+    return name in ('use_sim_time', 'start_type_description_service') or name.startswith(
+        'qos_overrides.')
+
+
 def with_defaults(schema: List[ParamSpec], values: Dict[str, Any], section: str,
                   strict: bool = True) -> Dict[str, Any]:
     """Merge ``values`` over the schema defaults; unknown names are an error if strict."""
     known = {spec.name: spec for spec in schema}
     if strict:
-        unknown = sorted(set(values) - set(known))
+        unknown = sorted(name for name in set(values) - set(known) if not _ros_builtin(name))
         if unknown:
             raise ConfigError(f'{section}.{unknown[0]}: unknown parameter')
     merged = {name: spec.default for name, spec in known.items()}

@@ -13,7 +13,8 @@ def run(node_factory, args=None) -> int:
 
     A ConfigError at start-up (bad parameter) is printed on one line and gives exit
     code 2, as the CLI does. ``node_factory`` may define ``finish()``, called once after
-    spinning stops (for example to close a bag).
+    spinning stops (for example to close a bag), and may set ``done`` to stop spinning
+    and ``exit_code`` to report failure.
     """
     rclpy.init(args=args)
     node = None
@@ -22,7 +23,15 @@ def run(node_factory, args=None) -> int:
         node = node_factory()
         executor = SingleThreadedExecutor()
         executor.add_node(node)
-        executor.spin()
+        # A node sets `done` when its work is over (the plant at the end of a run).
+        while rclpy.ok() and not getattr(node, 'done', False):
+            try:
+                executor.spin_once(timeout_sec=0.2)
+            except Exception:
+                # A signal shut the context down mid-callback; that is a normal stop.
+                if rclpy.ok():
+                    raise
+                break
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except ConfigError as err:

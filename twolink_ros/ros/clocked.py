@@ -1,0 +1,48 @@
+"""Base for nodes that publish a function of time: the trajectory and disturbance nodes.
+
+lockstep: one message per /clock tick of the plant, stamped with that tick (a repeated
+tick is ignored). realtime: a wall-clock timer at ``rate``, stamped with the node clock.
+"""
+
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+
+from twolink_ros.core.params import joints_from_params
+from twolink_ros.ros import conversions as conv
+from twolink_ros.ros import topics
+from twolink_ros.ros.parameters import declare
+
+
+class ClockedSource(Node):
+    """Declares ``schema``, then calls ``publish_at(stamp_ns)`` once per control instant.
+
+    Subclasses build their core object from ``self.params`` and create publishers with
+    ``self.qos`` in their ``__init__`` after calling this one; the trigger only fires
+    once spinning starts.
+    """
+
+    def __init__(self, name: str, schema):
+        super().__init__(name)
+        self.params = declare(self, schema, name)
+        self.joints = joints_from_params(self.params)
+        self.mode = self.params['mode']
+        self.qos = topics.control_qos(self.mode)
+        self._last_stamp = None
+        if self.mode == 'lockstep':
+            self.create_subscription(Clock, topics.CLOCK, self._on_clock, self.qos)
+        else:
+            self.create_timer(1.0 / self.params['rate'], self._on_timer)
+
+    def _on_clock(self, msg: Clock):
+        stamp = conv.from_time(msg.clock)
+        if self._last_stamp is not None and stamp <= self._last_stamp:
+            return
+        self._last_stamp = stamp
+        self.publish_at(stamp)
+
+    def _on_timer(self):
+        self.publish_at(self.get_clock().now().nanoseconds)
+
+    def publish_at(self, stamp_ns: int) -> None:
+        """Publish this node's output for time ``stamp_ns``."""
+        raise NotImplementedError

@@ -1,0 +1,33 @@
+"""Trajectory generator node: the reference q_d, dq_d, ddq_d as a JointTrajectory.
+
+Publishes one stamped point per control instant (positions, velocities,
+accelerations), from the core reference selected by ``type`` (the paper's 0.5 sin t by
+default).
+"""
+
+from trajectory_msgs.msg import JointTrajectory
+
+from twolink_ros.core.params import TRAJECTORY, reference_from_params
+from twolink_ros.ros import conversions as conv
+from twolink_ros.ros import topics
+from twolink_ros.ros.clocked import ClockedSource
+from twolink_ros.ros.node_main import run
+
+
+class TrajectoryNode(ClockedSource):
+    """Thin shell over a core reference object."""
+
+    def __init__(self):
+        super().__init__('trajectory', TRAJECTORY)
+        self.reference = reference_from_params(self.params)
+        self.pub = self.create_publisher(JointTrajectory, topics.REFERENCE, self.qos)
+
+    def publish_at(self, stamp_ns: int) -> None:
+        """Publish the reference at ``stamp_ns``."""
+        sample = self.reference.sample(stamp_ns * 1e-9)
+        self.pub.publish(conv.reference(stamp_ns, self.joints, sample))
+
+
+def main(args=None):
+    """Entry point of ``ros2 run twolink_ros trajectory``."""
+    return run(TrajectoryNode, args)
