@@ -30,6 +30,15 @@ def flatten(tree: Dict[str, Any], prefix: str = '') -> Dict[str, Any]:
     return flat
 
 
+def read_params_files(*paths) -> Dict[str, Dict[str, Any]]:
+    """Flat parameters per node name from several files, later files winning."""
+    merged: Dict[str, Dict[str, Any]] = {}
+    for path in paths:
+        for node, flat in read_params_file(path).items():
+            merged.setdefault(node, {}).update(flat)
+    return merged
+
+
 def read_params_file(path) -> Dict[str, Dict[str, Any]]:
     """Flat parameters per node name; the ``/**`` section is merged into every node."""
     path = Path(path)
@@ -51,8 +60,8 @@ def read_params_file(path) -> Dict[str, Dict[str, Any]]:
             common.update(flat)
         else:
             nodes[str(node).strip('/').split('/')[-1]] = flat
-    return {name: {**common, **nodes.get(name, {})} for name in schema.SCHEMAS} | {
-        name: {**common, **flat} for name, flat in nodes.items() if name not in schema.SCHEMAS}
+    names = set(schema.SCHEMAS) | set(nodes)
+    return {name: {**common, **nodes.get(name, {})} for name in names}
 
 
 @dataclass(frozen=True)
@@ -98,8 +107,8 @@ def scenario_from_params(nodes: Dict[str, Dict[str, Any]]) -> Scenario:
                     duration=plant['duration'], mode=plant['mode'])
 
 
-def load_scenario(path) -> Scenario:
-    """Scenario from a params file such as ``config/paper.yaml``."""
-    nodes = read_params_file(path)
+def load_scenario(*paths) -> Scenario:
+    """Scenario from params files such as ``config/paper.yaml`` (later files win)."""
+    nodes = read_params_files(*paths)
     ours = {name: nodes[name] for name in schema.SCHEMAS}
     return scenario_from_params(ours)
