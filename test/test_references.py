@@ -1,0 +1,155 @@
+"""Reference trajectories: derivatives against finite differences, waypoints, validation."""
+
+import numpy as np
+import pytest
+
+from twolink_ros.core.errors import ConfigError
+from twolink_ros.core.references import QuinticReference, SineReference, WaypointReference
+
+H = 1e-6  # central-difference step [s]; truncation ~ H^2 |q'''|, round-off ~ eps / H
+
+
+def central(f, t):
+    """Central difference of the vector function ``f`` at ``t``."""
+    return (f(t + H) - f(t - H)) / (2.0 * H)
+
+
+def check_derivatives(ref, times, atol=1e-6):
+    """v = dq/dt and a = dv/dt of ``ref.sample`` at each of ``times``."""
+    for t in times:
+        sample = ref.sample(t)
+        np.testing.assert_allclose(sample.v, central(lambda x: ref.sample(x).q, t),
+                                   rtol=0, atol=atol)
+        np.testing.assert_allclose(sample.a, central(lambda x: ref.sample(x).v, t),
+                                   rtol=0, atol=atol)
+
+
+def test_sine_values_paper():
+    """The paper's q_d = 0.5 sin t, dq_d = 0.5 cos t, ddq_d = -0.5 sin t on both joints."""
+    ref = SineReference()
+    for t in (0.0, 0.7, 2.0, 13.3):
+        s = ref.sample(t)
+        np.testing.assert_allclose(s.q, [0.5 * np.sin(t)] * 2, rtol=0, atol=1e-15)
+        np.testing.assert_allclose(s.v, [0.5 * np.cos(t)] * 2, rtol=0, atol=1e-15)
+        np.testing.assert_allclose(s.a, [-0.5 * np.sin(t)] * 2, rtol=0, atol=1e-15)
+
+
+def test_sine_derivatives_match_finite_differences():
+    """A general sine (per-joint amplitude, frequency, phase, offset) is self-consistent."""
+    ref = SineReference(amplitude=(0.5, -0.3), frequency=(1.0, 2.5), phase=(0.2, -1.0),
+                        offset=(0.1, 0.4))
+    check_derivatives(ref, np.random.default_rng(40).uniform(0.0, 20.0, 50))
+    np.testing.assert_allclose(ref.sample(0.0).q,
+                               [0.1 + 0.5 * np.sin(0.2), 0.4 - 0.3 * np.sin(-1.0)])
+
+
+def test_quintic_derivatives_and_endpoints():
+    """Quintic: start at t0, goal at t0 + T, rest-to-rest, derivatives consistent."""
+    ref = QuinticReference(start=(0.1, -0.2), goal=(0.6, 0.4), t0=1.0, duration=2.0)
+    inside = np.random.default_rng(41).uniform(1.0 + 1e-3, 3.0 - 1e-3, 50)
+    check_derivatives(ref, inside)
+    for t, q in ((0.0, (0.1, -0.2)), (1.0, (0.1, -0.2)), (3.0, (0.6, 0.4)), (9.0, (0.6, 0.4))):
+        s = ref.sample(t)
+        np.testing.assert_allclose(s.q, q, atol=1e-15)
+        np.testing.assert_allclose(s.v, 0.0, atol=1e-15)
+        np.testing.assert_allclose(s.a, 0.0, atol=1e-15)
+    mid = ref.sample(2.0)
+    np.testing.assert_allclose(mid.q, [0.35, 0.1], atol=1e-15)  # symmetric blend
+    # peak velocity of the minimum-jerk blend: 15/8 (goal - start) / T
+    np.testing.assert_allclose(mid.v, [15 / 8 * 0.5 / 2.0, 15 / 8 * 0.6 / 2.0], rtol=1e-12)
+
+
+def test_quintic_continuous_at_ends():
+    """Position, velocity and acceleration are continuous where the move starts and ends."""
+    ref = QuinticReference(start=(0.0, 0.0), goal=(1.0, -1.0), t0=0.5, duration=1.0)
+    for edge in (0.5, 1.5):
+        before, after = ref.sample(edge - 1e-7), ref.sample(edge + 1e-7)
+        np.testing.assert_allclose(before.q, after.q, atol=1e-12)
+        np.testing.assert_allclose(before.v, after.v, atol=1e-9)
+        np.testing.assert_allclose(before.a, after.a, atol=1e-5)
+
+
+TIMES = [0.0, 1.0, 2.5, 4.0]
+POINTS = [[0.0, 0.0], [0.5, -0.3], [0.2, 0.4], [-0.1, 0.0]]
+VELS = [[0.0, 0.0], [0.3, 0.1], [-0.2, 0.5], [0.0, 0.0]]
+
+
+@pytest.mark.parametrize('velocities', [None, VELS])
+def test_waypoints_pass_through_points(velocities):
+    """At each waypoint time: its position, its velocity (0 by default), zero acceleration."""
+    ref = WaypointReference(TIMES, POINTS, velocities)
+    vels = np.zeros((4, 2)) if velocities is None else np.asarray(velocities)
+    for t, p, v in zip(TIMES, POINTS, vels):
+        s = ref.sample(t)
+        np.testing.assert_allclose(s.q, p, atol=1e-14)
+        np.testing.assert_allclose(s.v, v, atol=1e-14)
+        np.testing.assert_allclose(s.a, 0.0, atol=1e-12)
+
+
+@pytest.mark.parametrize('velocities', [None, VELS])
+def test_waypoint_derivatives_and_continuity(velocities):
+    """Inside segments v, a match finite differences; across waypoints q, v are continuous."""
+    ref = WaypointReference(TIMES, POINTS, velocities)
+    rng = np.random.default_rng(42)
+    inside = [t for t in rng.uniform(0.0, 4.0, 80) if min(abs(t - w) for w in TIMES) > 1e-3]
+    check_derivatives(ref, inside)
+    for t in TIMES[1:-1]:
+        before, after = ref.sample(t - 1e-8), ref.sample(t + 1e-8)
+        np.testing.assert_allclose(before.q, after.q, atol=1e-7)
+        np.testing.assert_allclose(before.v, after.v, atol=1e-6)
+
+
+def test_waypoints_hold_outside_span():
+    """Before the first and after the last waypoint the reference rests there."""
+    ref = WaypointReference([1.0, 2.0], [[0.1, 0.2], [0.3, 0.4]])
+    for t, p in ((0.0, [0.1, 0.2]), (1.0, [0.1, 0.2]), (2.0, [0.3, 0.4]), (50.0, [0.3, 0.4])):
+        s = ref.sample(t)
+        np.testing.assert_allclose(s.q, p)
+        np.testing.assert_array_equal(s.v, [0.0, 0.0])
+        np.testing.assert_array_equal(s.a, [0.0, 0.0])
+
+
+@pytest.mark.parametrize('times, positions, velocities, field', [
+    ([0.0], [[0.0, 0.0]], None, 'reference.times'),
+    ([[0.0, 1.0]], [[0.0, 0.0], [1.0, 1.0]], None, 'reference.times'),
+    ([0.0, 1.0, 1.0], [[0.0, 0.0]] * 3, None, 'reference.times'),
+    ([0.0, 2.0, 1.0], [[0.0, 0.0]] * 3, None, 'reference.times'),
+    ([-1.0, 1.0], [[0.0, 0.0]] * 2, None, r'reference.times\[0\]'),
+    ([0.0, 1.0], [[0.0, 0.0]], None, 'reference.positions'),
+    ([0.0, 1.0], [[0.0, 0.0, 0.0]] * 2, None, 'reference.positions'),
+    ([0.0, 1.0], [0.0, 0.0], None, 'reference.positions'),
+    ([0.0, 1.0], [[0.0, 0.0]] * 2, [[0.0, 0.0]], 'reference.velocities'),
+    ([0.0, float('nan')], [[0.0, 0.0]] * 2, None, 'reference'),
+    ([0.0, 1.0], [[0.0, float('inf')]] * 2, None, 'reference'),
+    ([0.0, 1.0], [[0.0, 0.0]] * 2, [[0.0, float('nan')]] * 2, 'reference'),
+])
+def test_bad_waypoints_rejected(times, positions, velocities, field):
+    """Malformed waypoints raise ConfigError naming the offending field."""
+    with pytest.raises(ConfigError, match=field):
+        WaypointReference(times, positions, velocities)
+
+
+@pytest.mark.parametrize('kwargs, field', [
+    (dict(amplitude=(0.5,)), 'reference.amplitude'),
+    (dict(frequency=(1.0, float('nan'))), r'reference.frequency\[1\]'),
+    (dict(phase='zero'), 'reference.phase'),
+    (dict(offset=(0.0, float('inf'))), r'reference.offset\[1\]'),
+])
+def test_bad_sine_rejected(kwargs, field):
+    """Bad sine parameters name the field."""
+    with pytest.raises(ConfigError, match=field):
+        SineReference(**kwargs)
+
+
+@pytest.mark.parametrize('kwargs, field', [
+    (dict(duration=0.0), 'reference.duration'),
+    (dict(duration=-1.0), 'reference.duration'),
+    (dict(duration=float('nan')), 'reference.duration'),
+    (dict(t0=float('inf')), 'reference.t0'),
+    (dict(goal=(1.0, 2.0, 3.0)), 'reference.goal'),
+    (dict(start=(float('nan'), 0.0)), r'reference.start\[0\]'),
+])
+def test_bad_quintic_rejected(kwargs, field):
+    """Bad quintic parameters name the field."""
+    with pytest.raises(ConfigError, match=field):
+        QuinticReference(**kwargs)
