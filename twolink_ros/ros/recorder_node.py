@@ -1,0 +1,283 @@
+"""Recorder node: the graph's topics into a rosbag2 bag (MCAP, metadata version 9).
+
+Parameters
+----------
+bag : output folder; '' gives rosbag2_YYYY_MM_DD-HH_MM_SS in the working directory.
+storage : 'mcap' (default, as Jazzy's ``ros2 bag record``) or 'sqlite3'.
+topics : names to record; relative names resolve in the node's namespace. The default
+    is every topic of the graph (``DEFAULT_TOPICS``).
+overwrite : replace an existing bag folder (never anything that is not a bag).
+mode : 'lockstep' or 'realtime', as for the other nodes: picks the durability of the
+    control topics until their publishers are seen.
+
+Every message is written as the serialized CDR bytes it arrived as, stamped with its
+receive time on the node clock (sim time with ``use_sim_time``). Subscriptions are
+reliable and KEEP_ALL, so nothing is dropped on this side; transient-local where the
+publishers are, so samples published just before the match still arrive.
+
+Readiness: once every requested topic has a subscription the node logs
+``recording N topics into PATH``; from then on its subscriptions (node name
+``recorder``) are visible in the graph, e.g. with ``get_subscriptions_info_by_topic``.
+SIGINT or SIGTERM ends the recording: what the subscriptions still hold is written, the
+bag is closed and metadata.yaml written, and a summary line with the counts is printed.
+"""
+
+import importlib
+import signal
+import sys
+import time
+from contextlib import contextmanager
+from dataclasses import dataclass
+from typing import Dict, List, Optional
+
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from twolink_ros.bag.qos import to_bag
+from twolink_ros.bag.writer import BagWriter, prepare_output, STORAGES
+from twolink_ros.core.errors import ConfigError
+from twolink_ros.ros import topics as t
+from twolink_ros.ros.node_main import run
+
+DEFAULT_TOPICS = (t.CLOCK, t.JOINT_STATES, t.REFERENCE, t.DISTURBANCE_TORQUE,
+                  t.DISTURBANCE_TIP, t.COMMANDS, t.CONTROLLER_STATE, t.LUMPED_DISTURBANCE,
+                  t.DIAGNOSTICS)
+# Types of the graph's topics, so the recorder can subscribe before any publisher exists
+# (a volatile sample published before the subscription exists is lost).
+KNOWN_TYPES = {
+    t.CLOCK: 'rosgraph_msgs/msg/Clock',
+    t.JOINT_STATES: 'sensor_msgs/msg/JointState',
+    t.REFERENCE: 'trajectory_msgs/msg/JointTrajectory',
+    t.DISTURBANCE_TORQUE: 'sensor_msgs/msg/JointState',
+    t.DISTURBANCE_TIP: 'geometry_msgs/msg/WrenchStamped',
+    t.COMMANDS: 'std_msgs/msg/Float64MultiArray',
+    t.CONTROLLER_STATE: 'sensor_msgs/msg/JointState',
+    t.LUMPED_DISTURBANCE: 'sensor_msgs/msg/JointState',
+    t.DIAGNOSTICS: 'diagnostic_msgs/msg/DiagnosticArray',
+}
+# Published with topics.control_qos(mode): transient-local in lockstep.
+CONTROL_TOPICS = (t.CLOCK, t.JOINT_STATES, t.REFERENCE, t.DISTURBANCE_TORQUE,
+                  t.DISTURBANCE_TIP, t.COMMANDS)
+GRAPH_PERIOD = 0.2  # [s] how often publishers are looked up (types, QoS)
+BURST = 200  # messages taken per callback before yielding to the other subscriptions
+
+
+def message_class(msgtype: str):
+    """The Python class of 'pkg/msg/Name' (rosidl_runtime_py is not needed)."""
+    parts = msgtype.split('/')
+    if len(parts) != 3 or not all(parts):
+        raise ConfigError(f'message type {msgtype!r} is not of the form pkg/msg/Name')
+    try:
+        return getattr(importlib.import_module(f'{parts[0]}.{parts[1]}'), parts[2])
+    except (ImportError, AttributeError):
+        raise ConfigError(f'message type {msgtype!r} is not installed') from None
+
+
+def recording_qos(durability: DurabilityPolicy,
+                  reliability: ReliabilityPolicy = ReliabilityPolicy.RELIABLE) -> QoSProfile:
+    """KEEP_ALL: the reader never drops a sample it has received."""
+    return QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=reliability,
+                      durability=durability)
+
+
+@dataclass
+class _Stream:
+    """One subscription: a topic with one type and one QoS."""
+
+    topic: str
+    msgtype: str
+    qos: QoSProfile
+    sub: object = None
+    type_hash: Optional[str] = None
+
+
+class RecorderNode(Node):
+    """Subscribes to the requested topics (raw) and writes every message to a bag."""
+
+    def __init__(self, **kwargs):
+        super().__init__('recorder', **kwargs)
+        desc = ParameterDescriptor
+        bag = self.declare_parameter('bag', '', desc(
+            description="output bag folder ('' = rosbag2_<date>-<time>)",
+            read_only=True)).value
+        storage = self.declare_parameter('storage', 'mcap', desc(
+            description='storage plugin: mcap or sqlite3', read_only=True)).value
+        names = self.declare_parameter('topics', list(DEFAULT_TOPICS), desc(
+            description='topics to record (relative names resolve in the namespace)',
+            read_only=True)).value
+        overwrite = self.declare_parameter('overwrite', False, desc(
+            description='replace an existing bag folder', read_only=True)).value
+        self.mode = self.declare_parameter('mode', 'lockstep', desc(
+            description='lockstep or realtime: default durability of the control topics',
+            read_only=True)).value
+        if storage not in STORAGES:
+            raise ConfigError(f'storage: {storage!r} is not one of {sorted(STORAGES)}')
+        if self.mode not in ('lockstep', 'realtime'):
+            raise ConfigError(f"mode: {self.mode!r} is not 'lockstep' or 'realtime'")
+        if not names:
+            raise ConfigError('topics: no topic to record')
+        bag = bag or time.strftime('rosbag2_%Y_%m_%d-%H_%M_%S')
+        # Resolve names here: the bag holds absolute names, as rosbag2 records them.
+        self._known = {self.resolve_topic_name(k): v for k, v in KNOWN_TYPES.items()}
+        self._control = {self.resolve_topic_name(k) for k in CONTROL_TOPICS}
+        self.requested = list(dict.fromkeys(self.resolve_topic_name(n) for n in names))
+        self.writer = BagWriter(prepare_output(bag, overwrite), storage)
+        self.streams: Dict[str, List[_Stream]] = {name: [] for name in self.requested}
+        self.ready = False
+        self._finished = False
+        self._bad_types = set()
+        self._refresh_graph()
+        self.create_timer(GRAPH_PERIOD, self._refresh_graph)
+
+    # -- subscriptions ------------------------------------------------------------------
+
+    def _default_qos(self, topic: str, publishers) -> QoSProfile:
+        # As rosbag2 adapts: transient-local / reliable only if every publisher offers it.
+        if publishers:
+            durable = all(p.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL
+                          for p in publishers)
+            reliable = all(p.qos_profile.reliability == ReliabilityPolicy.RELIABLE
+                           for p in publishers)
+        else:
+            durable = self.mode == 'lockstep' and topic in self._control
+            reliable = True
+        return recording_qos(
+            DurabilityPolicy.TRANSIENT_LOCAL if durable else DurabilityPolicy.VOLATILE,
+            ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT)
+
+    def _subscribe(self, stream: _Stream) -> None:
+        cls = message_class(stream.msgtype)
+        stream.sub = self.create_subscription(
+            cls, stream.topic, lambda data, s=stream: self._on_message(s, data), stream.qos,
+            raw=True)
+
+    def _refresh_graph(self) -> None:
+        """Subscribe to newly seen types; adapt QoS to publishers that could not match."""
+        graph = dict(self.get_topic_names_and_types())
+        for topic in self.requested:
+            publishers = self.get_publishers_info_by_topic(topic)
+            types = list(graph.get(topic, []))
+            if topic in self._known and self._known[topic] not in types:
+                types.insert(0, self._known[topic])
+            for msgtype in types:
+                mine = [s for s in self.streams[topic] if s.msgtype == msgtype]
+                pubs = [p for p in publishers if p.topic_type == msgtype]
+                if not mine:
+                    self._add_stream(topic, msgtype, pubs)
+                else:
+                    self._adapt(mine[-1], pubs)
+        if not self.ready and all(self.streams.values()):
+            self.ready = True
+            self.get_logger().info(
+                f'recording {len(self.requested)} topics into {self.writer.path} '
+                f'({self.writer.storage})')
+
+    def _add_stream(self, topic: str, msgtype: str, pubs) -> None:
+        if (topic, msgtype) in self._bad_types:
+            return
+        stream = _Stream(topic, msgtype, self._default_qos(topic, pubs))
+        try:
+            self._subscribe(stream)
+        except ConfigError as err:
+            self._bad_types.add((topic, msgtype))
+            self.get_logger().error(f'{topic}: not recorded: {err}')
+            return
+        if self.streams[topic]:
+            self.get_logger().warn(f'{topic}: also published as {msgtype}; recording both')
+        self.streams[topic].append(stream)
+
+    def _adapt(self, stream: _Stream, pubs) -> None:
+        # A volatile or best-effort publisher cannot match a transient-local or reliable
+        # reader; replace the reader by one that matches every publisher.
+        qos = stream.qos
+        if pubs and stream.type_hash is None:
+            stream.type_hash = str(pubs[0].topic_type_hash)
+        lower = [p for p in pubs
+                 if (qos.durability == DurabilityPolicy.TRANSIENT_LOCAL
+                     and p.qos_profile.durability != DurabilityPolicy.TRANSIENT_LOCAL)
+                 or (qos.reliability == ReliabilityPolicy.RELIABLE
+                     and p.qos_profile.reliability != ReliabilityPolicy.RELIABLE)]
+        if not lower:
+            return
+        new = self._default_qos(stream.topic, pubs)
+        self.get_logger().warn(
+            f'{stream.topic}: publisher {lower[0].node_name} offers '
+            f'{lower[0].qos_profile.durability.name.lower()}/'
+            f'{lower[0].qos_profile.reliability.name.lower()}; resubscribing '
+            f'{new.durability.name.lower()}/{new.reliability.name.lower()}')
+        self._drain(stream)
+        self.destroy_subscription(stream.sub)
+        stream.qos = new
+        self._subscribe(stream)
+
+    # -- writing ------------------------------------------------------------------------
+
+    def _write(self, stream: _Stream, data: bytes) -> None:
+        conn = self.writer.connection(stream.topic, stream.msgtype, [to_bag(stream.qos)],
+                                      stream.type_hash)
+        self.writer.write(conn, self.get_clock().now().nanoseconds, data)
+
+    def _take(self, stream: _Stream) -> Optional[bytes]:
+        with stream.sub.handle:
+            taken = stream.sub.handle.take_message(stream.sub.msg_type, True)
+        return None if taken is None else taken[0]
+
+    def _on_message(self, stream: _Stream, data: bytes) -> None:
+        self._write(stream, data)
+        # Take what else is queued without an executor round trip per message (about
+        # ten times faster), bounded so one busy topic cannot starve the others.
+        for _ in range(BURST):
+            data = self._take(stream)
+            if data is None:
+                break
+            self._write(stream, data)
+
+    def _drain(self, stream: _Stream) -> None:
+        data = self._take(stream)
+        while data is not None:
+            self._write(stream, data)
+            data = self._take(stream)
+
+    def finish(self) -> None:
+        """Write what the subscriptions still hold, close the bag, print the counts."""
+        if self._finished:
+            return
+        self._finished = True
+        with _signals_held():
+            for streams in self.streams.values():
+                for stream in streams:
+                    self._drain(stream)
+            # A topic with no message is still listed (count 0), as rosbag2 does.
+            for streams in self.streams.values():
+                for stream in streams:
+                    self.writer.connection(stream.topic, stream.msgtype,
+                                           [to_bag(stream.qos)], stream.type_hash)
+            self.writer.close()
+        counts = ', '.join(f'{k}: {v}' for k, v in sorted(self.writer.counts.items()))
+        # The context is usually shut down by now (signal), so rosout is gone: print.
+        print(f'[recorder] recorded {self.writer.total} messages into {self.writer.path} '
+              f'({counts})', file=sys.stderr, flush=True)
+
+
+@contextmanager
+def _signals_held():
+    # A second Ctrl-C (or a launcher's SIGTERM after SIGINT) must not cut the bag short.
+    try:
+        old = {s: signal.signal(s, signal.SIG_IGN) for s in (signal.SIGINT, signal.SIGTERM)}
+    except ValueError:  # not the main thread: nothing to hold
+        old = {}
+    try:
+        yield
+    finally:
+        for sig, handler in old.items():
+            signal.signal(sig, handler)
+
+
+def main(args=None) -> int:
+    """Entry point of ``ros2 run twolink_ros recorder``."""
+    return run(RecorderNode, args)
+
+
+if __name__ == '__main__':
+    sys.exit(main())
