@@ -145,3 +145,14 @@ def test_validation_names_field(cls, kwargs, field):
     """Each bad profile parameter raises ConfigError naming it."""
     with pytest.raises(ConfigError, match=field):
         cls(**kwargs)
+
+
+@pytest.mark.parametrize('seed', [NAN, INF, 'seven', None])
+def test_noise_seed_not_a_number_named(seed):
+    """A non-numeric or non-finite seed is a ConfigError naming noise.seed.
+
+    Known core bug (see the report): today int() raises OverflowError, ValueError or
+    TypeError with no field name.
+    """
+    with pytest.raises(ConfigError, match='noise.seed'):
+        Noise(seed=seed)
