@@ -1,0 +1,161 @@
+"""Markdown tables, the CSV time series and output folders of the analysis commands."""
+
+import math
+from pathlib import Path
+from typing import Iterable, List, Optional, Sequence
+
+import numpy as np
+
+from twolink_ros.core.errors import TwolinkError
+from twolink_ros.core.metrics import RunMetrics
+from twolink_ros.core.simulation import SimResult
+
+
+class OutputError(TwolinkError):
+    """An output folder or file cannot be created or written; the message names it."""
+
+
+# Unit of each SimResult series, for CSV headers and axis labels.
+UNITS = {'q': 'rad', 'v': 'rad/s', 'q_d': 'rad', 'v_d': 'rad/s', 'a_d': 'rad/s^2',
+         'tau': 'N m', 'tau_d': 'N m', 'tip_force': 'N', 'phi': 'N m', 'phi_hat': 'N m',
+         'e1': 'rad', 'e2': 'rad/s', 's': 'rad/s', 'tip': 'm', 'tip_d': 'm'}
+# Series in task space have components x, y (x along gravity) instead of joints.
+CARTESIAN = ('tip_force', 'tip', 'tip_d')
+
+# Per-joint rows of a metrics table: (JointMetrics attribute, label with unit).
+JOINT_ROWS = (('max_abs_error', 'max error [rad]'),
+              ('rms_error', 'RMS error [rad]'),
+              ('max_error_percent', 'max error [% of 0.5 rad]'),
+              ('convergence_time', 'convergence time [s]'),
+              ('max_error_after_convergence', 'max error after convergence [rad]'),
+              ('peak_torque', 'peak torque [N m]'),
+              ('torque_variation', 'torque variation [N m/s]'))
+
+
+def fmt(x, digits: int = 4) -> str:
+    """A number for a table: ``digits`` significant digits, 'never' for inf, '-' for None."""
+    if x is None:
+        return '-'
+    if isinstance(x, str):
+        return x
+    x = float(x)
+    if math.isnan(x):
+        return 'n/a'
+    if math.isinf(x):
+        return 'never' if x > 0 else '-inf'
+    return f'{x:.{digits}g}'
+
+
+def markdown_table(header: Sequence[str], rows: Iterable[Sequence], digits: int = 4) -> str:
+    """GitHub-style Markdown table; numbers formatted by ``fmt``, columns padded."""
+    cells = [[str(c).replace('|', '\\|') for c in header]] + [
+        [fmt(c, digits).replace('|', '\\|') for c in row] for row in rows]
+    widths = [max(len(r[i]) for r in cells) for i in range(len(header))]
+    numeric = [all(_is_number(r[i]) for r in cells[1:]) and len(cells) > 1
+               for i in range(len(header))]
+
+    def _line(row):
+        return '| ' + ' | '.join(c.rjust(w) if num else c.ljust(w)
+                                 for c, w, num in zip(row, widths, numeric)) + ' |'
+    sep = '|' + '|'.join(('-' * (w + 1) + ':') if num else ('-' * (w + 2))
+                         for w, num in zip(widths, numeric)) + '|'
+    return '\n'.join([_line(cells[0]), sep] + [_line(r) for r in cells[1:]])
+
+
+def metrics_table(metrics: RunMetrics, joints: Sequence[str]) -> str:
+    """Markdown tables of a RunMetrics: per-joint figures, then the phi_hat MSE."""
+    rows = [[label] + [getattr(j, attr) for j in metrics.joints] for attr, label in JOINT_ROWS]
+    mse = markdown_table(['phi_hat MSE [(N m)^2]', 'min', 'max', 'final'],
+                         [['mean over joints', metrics.phi_hat_mse_min,
+                           metrics.phi_hat_mse_max, metrics.phi_hat_mse_final]], digits=3)
+    return markdown_table(['metric'] + list(joints), rows) + '\n\n' + mse
+
+
+def comparison_table(rows, joints: Sequence[str] = ('joint1', 'joint2')) -> str:
+    """Markdown table of ``paper.ComparisonRow`` items: paper and ours, per joint.
+
+    One line per (regime, quantity, unit); a figure that is a mean over the joints
+    (``joint`` not in ``joints``) is shown in the first joint's columns.
+    """
+    lines: dict = {}
+    for r in rows:
+        quantity = r.quantity if r.joint in joints else f'{r.quantity} ({r.joint} of joints)'
+        key = (r.regime, quantity, r.unit)
+        j = joints.index(r.joint) if r.joint in joints else 0
+        cells = lines.setdefault(key, [''] * (2 * len(joints)))
+        cells[2 * j] = 'not reported' if r.paper is None else r.paper
+        cells[2 * j + 1] = r.ours
+    header = ['regime', 'quantity', 'unit']
+    for joint in joints:
+        header += [f'{joint} paper', f'{joint} ours']
+    return markdown_table(header, [list(key) + cells for key, cells in lines.items()])
+
+
+def series_columns(joints: Sequence[str]) -> List[str]:
+    """CSV header: ``t [s]`` then ``<series>_<joint or x/y> [unit]`` per column."""
+    cols = ['t [s]']
+    for name in SimResult.FIELDS:
+        parts = ('x', 'y') if name in CARTESIAN else joints
+        cols += [f'{name}_{part} [{UNITS[name]}]' for part in parts]
+    return cols
+
+
+def write_csv(result: SimResult, path, joints: Sequence[str]) -> Path:
+    """Write every series of ``result`` to ``path`` as CSV, one column per signal and joint.
+
+    Values are written with 12 significant digits; the header carries the units.
+    """
+    data = np.column_stack([result.t] + [getattr(result, name) for name in SimResult.FIELDS])
+    path = Path(path)
+    try:
+        with path.open('w') as f:
+            f.write(','.join(series_columns(joints)) + '\n')
+            np.savetxt(f, data, delimiter=',', fmt='%.12g')
+    except OSError as err:
+        raise OutputError(f'{path}: cannot write ({err.strerror or err})') from None
+    return path
+
+
+def read_csv(path) -> tuple:
+    """(columns, data) of a CSV written by ``write_csv``; data has shape (N, columns)."""
+    path = Path(path)
+    with path.open() as f:
+        header = f.readline().rstrip('\n').split(',')
+    return header, np.loadtxt(path, delimiter=',', skiprows=1, ndmin=2)
+
+
+def prepare_out_dir(path) -> Path:
+    """Create ``path`` (and parents) and check it is writable; OutputError otherwise."""
+    path = Path(path)
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        probe = path / '.twolink-write-test'
+        probe.write_text('')
+        probe.unlink()
+    except OSError as err:
+        raise OutputError(f'--out {path}: cannot create or write the folder '
+                          f'({err.strerror or err})') from None
+    return path
+
+
+def write_text(path, text: str) -> Path:
+    """Write ``text`` to ``path``; OutputError naming the file on failure."""
+    path = Path(path)
+    try:
+        path.write_text(text)
+    except OSError as err:
+        raise OutputError(f'{path}: cannot write ({err.strerror or err})') from None
+    return path
+
+
+def _is_number(cell: str) -> bool:
+    try:
+        float(cell)
+    except ValueError:
+        return cell in ('-', 'n/a', 'never', '', 'not reported')
+    return True
+
+
+def bullet_list(items: Iterable[str], prefix: Optional[str] = '- ') -> str:
+    """Markdown bullet list, one item per line."""
+    return '\n'.join(f'{prefix}{item}' for item in items)
