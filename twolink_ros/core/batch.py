@@ -244,22 +244,23 @@ def simulate_batch(scenario: Scenario, lanes: Lanes, controller: Optional[str] =
                      record).run(progress)
 
 
-def _run_chunk(args):
+def _run_chunk(args, progress=None):
     scenario, lanes, kind, substeps, settle, tolerance = args
     with np.errstate(all='ignore'):
-        return _Loop(scenario, lanes, kind, substeps, settle, tolerance, False).run(None)
+        return _Loop(scenario, lanes, kind, substeps, settle, tolerance, False).run(progress)
 
 
 def _run_parallel(scenario, lanes, kind, substeps, settle, tolerance, workers, progress):
-    """Split the lanes into ``workers`` chunks, run them in forked processes, join."""
+    """Split the lanes into ``workers`` chunks: the first runs here (and reports
+    progress), the others in forked processes; the results are joined in lane order."""
     bounds = np.linspace(0, len(lanes), min(workers, len(lanes)) + 1).astype(int)
     chunks = [(scenario, lanes.take(slice(a, b)), kind, substeps, settle, tolerance)
               for a, b in zip(bounds[:-1], bounds[1:])]
     ctx = multiprocessing.get_context('fork')
-    with ctx.Pool(len(chunks)) as pool:
-        parts = pool.map(_run_chunk, chunks)
-    if progress is not None:
-        progress(scenario.steps + 1, scenario.steps + 1)
+    with ctx.Pool(len(chunks) - 1) as pool:
+        rest = pool.map_async(_run_chunk, chunks[1:])
+        first = _run_chunk(chunks[0], progress)
+        parts = [first] + rest.get()
     join = {name: np.concatenate([getattr(p, name) for p in parts]) for name in (
         'max_abs_error', 'max_error_after_settle', 'rms_error_after_settle',
         'convergence_time', 'peak_torque', 'phi_hat_final', 'finite')}
@@ -300,6 +301,10 @@ class _Loop:
         self.cg1 = gc * (m1 * m.p1 + m2 * m.l1) * m.g
         self.cg2 = gc * m2 * m.p2 * m.g
         self.k2 = lanes.k2
+        gains = {kind: {name: np.asarray(value, dtype=float)[:, None]
+                        for name, value in vars(getattr(scenario.controller, kind)).items()
+                        if isinstance(value, tuple)} for kind in GAINS}
+        self.gains = gains[kind]
 
     def run(self, progress) -> BatchResult:
         """Step every lane through the scenario; metrics (and series) per lane."""
@@ -473,15 +478,13 @@ class _Loop:
 
     def _law_absmc(self, k, tk, X, S, C, shared, st):
         """ABSMC, eq. (44)-(54), exactly as ``controllers.Absmc`` per lane."""
-        g = self.scenario.controller.absmc
+        g, gv = self.scenario.controller.absmc, self.gains
         dt = 0.0 if st['last_t'] is None else tk - st['last_t']
         st['last_t'] = tk
         lim = g.phi_hat_limit
         phi_hat = np.clip(st['phi_hat'] + dt * st['rate'], -lim, lim)
         st['phi_hat'] = phi_hat
-        lam = np.asarray(g.lam)[:, None]
-        k1 = np.asarray(g.k1)[:, None]
-        h = np.asarray(g.h)[:, None]
+        lam, k1, h = gv['lam'], gv['k1'], gv['h']
         E1, dE1 = self._errors(k, X, shared)
         E2 = dE1 + k1 * E1
         Sv = lam * E1 + E2
@@ -499,8 +502,7 @@ class _Loop:
 
     def _law_computed_torque(self, k, tk, X, S, C, shared, st):
         """Computed torque, as ``controllers.ComputedTorque``."""
-        g = self.scenario.controller.computed_torque
-        kp, kd = np.asarray(g.kp)[:, None], np.asarray(g.kd)[:, None]
+        kp, kd = self.gains['kp'], self.gains['kd']
         E, dE = self._errors(k, X, shared)
         a_cmd = shared.a_d[k][:, None] - kd * dE - kp * E
         b11, b12, cor, grav = self._model_terms(S, C, X[2:])
@@ -508,9 +510,8 @@ class _Loop:
 
     def _law_smc(self, k, tk, X, S, C, shared, st):
         """Boundary-layer SMC, as ``controllers.BoundaryLayerSmc``."""
-        g = self.scenario.controller.smc
-        lam, kk = np.asarray(g.lam)[:, None], np.asarray(g.k)[:, None]
-        width = np.asarray(g.boundary_layer)[:, None]
+        g = self.gains
+        lam, kk, width = g['lam'], g['k'], g['boundary_layer']
         E, dE = self._errors(k, X, shared)
         s = dE + lam * E
         a_cmd = shared.a_d[k][:, None] - lam * dE - kk * np.clip(s / width, -1.0, 1.0)
@@ -519,8 +520,7 @@ class _Loop:
 
     def _law_pd_gravity(self, k, tk, X, S, C, shared, st):
         """PD plus model gravity, as ``controllers.PdGravity``."""
-        g = self.scenario.controller.pd_gravity
-        kp, kd = np.asarray(g.kp)[:, None], np.asarray(g.kd)[:, None]
+        kp, kd = self.gains['kp'], self.gains['kd']
         E, dE = self._errors(k, X, shared)
         _, _, _, grav = self._model_terms(S, C, X[2:])
         return E, -kp * E - kd * dE + grav, st['phi_hat']

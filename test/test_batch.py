@@ -1,0 +1,164 @@
+"""The batched closed loop against ``simulate``, lane by lane, and its lane bookkeeping."""
+
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+from numpy.testing import assert_allclose, assert_array_equal
+import pytest
+
+from twolink_ros.core.batch import Lanes, lane_table, simulate_batch
+from twolink_ros.core.config import load_scenario
+from twolink_ros.core.errors import ConfigError
+from twolink_ros.core.metrics import convergence_time
+from twolink_ros.core.simulation import simulate
+
+PAPER = Path(__file__).resolve().parents[1] / 'config' / 'paper.yaml'
+
+
+@pytest.fixture(scope='module')
+def paper():
+    return load_scenario(PAPER)
+
+
+@pytest.fixture(scope='module')
+def short(paper):
+    """The paper scenario over 1.5 s with its pulse moved to 0.5 s, inside the run."""
+    torque = paper.disturbance.torque
+    torque = replace(torque, pulse=replace(torque.pulse, start=0.5))
+    return replace(paper, duration=1.5, disturbance=replace(paper.disturbance, torque=torque))
+
+
+@pytest.fixture(scope='module')
+def lanes():
+    return Lanes(mass_scale=[1.0, 0.7, 1.5], pulse_amplitude=[[0.5, 0.5], [1.0, -0.3], [0.0, 0.2]],
+                 viscous_scale=[1.0, 2.0, 0.0], coulomb_scale=[1.0, 0.5, 3.0],
+                 k2=[10.0, 5.0, 20.0])
+
+
+@pytest.fixture(scope='module')
+def absmc_runs(short, lanes):
+    batch = simulate_batch(short, lanes, record=True, settle=0.4)
+    singles = [simulate(lanes.scenario(short, i)) for i in range(len(lanes))]
+    return batch, singles
+
+
+def test_each_absmc_lane_equals_simulate(absmc_runs):
+    batch, singles = absmc_runs
+    for i, single in enumerate(singles):
+        for name in ('q', 'v', 'tau', 'phi_hat', 'e1'):
+            assert_allclose(batch.series[name][:, i], getattr(single, name), rtol=0.0,
+                            atol=1e-9, err_msg=f'lane {i} {name}')
+    assert_allclose(batch.series['t'], singles[0].t, rtol=0.0, atol=0.0)
+
+
+def test_lane_scenario_carries_the_variation(short, lanes):
+    sc = lanes.scenario(short, 1)
+    assert sc.controller.model.m1 == pytest.approx(0.7 * short.controller.model.m1)
+    assert sc.controller.model.I2 == pytest.approx(0.7 * short.controller.model.I2)
+    assert sc.controller.absmc.k2 == 5.0
+    assert sc.disturbance.torque.pulse.amplitude == (1.0, -0.3)
+    assert sc.plant.friction.viscous == pytest.approx(
+        tuple(2.0 * np.asarray(short.plant.friction.viscous)))
+    assert sc.plant.arm == short.plant.arm
+
+
+def test_running_metrics_equal_metrics_of_the_series(absmc_runs):
+    batch, singles = absmc_runs
+    tol = batch.tolerance
+    for i, r in enumerate(singles):
+        after = r.t >= batch.settle
+        assert_allclose(batch.max_abs_error[i], np.abs(r.e1).max(axis=0), atol=1e-9)
+        assert_allclose(batch.max_error_after_settle[i], np.abs(r.e1[after]).max(axis=0),
+                        atol=1e-9)
+        assert_allclose(batch.rms_error_after_settle[i],
+                        np.sqrt(np.mean(r.e1[after] ** 2, axis=0)), atol=1e-9)
+        assert_allclose(batch.peak_torque[i], np.abs(r.tau).max(axis=0), atol=1e-9)
+        assert_allclose(batch.phi_hat_final[i], r.phi_hat[-1], atol=1e-9)
+        expected = [convergence_time(r.t, r.e1[:, j], tol) for j in range(2)]
+        assert_array_equal(batch.convergence_time[i], expected)
+    assert batch.finite.all()
+
+
+@pytest.mark.parametrize('kind', ['computed_torque', 'smc', 'pd_gravity'])
+def test_baseline_lanes_equal_simulate(short, lanes, kind):
+    sc = replace(short, duration=0.7, plant=replace(short.plant, substeps=2))
+    batch = simulate_batch(sc, lanes, controller=kind, record=True)
+    assert batch.controller == kind
+    for i in range(len(lanes)):
+        single = simulate(lanes.scenario(sc, i), kind)
+        for name in ('q', 'tau'):
+            assert_allclose(batch.series[name][:, i], getattr(single, name), rtol=0.0,
+                            atol=1e-9, err_msg=f'{kind} lane {i} {name}')
+
+
+def test_one_substep_stays_close_to_simulate(short, lanes, absmc_runs):
+    # The accuracy that the sweep's default of one RK4 substep costs (bench has 20 s).
+    fine = absmc_runs[0]
+    coarse = simulate_batch(short, lanes, substeps=1, record=True)
+    assert np.max(np.abs(coarse.series['q'] - fine.series['q'])) < 1e-5
+
+
+def test_workers_give_the_same_metrics(short, lanes):
+    sc = replace(short, duration=0.5)
+    one = simulate_batch(sc, lanes, substeps=1, settle=0.2)
+    two = simulate_batch(sc, lanes, substeps=1, settle=0.2, workers=2)
+    for name in ('max_abs_error', 'max_error_after_settle', 'peak_torque',
+                 'convergence_time', 'phi_hat_final', 'finite'):
+        assert_allclose(getattr(two, name), getattr(one, name), rtol=0.0, atol=1e-12)
+
+
+def test_diverging_lane_is_flagged_and_leaves_the_others_alone(paper):
+    sc = replace(paper, duration=1.0)
+    lanes = Lanes.like(paper, 2, mass_scale=[1.0, 100.0])
+    both = simulate_batch(sc, lanes, substeps=2, settle=0.5)
+    alone = simulate_batch(sc, lanes.take(slice(0, 1)), substeps=2, settle=0.5)
+    assert_array_equal(both.finite, [True, False])
+    assert_array_equal(both.tracking_ok(0.05), [True, False])
+    assert_allclose(both.max_abs_error[0], alone.max_abs_error[0], rtol=0.0, atol=1e-15)
+    assert np.all(np.isinf(both.convergence_time[1]))
+
+
+def test_grid_order_and_shape(paper):
+    lanes, names, shape = Lanes.grid(paper, mass_scale=[0.5, 1.0, 2.0],
+                                     pulse_amplitude=[0.0, 1.0])
+    assert names == ('mass_scale', 'pulse_amplitude')
+    assert shape == (3, 2) and len(lanes) == 6
+    i = np.ravel_multi_index((2, 1), shape)
+    assert lanes.mass_scale[i] == 2.0
+    assert_array_equal(lanes.pulse_amplitude[i], [1.0, 1.0])
+    assert_array_equal(lanes.k2, paper.controller.absmc.k2)
+    assert_array_equal(lanes.viscous_scale, 1.0)
+
+
+def test_like_broadcasts_per_joint_pulse(paper):
+    lanes = Lanes.like(paper, 2, pulse_amplitude=(0.3, 0.1))
+    assert_array_equal(lanes.pulse_amplitude, [[0.3, 0.1], [0.3, 0.1]])
+
+
+def test_lane_table_rows(paper):
+    sc = replace(paper, duration=0.05)
+    lanes, names, _ = Lanes.grid(paper, mass_scale=[1.0, 2.0])
+    rows = lane_table(simulate_batch(sc, lanes, substeps=1, settle=0.0), names, 0.05)
+    assert [r['mass_scale'] for r in rows] == [1.0, 2.0]
+    assert {'max_error_after_settle_1', 'rms_error_after_settle_2', 'peak_torque_1',
+            'tracking_ok', 'finite'} <= set(rows[0])
+
+
+@pytest.mark.parametrize('values', [dict(mass_scale=0.0), dict(k2=-1.0),
+                                    dict(viscous_scale=-0.1),
+                                    dict(coulomb_scale=float('nan')),
+                                    dict(pulse_amplitude=[1.0, 2.0, 3.0])])
+def test_bad_lanes_raise_config_error(paper, values):
+    with pytest.raises(ConfigError):
+        Lanes.like(paper, 3, **values)
+
+
+def test_bad_run_arguments_raise_config_error(paper):
+    lanes = Lanes.like(paper, 1)
+    with pytest.raises(ConfigError):
+        simulate_batch(paper, lanes, controller='lqr')
+    with pytest.raises(ConfigError):
+        simulate_batch(paper, lanes, substeps=0)
+    with pytest.raises(ConfigError):
+        Lanes.like(paper, 1, stiffness=2.0)
