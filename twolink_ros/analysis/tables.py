@@ -159,3 +159,80 @@ def _is_number(cell: str) -> bool:
 def bullet_list(items: Iterable[str], prefix: Optional[str] = '- ') -> str:
     """Markdown bullet list, one item per line."""
     return '\n'.join(f'{prefix}{item}' for item in items)
+
+
+def jsonable(value):
+    """``value`` with numpy scalars and arrays made plain and inf/NaN made None (null).
+
+    JSON has no inf or NaN: a convergence time of inf ("never") and a figure that is
+    not available (NaN) both become null.
+    """
+    if isinstance(value, dict):
+        return {str(k): jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [jsonable(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return jsonable(value.tolist())
+    if isinstance(value, (np.floating, float)):
+        return float(value) if math.isfinite(value) else None
+    if isinstance(value, np.integer):
+        return int(value)
+    if isinstance(value, Path):
+        return str(value)
+    return value
+
+
+def report_markdown(title: str, evaluation, source_lines: Sequence[str] = (),
+                    config_notes: Sequence[str] = (), figures: Sequence[Path] = (),
+                    files: Sequence[Path] = ()) -> str:
+    """The report page: how the run was obtained, paper comparison, differences, metrics.
+
+    ``evaluation`` is a ``paper.Evaluation``; ``source_lines`` say where the data came
+    from (bag summary or scenario), ``config_notes`` our values of what the paper leaves
+    open when the configuration is known, ``figures`` are embedded by file name.
+    """
+    from twolink_ros.analysis import paper
+    ev = evaluation
+    joints = ev.joints
+    r = ev.full
+    out = [f'# {title}', '',
+           f'Run: {r.window[0]:.4g} .. {r.window[1]:.4g} s. Errors e = q - q_d in rad (the '
+           'paper\'s "mm" are radians), percentages of the paper\'s 0.5 rad amplitude, '
+           'torques in N m, phi_hat MSE in (N m)^2.', '',
+           '## Source', '', bullet_list(source_lines), '',
+           '## The paper\'s numbers side by side', '']
+    if ev.disturbance is not None:
+        d = ev.disturbance
+        out += [f'The run carries the disturbance (onset t_p = {d.start:.4g} s), so one run '
+                'gives both of the paper\'s regimes:', '',
+                '- **without disturbance**: the steps before the onset, '
+                f'[{ev.without.window[0]:.4g}, {d.start:.4g}) s (the paper\'s Figs. 5-9);',
+                f'- **with disturbance**: the **full run** [{r.window[0]:.4g}, '
+                f'{r.window[1]:.4g}] s, as the paper\'s Figs. 10-11 span the whole run, so its '
+                'maximum includes the start-up transient;',
+                f'- **after the disturbance** (ours): [{d.start:.4g}, {r.window[1]:.4g}] s, the '
+                'response to the pulse alone, and the recovery time from the onset.', '']
+    else:
+        out += ['The run has no external disturbance: the paper\'s "without disturbance" '
+                'figures are compared over the whole run.', '']
+    out += [f'Convergence: |e| stays below {ev.tolerance:g} rad from then on (our '
+            'tolerance; the paper gives its convergence times without one).', '',
+            comparison_table(ev.rows(), joints), '',
+            '## Where the reproduction differs, and why', '',
+            '### From the data', '', bullet_list(ev.findings()), '',
+            '### What the paper leaves open or does not define', '',
+            bullet_list(paper.REASONS), '']
+    if config_notes:
+        out += ['### Our values', '', bullet_list(config_notes), '']
+    out += ['## Metrics', '']
+    for reg in [ev.full] + [x for x in (ev.without, ev.after)
+                            if x is not None and x.window != ev.full.window]:
+        out += [f'### {reg.title}: {reg.window[0]:.4g} .. {reg.window[1]:.4g} s', '',
+                metrics_table(reg.metrics, joints), '']
+    if figures:
+        out += ['## Figures', '']
+        out += [f'![{Path(f).stem}]({Path(f).name})' for f in figures]
+        out += ['']
+    if files:
+        out += ['## Files', '', bullet_list(f'`{Path(f).name}`' for f in files), '']
+    return '\n'.join(out)
