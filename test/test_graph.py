@@ -10,7 +10,7 @@ DURATION = 0.4
 def test_lockstep_graph_equals_offline_simulation(tmp_path, processes, rclpy_context):
     scenario, expected = offline(DURATION)
     steps = scenario.steps + 1
-    extra = overrides(tmp_path, plant={'duration': DURATION})
+    extra = overrides(tmp_path, plant={'duration': DURATION, 'wait_for_subscribers': 2})
     collector = Collector(rclpy_context, scenario.joints)
     procs = start_graph(processes, [PAPER, extra])
     ok = collector.spin_until(
@@ -25,3 +25,29 @@ def test_lockstep_graph_equals_offline_simulation(tmp_path, processes, rclpy_con
     np.testing.assert_allclose(graph[:, 2:], expected.v, rtol=0, atol=1e-9)
     np.testing.assert_allclose(np.array(collector.commands[:steps]), expected.tau,
                                rtol=0, atol=1e-9)
+
+
+def test_lockstep_graph_with_disturbances_and_tip_wrench(tmp_path, processes, rclpy_context):
+    """Pulse, noise and a tip wrench all travel over DDS and match the offline run."""
+    disturbance = {'publish_tip': True, 'torque': {'pulse': {'start': 0.05, 'width': 0.05},
+                                                   'noise': {'std': [0.05, 0.02], 'seed': 7}},
+                   'tip': {'step': {'start': 0.1, 'amplitude': [0.3, -0.2]}}}
+    extra = overrides(tmp_path, plant={'duration': DURATION, 'tip_wrench_input': True,
+                                             'wait_for_subscribers': 2},
+                      disturbance=disturbance)
+    scenario, expected = _offline_from(PAPER, extra)
+    steps = scenario.steps + 1
+    assert np.abs(expected.tip_force).max() > 0 and np.abs(expected.tau_d).max() > 0
+    collector = Collector(rclpy_context, scenario.joints)
+    procs = start_graph(processes, [PAPER, extra])
+    ok = collector.spin_until(lambda: len(collector.states) >= steps, 90.0)
+    assert ok, processes.stop(procs['plant'])
+    graph = np.array([collector.states[s] for s in sorted(collector.states)])
+    np.testing.assert_allclose(graph[:, :2], expected.q, rtol=0, atol=1e-9)
+
+
+def _offline_from(*paths):
+    from twolink_ros.core.config import load_scenario
+    from twolink_ros.core.simulation import simulate
+    scenario = load_scenario(*paths)
+    return scenario, simulate(scenario)

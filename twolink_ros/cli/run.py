@@ -86,7 +86,8 @@ class Graph:
 
 def _overrides(args, scenario, folder: Path) -> Path:
     # Node-specific entries of a params file beat `-p`, so overrides go in a second file.
-    plant = {'duration': args.duration if args.duration is not None else scenario.duration}
+    plant = {'duration': args.duration if args.duration is not None else scenario.duration,
+             'wait_for_subscribers': 2 if args.record else 1}
     body = {'plant': {'ros__parameters': plant}}
     if args.controller:
         body['controller'] = {'ros__parameters': {'type': args.controller}}
@@ -109,7 +110,7 @@ def _wait_for_recorder(graph: Graph, timeout: float = 30.0):
 def run_graph(config, duration=None, bag=None, controller=None, timeout=600.0,
               record=True, out_dir=None):
     """Run the graph for ``config``; return (exit code, bag path or None, log folder)."""
-    args = type('Args', (), dict(duration=duration, controller=controller))
+    args = type('Args', (), dict(duration=duration, controller=controller, record=record))
     scenario = load_scenario(config)
     stamp = datetime.datetime.now().strftime('%Y%m%d-%H%M%S')
     out = Path(out_dir) if out_dir else (Path(bag).parent if bag else Path('runs') / stamp)

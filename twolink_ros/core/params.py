@@ -87,6 +87,8 @@ PLANT = COMMON + [
               read_only=True),
     ParamSpec('tip_wrench_input', False, 'lockstep: wait for the tip wrench each step',
               read_only=True),
+    ParamSpec('wait_for_subscribers', 1, 'lockstep: start once joint_states has this many '
+              'subscribers (the controller, plus a recorder or a test)', minimum=1),
     ParamSpec('input_timeout', 5.0, 'lockstep: report a silent input after this [s] (wall)',
               minimum=0.01),
     ParamSpec('command_timeout', 0.05, 'realtime: hold zero torque when the command is '

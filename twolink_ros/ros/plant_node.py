@@ -45,6 +45,7 @@ class PlantNode(Node):
         self.command_timeout_ns = int(p['command_timeout'] * 1e9)
         self.wait_disturbance = p['disturbance_input']
         self.wait_tip = p['tip_wrench_input']
+        self.wait_subscribers = p['wait_for_subscribers']
         self.done = False
         self.exit_code = 0
 
@@ -134,8 +135,10 @@ class PlantNode(Node):
     # --- lockstep ----------------------------------------------------------------------
     def _missing_connections(self):
         missing = []
-        if self.pub_state.get_subscription_count() < 1:
-            missing.append(f'a subscriber on {self.pub_state.topic_name}')
+        have = self.pub_state.get_subscription_count()
+        if have < self.wait_subscribers:
+            missing.append(f'{self.wait_subscribers - have} more subscriber(s) on '
+                           f'{self.pub_state.topic_name}')
         for sub, needed in ((self.sub_command, True), (self.sub_disturbance,
                                                         self.wait_disturbance),
                             (self.sub_tip, self.wait_tip)):

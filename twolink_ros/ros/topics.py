@@ -22,9 +22,9 @@ CONTROLLER_STATE = 'controller/state'
 LUMPED_DISTURBANCE_PRIVATE = '~/lumped_disturbance'
 LUMPED_DISTURBANCE = 'plant/lumped_disturbance'
 
-# Lockstep exchange: nothing may be lost, order kept; transient-local so a reader that
-# matches a moment late still receives the step it missed.
-LOCKSTEP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=50,
+# Lockstep exchange: nothing may be lost, order kept; transient-local with a deep
+# history so a reader that matches up to a second late still receives every step.
+LOCKSTEP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                           reliability=ReliabilityPolicy.RELIABLE,
                           durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
