@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Callable, Dict, List, Mapping, Optional, Sequence
 
 from matplotlib.figure import Figure
+from matplotlib.ticker import NullFormatter
 import numpy as np
 
 from twolink_ros.analysis import paper
@@ -354,15 +355,18 @@ def comparison_figure(results: Mapping[str, SimResult], stats: Mapping[str, dict
         if settle > 0:
             ax.axvspan(results[labels[0]].t[0], settle, color='gray', alpha=0.1, linewidth=0,
                        label=f'transient (< {settle:g} s)')
+        _mark_disturbance(ax, paper.find_disturbance(results[labels[0]]))
         ax.set_xlabel('time t [s]')
         ax.set_ylabel(f'$q_{j + 1} - q_{{d{j + 1}}}$ [rad]')
         ax.set_title(f'{_sub(j)} tracking error, {joint}', loc='left', fontsize=10)
         ax.grid(True, alpha=0.3)
-        ax.legend(loc='upper right', fontsize=8)
+    handles, names = axes[0, 0].get_legend_handles_labels()
+    fig.legend(handles, names, loc='outside lower center', ncol=min(len(names), 7),
+               fontsize=8)
     x = np.arange(len(labels))
     width = 0.8 / (2 * len(joints))
 
-    def _bars(ax, keys, unit, title, sub):
+    def _bars(ax, keys, unit, title, sub, log):
         for i, (key, name) in enumerate(keys):
             for j, joint in enumerate(joints):
                 vals = [stats[label][key][j] for label in labels]
@@ -371,14 +375,17 @@ def comparison_figure(results: Mapping[str, SimResult], stats: Mapping[str, dict
                        hatch='//' if i else None, alpha=0.85,
                        color=JOINT_COLORS[j], edgecolor='black', linewidth=0.5)
         ax.set_xticks(x, labels, rotation=15)
-        ax.set_yscale('log')
+        if log:
+            ax.set_yscale('log')
+            ax.yaxis.set_minor_formatter(NullFormatter())
         ax.set_ylabel(unit)
         ax.set_title(f'{sub} {title}', loc='left', fontsize=10)
         ax.grid(True, axis='y', alpha=0.3, which='both')
         ax.legend(fontsize=7)
-    _bars(axes[1, 0], (('max_abs_error', 'max |e|'), ('rms_after', f'RMS e after {settle:g} s')),
-         'error [rad]', 'tracking error', '(c)')
+    _bars(axes[1, 0], (('max_abs_error', 'max |e|'),
+                       ('rms_after', f'RMS e after {settle:g} s')),
+          'error [rad]', 'tracking error (log scale)', '(c)', True)
     _bars(axes[1, 1], (('peak_torque', 'peak |tau| [N m]'),
-                      ('torque_variation', 'torque variation [N m/s]')),
-         'N m  |  N m/s', 'peak torque and chattering', '(d)')
+                       ('torque_variation', 'torque variation [N m/s]')),
+          'N m  |  N m/s', 'peak torque and chattering', '(d)', False)
     return fig

@@ -7,11 +7,13 @@ gains, friction and contact force are not recorded in the bag; --config names th
 params file the bag was recorded with, for the notes only (metrics come from the bag).
 """
 
+from dataclasses import dataclass
 import json
 from pathlib import Path
+from typing import List, Optional
 
 from twolink_ros.analysis import paper, plots, tables
-from twolink_ros.analysis.bag_series import read_bag
+from twolink_ros.analysis.bag_series import BagRun, read_bag
 
 
 def add_arguments(p):
@@ -28,54 +30,89 @@ def add_arguments(p):
 
 def run(args) -> int:
     """Read the bag, write the report, print where the files are."""
-    out_dir = tables.prepare_out_dir(args.out)
-    label = args.label or infer_label(args.bag)
-    bag = read_bag(args.bag, label=label)
-    notes = []
-    if args.config:
-        from twolink_ros.core.config import load_scenario
-        notes = paper.scenario_notes(load_scenario(args.config))
-        notes.insert(0, f'Values from `{args.config}` (given with --config; not read from '
-                        'the bag).')
-    evaluation = paper.evaluate(bag.result, bag.joints)
-    data = metrics_dict(evaluation, label, bag.joints)
-    data['bag'] = {'path': str(bag.path), 'storage': bag.storage, 'steps': bag.stamps,
-                   'dropped': bag.dropped, 'missing': bag.missing, 'absent': list(bag.absent),
-                   'rejected': bag.rejected, 'duplicates': bag.duplicates, 'gaps': bag.gaps,
-                   'applied_torque_error': bag.applied_torque_error,
-                   'recovered': bag.recovered, 'recovery_note': bag.recovery_note}
-    files = write_report(bag.result, evaluation, out_dir, bag.joints, data,
-                         title=f'twolink report: {bag.path.name} ({label})',
-                         source_lines=bag.summary(), config_notes=notes)
+    report = write_report(args.bag, args.out, label=args.label, config=args.config)
     if args.json:
-        print((out_dir / 'metrics.json').read_text(), end='')
+        print(report.metrics_path.read_text(), end='')
         return 0
-    print('\n'.join(bag.summary()))
+    print('\n'.join(report.bag.summary()))
     print()
-    print(tables.comparison_table(evaluation.rows(), bag.joints))
-    print(f'\nWrote {len(files)} files to {out_dir}/:')
-    print(tables.bullet_list(str(f) for f in files))
-    print(f'\nReport: {out_dir / "report.md"}')
+    print(tables.comparison_table(report.evaluation.rows(), report.bag.joints))
+    print(f'\nWrote {len(report.files)} files to {report.out_dir}/:')
+    print(tables.bullet_list(str(f) for f in report.files))
+    print(f'\nReport: {report.report_path}')
     return 0
 
 
-def infer_label(bag) -> str:
-    """Controller kind from the bag folder name, e.g. 'run_pd_gravity' -> 'pd_gravity'.
+@dataclass(frozen=True)
+class Report:
+    """What ``write_report`` read and wrote: the bag, its evaluation, the files."""
 
-    Looks for a known controller kind among the name's '_'/'-'/'.'-separated words
-    (longest first, so 'absmc' is not read as 'smc'); else the folder name itself.
+    bag: BagRun
+    evaluation: paper.Evaluation
+    out_dir: Path
+    files: List[Path]
+
+    @property
+    def report_path(self) -> Path:
+        """report.md."""
+        return self.out_dir / 'report.md'
+
+    @property
+    def metrics_path(self) -> Path:
+        """metrics.json."""
+        return self.out_dir / 'metrics.json'
+
+
+def write_report(bag, out_dir, label: Optional[str] = None,
+                 config: Optional[str] = None) -> Report:
+    """Read ``bag`` and write its report to ``out_dir`` (created if needed).
+
+    Files: report.md, metrics.json, series.csv and Figs. 5-11 (PNG). ``label`` names the
+    controller (default: inferred from the bag folder name); ``config`` is the params
+    file the bag was recorded with, used for the notes only. Raises BagError if the bag
+    cannot be read, OutputError if ``out_dir`` cannot be written.
+    """
+    out_dir = tables.prepare_out_dir(out_dir)
+    label = label or infer_label(bag)
+    run = read_bag(bag, label=label)
+    notes = []
+    if config:
+        from twolink_ros.core.config import load_scenario
+        notes = paper.scenario_notes(load_scenario(config))
+        notes.insert(0, f'Values from `{config}` (given with --config; not read from '
+                        'the bag).')
+    evaluation = paper.evaluate(run.result, run.joints)
+    data = metrics_dict(evaluation, label, run.joints)
+    data['bag'] = {'path': str(run.path), 'storage': run.storage, 'steps': run.stamps,
+                   'dropped': run.dropped, 'missing': run.missing, 'absent': list(run.absent),
+                   'rejected': run.rejected, 'duplicates': run.duplicates, 'gaps': run.gaps,
+                   'applied_torque_error': run.applied_torque_error,
+                   'recovered': run.recovered, 'recovery_note': run.recovery_note}
+    files = write_outputs(run.result, evaluation, out_dir, run.joints, data,
+                          title=f'twolink report: {run.path.name} ({label})',
+                          source_lines=run.summary(), config_notes=notes)
+    return Report(run, evaluation, out_dir, files)
+
+
+def infer_label(bag) -> str:
+    """Controller kind from the bag's path, e.g. 'runs/pd_gravity/bag' -> 'pd_gravity'.
+
+    Looks for a known controller kind among the '_'/'-'/'.'-separated words of the bag
+    folder's name, then of its parent's (longest kind first, so 'absmc' is not read as
+    'smc'); else 'parent/name' of the folder.
     """
     from twolink_ros.core.controllers import GAINS
-    path = Path(bag)
-    name = (path.parent.name if path.is_file() else path.name) or path.resolve().name
-    low = name.lower().replace('-', '_').replace('.', '_')
-    words = low.split('_')
-    for kind in sorted(GAINS, key=len, reverse=True):
-        parts = kind.split('_')
-        for i in range(len(words) - len(parts) + 1):
-            if words[i:i + len(parts)] == parts:
+    path = Path(bag).resolve()
+    if path.is_file():
+        path = path.parent
+    for part in (path.name, path.parent.name):
+        words = part.lower().replace('-', '_').replace('.', '_').split('_')
+        for kind in sorted(GAINS, key=len, reverse=True):
+            parts = kind.split('_')
+            if any(words[i:i + len(parts)] == parts
+                   for i in range(len(words) - len(parts) + 1)):
                 return kind
-    return name
+    return f'{path.parent.name}/{path.name}' if path.parent.name else path.name
 
 
 def metrics_dict(evaluation: paper.Evaluation, controller: str, joints) -> dict:
@@ -98,8 +135,8 @@ def metrics_dict(evaluation: paper.Evaluation, controller: str, joints) -> dict:
     return data
 
 
-def write_report(result, evaluation, out_dir, joints, data: dict, title: str,
-                 source_lines=(), config_notes=()) -> list:
+def write_outputs(result, evaluation, out_dir, joints, data: dict, title: str,
+                  source_lines=(), config_notes=()) -> List[Path]:
     """Write series.csv, Figs. 5-11, metrics.json and report.md to ``out_dir``.
 
     Returns the paths written; OutputError if a file cannot be written.

@@ -13,7 +13,7 @@ import json
 import sys
 
 from twolink_ros.analysis import paper, tables
-from twolink_ros.cli.report import metrics_dict, write_report
+from twolink_ros.cli.report import metrics_dict, write_outputs
 from twolink_ros.core.config import load_scenario
 from twolink_ros.core.controllers import GAINS
 from twolink_ros.core.errors import ConfigError
@@ -54,7 +54,7 @@ def run(args) -> int:
     data['duration'] = float(scenario.duration)
     files = []
     if out_dir is not None:
-        files = write_report(result, evaluation, out_dir, joints, data,
+        files = write_outputs(result, evaluation, out_dir, joints, data,
                               title=f'twolink sim {args.config} ({result.controller})',
                               source_lines=[f'Offline closed loop of `{args.config}`, '
                                             f'controller {result.controller}, '
