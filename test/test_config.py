@@ -24,13 +24,13 @@ def write(tmp_path, text, name='params.yaml'):
 
 
 def node(name, body):
-    """A params-file section ``name: ros__parameters: body`` (body indented 4 spaces)."""
+    """Return the params-file section ``name: ros__parameters: body`` (body indented)."""
     lines = ''.join(f'    {line}\n' for line in body.strip('\n').splitlines())
     return f'{name}:\n  ros__parameters:\n{lines}'
 
 
 def case_id(value):
-    """Readable test id: a YAML case by its last line, a field pattern without escapes."""
+    """Name a test case: a YAML case by its last line, a field pattern without escapes."""
     value = str(value)
     if '\n' in value:
         return value.strip().splitlines()[-1].strip()
@@ -134,7 +134,8 @@ def test_bad_type_named(tmp_path, text, field):
     (node('disturbance', 'torque:\n  noise:\n    seed: .nan'), r'noise\.seed'),
 ])
 def test_bad_type_named_core_bugs(tmp_path, text, field):
-    """Known core bugs (see the report): these must raise ConfigError naming the field.
+    """
+    Known core bugs (see the report): these must raise ConfigError naming the field.
 
     Today a string for the bool ``gravity_compensation`` is taken as True (bool('no')),
     and a non-finite or non-numeric ``substeps`` / ``noise.seed`` escapes as
@@ -183,7 +184,8 @@ def test_other_nodes_sections_ignored(tmp_path):
 
 
 def test_schema_bounds_enforced_offline():
-    """Values outside a ParamSpec's minimum/maximum are rejected offline too.
+    """
+    Values outside a ParamSpec's minimum/maximum are rejected offline too.
 
     The nodes declare these ranges (twolink_ros/ros/parameters.py), so a file the
     offline simulation accepts must not be refused by the graph. Known core bug today:

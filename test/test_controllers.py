@@ -33,7 +33,7 @@ def random_cases(seed, n=100):
 
 @pytest.fixture(scope='module')
 def paper():
-    """The paper scenario, cut to 4 s (the pulse at 6 s is outside)."""
+    """Return the paper scenario, cut to 4 s (the pulse at 6 s is outside)."""
     return replace(load_scenario(PAPER), duration=4.0)
 
 
@@ -70,12 +70,13 @@ def test_absmc_scalar_gain_bad_value_named(name, bad):
 
 
 def test_indefinite_lyapunov_matrix_rejected():
-    """Positive gains with M of eq. (56) indefinite are rejected.
+    """
+    Positive gains with M of eq. (56) indefinite are rejected.
 
     Per joint M is [[k1 + h lam^2, h lam - 1/2], [h lam - 1/2, h]], with determinant
     h (k1 + lam) - 1/4: small h and small k1 + lam make it indefinite.
     """
-    gains = dict(lam=(5.0, 0.1), k1=(50.0, 0.1), h=(3.0, 0.1))
+    gains = {'lam': (5.0, 0.1), 'k1': (50.0, 0.1), 'h': (3.0, 0.1)}
     with pytest.raises(ConfigError, match=r'eq\. \(56\)'):
         AbsmcGains(**gains)
 
@@ -136,7 +137,8 @@ def test_set_gains_checks_type_and_keeps_estimate():
 # --- the laws against their defining equations -------------------------------------------
 
 def test_absmc_gives_ds_dt_equal_minus_h_s():
-    """On its exact model with phi = phi_hat, ABSMC makes ds/dt = -h s, eq. (47)-(52).
+    """
+    On its exact model with phi = phi_hat, ABSMC makes ds/dt = -h s, eq. (47)-(52).
 
     ds/dt = lam de1 + de2 = (lam + k1)(dq - dq_d) + (ddq - ddq_d) with ddq from the
     model's forward dynamics under tau - phi.
@@ -231,7 +233,8 @@ def test_gravity_compensation_false_drops_g(kind):
 # --- adaptation in closed loop -------------------------------------------------------------
 
 def test_phi_hat_converges_to_constant_disturbance(paper):
-    """With a constant load torque and no friction or contact, phi_hat -> phi (eq. (54) sign).
+    """
+    With a constant load torque and no friction or contact, phi_hat -> phi (eq. (54) sign).
 
     Measured: |phi_hat - phi| is 0.16 N m at 0.5 s and 5e-4 N m at 4 s (k2 = 10); the
     opposite sign of the adaptive law diverges.
@@ -267,7 +270,8 @@ def test_phi_hat_projection_bound():
                                          ('computed_torque', (0.02, 0.03)),
                                          ('pd_gravity', (0.02, 0.005))])
 def test_each_controller_tracks_paper_reference(paper, kind, bound):
-    """Closed loop on the paper's plant (friction, contact): |e1| after 2 s below bound.
+    """
+    Closed loop on the paper's plant (friction, contact): |e1| after 2 s below bound.
 
     Bounds are about twice the measured 4 s run (absmc 6.3e-4 / 1.3e-4, smc 5.9e-4 /
     9.3e-4, computed torque 8.8e-3 / 1.4e-2, PD + g 9.2e-3 / 2.1e-3 rad); the baselines
@@ -301,7 +305,8 @@ BAD_INPUTS = {
 @pytest.mark.parametrize('kind', ['absmc', 'computed_torque', 'smc', 'pd_gravity'])
 @pytest.mark.parametrize('bad', sorted(BAD_INPUTS))
 def test_bad_input_rejected_state_unchanged(kind, bad):
-    """Non-finite or misshapen inputs raise InputError and leave the controller as it was.
+    """
+    Non-finite or misshapen inputs raise InputError and leave the controller as it was.
 
     The proof that the state is unchanged: the following good steps give exactly the
     outputs of a controller that never saw the bad input.

@@ -1,4 +1,5 @@
-"""The numerical core stays free of ROS: no rclpy, no messages, no wall clock.
+"""
+The numerical core stays free of ROS: no rclpy, no messages, no wall clock.
 
 Checked twice: statically on every source file (ast), and dynamically by importing the
 whole core in a fresh interpreter and looking at sys.modules.
@@ -18,7 +19,7 @@ SOURCES = sorted(CORE.rglob('*.py'))
 
 
 def forbidden(module: str) -> bool:
-    """True for ROS client libraries, message packages and the package's ROS layers."""
+    """Tell whether ``module`` is a ROS client library, message package or ROS layer."""
     top = module.split('.')[0]
     return (top in ('rclpy', 'rosbags', 'rosidl_runtime_py', 'launch', 'launch_ros')
             or top.startswith(('rcl', 'rosidl', 'rmw'))

@@ -91,9 +91,9 @@ def test_zero_noise_is_zero():
 
 def test_set_is_sum_of_profiles():
     """DisturbanceSet.value is the sum of its five profiles at every instant."""
-    parts = dict(pulse=Pulse(1.0, 0.5, (0.5, 0.1)), impulse=Impulse(1.2, 0.01, (0.01, 0.0)),
-                 step=Step(0.5, (0.1, -0.1)), sine=Sine(0.0, (0.2, 0.3), 1.5),
-                 noise=Noise((0.01, 0.02), 1))
+    parts = {'pulse': Pulse(1.0, 0.5, (0.5, 0.1)), 'impulse': Impulse(1.2, 0.01, (0.01, 0.0)),
+             'step': Step(0.5, (0.1, -0.1)), 'sine': Sine(0.0, (0.2, 0.3), 1.5),
+             'noise': Noise((0.01, 0.02), 1)}
     dset = DisturbanceSet(**parts)
     for t in grid(0.0, 2.0)[::37]:
         np.testing.assert_allclose(dset.value(t), sum(p.value(t) for p in parts.values()),
@@ -124,22 +124,22 @@ NAN, INF = float('nan'), float('inf')
 
 
 @pytest.mark.parametrize('cls, kwargs, field', [
-    (Pulse, dict(width=0.0), 'pulse.width'),
-    (Pulse, dict(width=-0.1), 'pulse.width'),
-    (Pulse, dict(start=NAN), 'pulse.start'),
-    (Pulse, dict(amplitude=(0.5,)), 'pulse.amplitude'),
-    (Pulse, dict(amplitude=(0.5, INF)), r'pulse.amplitude\[1\]'),
-    (Impulse, dict(width=0.0), 'impulse.width'),
-    (Impulse, dict(time=INF), 'impulse.time'),
-    (Impulse, dict(area='big'), 'impulse.area'),
-    (Step, dict(start='soon'), 'step.start'),
-    (Step, dict(amplitude=(1.0, 2.0, 3.0)), 'step.amplitude'),
-    (Sine, dict(frequency=-1.0), 'sine.frequency'),
-    (Sine, dict(amplitude=(NAN, 0.0)), r'sine.amplitude\[0\]'),
-    (Noise, dict(std=(-0.1, 0.0)), r'noise.std\[0\]'),
-    (Noise, dict(std=(0.1, NAN)), r'noise.std\[1\]'),
-    (Noise, dict(seed=-1), 'noise.seed'),
-    (Noise, dict(seed=1.5), 'noise.seed'),
+    (Pulse, {'width': 0.0}, 'pulse.width'),
+    (Pulse, {'width': -0.1}, 'pulse.width'),
+    (Pulse, {'start': NAN}, 'pulse.start'),
+    (Pulse, {'amplitude': (0.5,)}, 'pulse.amplitude'),
+    (Pulse, {'amplitude': (0.5, INF)}, r'pulse.amplitude\[1\]'),
+    (Impulse, {'width': 0.0}, 'impulse.width'),
+    (Impulse, {'time': INF}, 'impulse.time'),
+    (Impulse, {'area': 'big'}, 'impulse.area'),
+    (Step, {'start': 'soon'}, 'step.start'),
+    (Step, {'amplitude': (1.0, 2.0, 3.0)}, 'step.amplitude'),
+    (Sine, {'frequency': -1.0}, 'sine.frequency'),
+    (Sine, {'amplitude': (NAN, 0.0)}, r'sine.amplitude\[0\]'),
+    (Noise, {'std': (-0.1, 0.0)}, r'noise.std\[0\]'),
+    (Noise, {'std': (0.1, NAN)}, r'noise.std\[1\]'),
+    (Noise, {'seed': -1}, 'noise.seed'),
+    (Noise, {'seed': 1.5}, 'noise.seed'),
 ])
 def test_validation_names_field(cls, kwargs, field):
     """Each bad profile parameter raises ConfigError naming it."""
@@ -149,7 +149,8 @@ def test_validation_names_field(cls, kwargs, field):
 
 @pytest.mark.parametrize('seed', [NAN, INF, 'seven', None])
 def test_noise_seed_not_a_number_named(seed):
-    """A non-numeric or non-finite seed is a ConfigError naming noise.seed.
+    """
+    A non-numeric or non-finite seed is a ConfigError naming noise.seed.
 
     Known core bug (see the report): today int() raises OverflowError, ValueError or
     TypeError with no field name.

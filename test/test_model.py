@@ -126,7 +126,8 @@ def _energy_drift(dt, substeps, duration=2.0):
 
 
 def test_energy_conserved_without_torque_and_friction():
-    """Energy drift of RK4 is truncation (h^4) plus round-off, nothing physical.
+    """
+    Energy drift of RK4 is truncation (h^4) plus round-off, nothing physical.
 
     The bound is computed, not tuned: the drift at a coarse step h_c = 5 ms, scaled by
     (h / h_c)^4 for RK4 with a factor 2 of margin, plus a round-off allowance of
@@ -224,7 +225,7 @@ def test_arm_parameters_zero_rejected(field):
 
 
 def test_arm_parameters_is_configerror_a_valueerror():
-    """ConfigError subclasses ValueError, so generic callers can catch it."""
+    """A ConfigError is a ValueError, so generic callers can catch it."""
     with pytest.raises(ValueError):
         ArmParameters(m1=-1.0)
 
@@ -240,7 +241,8 @@ def test_mass_scale():
 
 
 def test_plant_held_still_by_static_torque():
-    """tau = g(q) + J^T h_e + tau_d holds the arm at rest, eq. (27), (36).
+    """
+    Holding torque tau = g(q) + J^T h_e + tau_d keeps the arm at rest, eq. (27), (36).
 
     Viscous friction only: Coulomb F_s sgn(v) switches on round-off velocities and makes
     the plant chatter at rest (about 1e-4 rad/s with F_s = 0.05 N m), as eq. (27) does.
@@ -274,7 +276,8 @@ def test_plant_config_validation():
 
 
 def test_plant_step_is_rk4_of_its_dynamics():
-    """PlantSimulator.step equals rk4(plant.dynamics) (the eq. (27)/(36) ODE) to round-off.
+    """
+    PlantSimulator.step equals rk4(plant.dynamics) (the eq. (27)/(36) ODE) to round-off.
 
     The plant may step by a faster equivalent path; this ties it to ``dynamics``, which
     the model tests above (and test_pinocchio.py) check term by term.

@@ -1,4 +1,5 @@
-"""TwoLinkModel against Pinocchio's rigid-body algorithms on the shipped URDF.
+"""
+TwoLinkModel against Pinocchio's rigid-body algorithms on the shipped URDF.
 
 Two independent computations of the same quantities: the paper's closed-form scalar
 equations (twolink_ros.core.model) and Pinocchio's recursive algorithms (CRBA, RNEA,
@@ -30,7 +31,7 @@ def pin_model():
 
 @pytest.fixture(scope='module')
 def arm():
-    """The closed-form model with Table 1 parameters."""
+    """Return the closed-form model with Table 1 parameters."""
     return TwoLinkModel(ArmParameters())
 
 
@@ -43,7 +44,7 @@ def states(seed, n=N_STATES):
 
 
 def crba(model, data, q):
-    """Pinocchio's joint-space inertia matrix, symmetrised (CRBA fills the upper half)."""
+    """Return Pinocchio's mass matrix, symmetrised (CRBA fills the upper half)."""
     upper = np.triu(pin.crba(model, data, q))
     return upper + np.triu(upper, 1).T
 

@@ -15,7 +15,7 @@ def central(f, t):
 
 
 def check_derivatives(ref, times, atol=1e-6):
-    """v = dq/dt and a = dv/dt of ``ref.sample`` at each of ``times``."""
+    """Check v = dq/dt and a = dv/dt of ``ref.sample`` at each of ``times``."""
     for t in times:
         sample = ref.sample(t)
         np.testing.assert_allclose(sample.v, central(lambda x: ref.sample(x).q, t),
@@ -130,10 +130,10 @@ def test_bad_waypoints_rejected(times, positions, velocities, field):
 
 
 @pytest.mark.parametrize('kwargs, field', [
-    (dict(amplitude=(0.5,)), 'reference.amplitude'),
-    (dict(frequency=(1.0, float('nan'))), r'reference.frequency\[1\]'),
-    (dict(phase='zero'), 'reference.phase'),
-    (dict(offset=(0.0, float('inf'))), r'reference.offset\[1\]'),
+    ({'amplitude': (0.5,)}, 'reference.amplitude'),
+    ({'frequency': (1.0, float('nan'))}, r'reference.frequency\[1\]'),
+    ({'phase': 'zero'}, 'reference.phase'),
+    ({'offset': (0.0, float('inf'))}, r'reference.offset\[1\]'),
 ])
 def test_bad_sine_rejected(kwargs, field):
     """Bad sine parameters name the field."""
@@ -142,12 +142,12 @@ def test_bad_sine_rejected(kwargs, field):
 
 
 @pytest.mark.parametrize('kwargs, field', [
-    (dict(duration=0.0), 'reference.duration'),
-    (dict(duration=-1.0), 'reference.duration'),
-    (dict(duration=float('nan')), 'reference.duration'),
-    (dict(t0=float('inf')), 'reference.t0'),
-    (dict(goal=(1.0, 2.0, 3.0)), 'reference.goal'),
-    (dict(start=(float('nan'), 0.0)), r'reference.start\[0\]'),
+    ({'duration': 0.0}, 'reference.duration'),
+    ({'duration': -1.0}, 'reference.duration'),
+    ({'duration': float('nan')}, 'reference.duration'),
+    ({'t0': float('inf')}, 'reference.t0'),
+    ({'goal': (1.0, 2.0, 3.0)}, 'reference.goal'),
+    ({'start': (float('nan'), 0.0)}, r'reference.start\[0\]'),
 ])
 def test_bad_quintic_rejected(kwargs, field):
     """Bad quintic parameters name the field."""

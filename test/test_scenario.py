@@ -1,13 +1,14 @@
-"""The paper scenario in closed loop, and the stability of the adaptive loop in k2.
+"""
+The paper scenario in closed loop, and the stability of the adaptive loop in k2.
 
 Bounds come from the measured runs (numbers in the docstrings and docs/PAPER.md),
 with a margin of about 2, and are compared with the paper's figures where it has one.
 """
 
-import math
-import xml.etree.ElementTree as ET
 from dataclasses import replace
+import math
 from pathlib import Path
+import xml.etree.ElementTree as ET
 
 import numpy as np
 import pytest
@@ -24,24 +25,25 @@ PAPER = ROOT / 'config' / 'paper.yaml'
 
 @pytest.fixture(scope='module')
 def scenario():
-    """The paper scenario as configured in config/paper.yaml."""
+    """Return the paper scenario as configured in config/paper.yaml."""
     return load_scenario(PAPER)
 
 
 @pytest.fixture(scope='module')
 def run(scenario):
-    """The full 20 s paper run (about 3 s of CPU)."""
+    """Run the full 20 s paper scenario once (about 3 s of CPU)."""
     return simulate(scenario)
 
 
 def window(run, start, stop):
-    """Largest |e1| per joint for start <= t < stop [rad]."""
+    """Return the largest |e1| per joint for start <= t < stop [rad]."""
     sel = (run.t >= start) & (run.t < stop)
     return np.abs(run.e1[sel]).max(axis=0)
 
 
 def test_run_is_finite_and_bounded(run):
-    """Errors stay bounded over the whole run, pulse included.
+    """
+    Errors stay bounded over the whole run, pulse included.
 
     Measured max |e1| = 0.0111 / 0.0307 rad (at the 6 s pulse); bounds 0.017 / 0.046,
     both below the paper's 0.0316 / 0.076 with the disturbance.
@@ -53,7 +55,8 @@ def test_run_is_finite_and_bounded(run):
 
 
 def test_converges_before_the_pulse(run):
-    """After 3 s and before the 6 s pulse |e1| stays below 2.5e-3 rad on each joint.
+    """
+    After 3 s and before the 6 s pulse |e1| stays below 2.5e-3 rad on each joint.
 
     Measured 1.28e-3 / 6.5e-4 rad on [3, 6) s: the residual is the adaptive estimate
     lagging the lumped disturbance, which changes with q (J^T h_e) and jumps by 2 F_s at
@@ -67,7 +70,8 @@ def test_converges_before_the_pulse(run):
 
 
 def test_pulse_is_felt_and_rejected(run):
-    """The 0.5 N m pulse at 6 s moves the errors, which re-converge after it.
+    """
+    The 0.5 N m pulse at 6 s moves the errors, which re-converge after it.
 
     Measured: max |e1| on [6, 7) s is 0.0111 / 0.0307 rad (9x / 47x the pre-pulse
     level); back in the 5e-3 band for good 0.49 / 1.53 s after the pulse start; on
@@ -127,14 +131,15 @@ def k2_run(scenario, k2, limit=1e9):
 
 
 def growth(run):
-    """Envelope ratio max|s| on [4, 5) s over max|s| on [1, 2) s (> 1: growing)."""
+    """Return the envelope ratio max|s| on [4, 5) s over [1, 2) s (> 1: growing)."""
     s = np.abs(run.s).max(axis=1)
     return s[(run.t >= 4.0) & (run.t < 5.0)].max() / s[(run.t >= 1.0) & (run.t < 2.0)].max()
 
 
 @pytest.mark.parametrize('k2', [3.0, 10.0, 30.0, 100.0])
 def test_k2_stable_around_default(scenario, k2):
-    """k2 = 10 (the default) and 3..100 around it: the loop settles.
+    """
+    k2 = 10 (the default) and 3..100 around it: the loop settles.
 
     Measured envelope ratios 0.07 / 0.05 / 0.27 / 0.20 (k2 = 3 / 10 / 30 / 100; a large
     k2 adapts slowly, so |s| decays slowly), max |s| on [4, 5) s <= 0.028 and max |e1|
@@ -154,7 +159,8 @@ def test_k2_boundary_bracketed(scenario):
 
 
 def test_k2_deep_in_unstable_region_diverges(scenario):
-    """k2 = 0.3 without projection diverges: errors of radians (or a non-finite state).
+    """
+    k2 = 0.3 without projection diverges: errors of radians (or a non-finite state).
 
     Measured: max |e1| = 3.4 / 8.2 rad and |tau| up to 9.2e3 N m within 5 s.
     """
@@ -168,7 +174,8 @@ def test_k2_deep_in_unstable_region_diverges(scenario):
 
 
 def test_projection_contains_unstable_k2(scenario):
-    """With the paper config's projection (2 N m) the same k2 = 0.3 stays bounded.
+    """
+    With the paper config's projection (2 N m) the same k2 = 0.3 stays bounded.
 
     phi_hat is pinned at the bound and the error rings instead of settling (measured:
     max |e1| 0.0085 / 0.0088 rad, 0.0016 / 0.0083 rad on [4, 5) s, envelope ratio 1.0).
