@@ -1,13 +1,16 @@
 """The batched closed loop against ``simulate``, lane by lane, and its lane bookkeeping."""
 
+import csv
 from dataclasses import replace
+import json
 from pathlib import Path
 
 import numpy as np
 from numpy.testing import assert_allclose, assert_array_equal
 import pytest
 
-from twolink_ros.core.batch import Lanes, lane_table, simulate_batch
+from twolink_ros.cli.main import main
+from twolink_ros.core.batch import Lanes, simulate_batch
 from twolink_ros.core.config import load_scenario
 from twolink_ros.core.errors import ConfigError
 from twolink_ros.core.metrics import convergence_time
@@ -23,10 +26,11 @@ def paper():
 
 @pytest.fixture(scope='module')
 def short(paper):
-    """The paper scenario over 1.5 s with its pulse moved to 0.5 s, inside the run."""
+    """Shorten the paper scenario to 1.2 s, pulse at 0.5 s, RK4 with 4 substeps."""
     torque = paper.disturbance.torque
     torque = replace(torque, pulse=replace(torque.pulse, start=0.5))
-    return replace(paper, duration=1.5, disturbance=replace(paper.disturbance, torque=torque))
+    return replace(paper, duration=1.2, plant=replace(paper.plant, substeps=4),
+                   disturbance=replace(paper.disturbance, torque=torque))
 
 
 @pytest.fixture(scope='module')
@@ -93,7 +97,7 @@ def test_baseline_lanes_equal_simulate(short, lanes, kind):
 
 
 def test_one_substep_stays_close_to_simulate(short, lanes, absmc_runs):
-    # The accuracy that the sweep's default of one RK4 substep costs (bench has 20 s).
+    # What the sweep's default of one RK4 substep costs here (bench: 20 s, vs 10 substeps).
     fine = absmc_runs[0]
     coarse = simulate_batch(short, lanes, substeps=1, record=True)
     assert np.max(np.abs(coarse.series['q'] - fine.series['q'])) < 1e-5
@@ -136,19 +140,33 @@ def test_like_broadcasts_per_joint_pulse(paper):
     assert_array_equal(lanes.pulse_amplitude, [[0.3, 0.1], [0.3, 0.1]])
 
 
-def test_lane_table_rows(paper):
-    sc = replace(paper, duration=0.05)
-    lanes, names, _ = Lanes.grid(paper, mass_scale=[1.0, 2.0])
-    rows = lane_table(simulate_batch(sc, lanes, substeps=1, settle=0.0), names, 0.05)
-    assert [r['mass_scale'] for r in rows] == [1.0, 2.0]
-    assert {'max_error_after_settle_1', 'rms_error_after_settle_2', 'peak_torque_1',
-            'tracking_ok', 'finite'} <= set(rows[0])
+def test_sweep_command_writes_table_csv_json_plot(tmp_path, capsys):
+    rc = main(['sweep', str(PAPER), '--mass-scale', '0.9', '1.1', '2', '--pulse', '0', '1', '2',
+               '--duration', '3.1', '--out', str(tmp_path), '--quiet', '--workers', '1'])
+    assert rc == 0
+    table = capsys.readouterr().out
+    assert 'tracking ok at' in table and 'max_e1' in table
+    report = json.loads((tmp_path / 'sweep.json').read_text())
+    assert report['shape'] == [2, 2] and len(report['points']) == 4
+    assert report['points'][0]['mass_scale'] == 0.9 and report['points'][1]['pulse'] == 1.0
+    with open(tmp_path / 'sweep.csv') as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == 4 and {'max_err_1', 'rms_err_2', 'peak_tau_1', 'ok'} <= set(rows[0])
+    assert (tmp_path / 'sweep.png').stat().st_size > 0
 
 
-@pytest.mark.parametrize('values', [dict(mass_scale=0.0), dict(k2=-1.0),
-                                    dict(viscous_scale=-0.1),
-                                    dict(coulomb_scale=float('nan')),
-                                    dict(pulse_amplitude=[1.0, 2.0, 3.0])])
+@pytest.mark.parametrize('extra', [['--mass-scale', '0', '1', '3'], ['--pulse', '0', '1', 'x'],
+                                   ['--k2', '1', '2', '0'], ['--duration', '2']])
+def test_sweep_command_bad_input_exits_2(extra, capsys):
+    assert main(['sweep', str(PAPER), '--quiet', *extra]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith('twolink sweep: error:')
+
+
+@pytest.mark.parametrize('values', [{'mass_scale': 0.0}, {'k2': -1.0},
+                                    {'viscous_scale': -0.1},
+                                    {'coulomb_scale': float('nan')},
+                                    {'pulse_amplitude': [1.0, 2.0, 3.0]}])
 def test_bad_lanes_raise_config_error(paper, values):
     with pytest.raises(ConfigError):
         Lanes.like(paper, 3, **values)

@@ -1,4 +1,5 @@
-"""The fast paths of PlantSimulator.step and simulate equal the plain array forms.
+"""
+The fast paths of PlantSimulator.step and simulate equal the plain array forms.
 
 ``PlantSimulator.step`` runs RK4 on Python floats with a closed-form 2x2 solve and
 ``simulate`` derives phi and the tip paths after the loop. These tests compare them with
@@ -37,7 +38,7 @@ def paper():
 
 
 def _short(scenario, duration=1.0, pulse_start=0.4):
-    """The paper scenario, shortened, with its pulse moved inside the run."""
+    """Shorten the paper scenario, its pulse moved inside the run."""
     torque = scenario.disturbance.torque
     torque = replace(torque, pulse=replace(torque.pulse, start=pulse_start))
     return replace(scenario, duration=duration,
@@ -59,11 +60,13 @@ def test_fast_step_equals_rk4_of_dynamics(paper):
 
 
 def test_subclass_dynamics_is_honoured(paper):
-    class Stiff(PlantSimulator):
+    class Frozen(PlantSimulator):
+        """A plant that never moves."""
+
         def dynamics(self, t, x, u):
             return np.zeros(4)
 
-    plant = Stiff(paper.plant)
+    plant = Frozen(paper.plant)
     plant.x = np.array([0.1, 0.2, 0.3, 0.4])
     plant.step(0.0, 1e-3, [5.0, 5.0])
     assert_allclose(plant.x, [0.1, 0.2, 0.3, 0.4])
@@ -79,7 +82,7 @@ def test_non_finite_state_gives_nan_not_an_exception(paper):
 
 
 def _step_by_step(scenario, kind=None):
-    """The closed loop one step at a time with the array-form plant, recorded per step."""
+    """Run the closed loop one step at a time, array-form plant, recorded per step."""
     cfg = scenario.controller if kind is None else replace(scenario.controller, kind=kind)
     ctrl = make_controller(cfg)
     plant = ArrayPlant(scenario.plant)
@@ -91,10 +94,11 @@ def _step_by_step(scenario, kind=None):
         ref = scenario.reference.sample(tk)
         tau_d, tip = scenario.disturbance.sample(tk)
         out = ctrl.update(tk, q, v, ref)
-        row = dict(q=q, v=v, q_d=ref.q, v_d=ref.v, a_d=ref.a, tau=out.tau, tau_d=tau_d,
-                   tip_force=tip, phi=plant.lumped_disturbance(q, v, tau_d, tip),
-                   phi_hat=out.phi_hat, e1=out.e1, e2=out.e2, s=out.s,
-                   tip=plant.model.tip_position(q), tip_d=plant.model.tip_position(ref.q))
+        row = {'q': q, 'v': v, 'q_d': ref.q, 'v_d': ref.v, 'a_d': ref.a, 'tau': out.tau,
+               'tau_d': tau_d, 'tip_force': tip,
+               'phi': plant.lumped_disturbance(q, v, tau_d, tip), 'phi_hat': out.phi_hat,
+               'e1': out.e1, 'e2': out.e2, 's': out.s, 'tip': plant.model.tip_position(q),
+               'tip_d': plant.model.tip_position(ref.q)}
         for name, value in row.items():
             rec[name][k] = value
         if k + 1 < n:

@@ -1,4 +1,5 @@
-"""Vectorized closed loop over a batch of scenario variants, for robustness sweeps.
+"""
+Vectorized closed loop over a batch of scenario variants, for robustness sweeps.
 
 Every lane is the base ``Scenario`` with its own
 
@@ -21,7 +22,7 @@ The reference is shared by all lanes; so are the non-pulse parts of the disturba
 from dataclasses import dataclass, field, replace
 import itertools
 import multiprocessing
-from typing import Callable, Dict, Optional, Sequence, Tuple
+from typing import Callable, Dict, Optional, Tuple
 
 import numpy as np
 
@@ -41,13 +42,14 @@ def _lane_array(name: str, value, size: int, minimum: float, strict: bool) -> np
     if bad.any():
         bound = '> 0' if strict else '>= 0'
         raise ConfigError(f'{name}: every value must be finite and {bound}, '
-                          f'got {arr[bad][0]!r}')
+                          f'got {float(arr[bad][0])}')
     return arr
 
 
 @dataclass(frozen=True)
 class Lanes:
-    """Per-lane variations of a base scenario; B lanes.
+    """
+    Per-lane variations of a base scenario; B lanes.
 
     ``mass_scale`` (B,) controller-model mass and inertia factor (> 0);
     ``pulse_amplitude`` (B, 2) joint pulse amplitude [N m];
@@ -76,12 +78,13 @@ class Lanes:
         object.__setattr__(self, 'k2', _lane_array('k2', self.k2, size, 0.0, True))
 
     def __len__(self) -> int:
-        """Number of lanes B."""
+        """Count the lanes (B)."""
         return self.mass_scale.size
 
     @classmethod
     def like(cls, scenario: Scenario, size: int = 1, **values) -> 'Lanes':
-        """``size`` lanes equal to ``scenario``, with any field overridden by ``values``.
+        """
+        Make ``size`` lanes equal to ``scenario``, fields overridden by ``values``.
 
         Each value is a scalar or one value per lane, (B,); ``pulse_amplitude`` is a
         scalar (both joints), (2,) (per joint) or (B, 2), broadcast to every lane.
@@ -89,9 +92,9 @@ class Lanes:
         unknown = set(values) - set(LANE_FIELDS)
         if unknown:
             raise ConfigError(f'lanes: unknown field {sorted(unknown)[0]!r}')
-        base = dict(mass_scale=1.0, viscous_scale=1.0, coulomb_scale=1.0,
-                    pulse_amplitude=scenario.disturbance.torque.pulse.amplitude,
-                    k2=scenario.controller.absmc.k2)
+        base = {'mass_scale': 1.0, 'viscous_scale': 1.0, 'coulomb_scale': 1.0,
+                'pulse_amplitude': scenario.disturbance.torque.pulse.amplitude,
+                'k2': scenario.controller.absmc.k2}
         base.update(values)
         out = {}
         for name in LANE_FIELDS:
@@ -105,7 +108,10 @@ class Lanes:
 
     @classmethod
     def grid(cls, scenario: Scenario, **axes) -> Tuple['Lanes', Tuple[str, ...], tuple]:
-        """Cartesian product of 1-D ``axes`` (field name -> values), first axis slowest.
+        """
+        Make lanes on the Cartesian product of 1-D ``axes`` (field -> values).
+
+        The first axis varies slowest.
 
         ``pulse_amplitude`` values are scalars applied to both joints. Returns the lanes,
         the axis names and the grid shape (lane i is ``np.unravel_index(i, shape)``).
@@ -123,7 +129,7 @@ class Lanes:
         return cls.like(scenario, size=combos.shape[0], **columns), names, shape
 
     def scenario(self, base: Scenario, i: int) -> Scenario:
-        """The ordinary ``Scenario`` that lane ``i`` simulates (for ``simulate``)."""
+        """Return the ordinary ``Scenario`` that lane ``i`` simulates (for ``simulate``)."""
         fr = base.plant.friction
         friction = Friction(tuple(self.viscous_scale[i] * np.asarray(fr.viscous)),
                             tuple(self.coulomb_scale[i] * np.asarray(fr.coulomb)))
@@ -138,13 +144,14 @@ class Lanes:
                        disturbance=replace(base.disturbance, torque=torque))
 
     def take(self, index) -> 'Lanes':
-        """Subset of lanes (slice or index array)."""
+        """Return a subset of the lanes (slice or index array)."""
         return Lanes(**{name: getattr(self, name)[index] for name in LANE_FIELDS})
 
 
 @dataclass
 class BatchResult:
-    """Metrics per lane, each (B, 2) (joint last) unless noted; errors in rad, torque N m.
+    """
+    Metrics per lane, each (B, 2) (joint last) unless noted; errors in rad, torque N m.
 
     ``max_abs_error``: max |e1| over the run; ``max_error_after_settle`` and
     ``rms_error_after_settle``: over t >= ``settle``; ``convergence_time`` [s]: first
@@ -170,15 +177,19 @@ class BatchResult:
     series: Dict[str, np.ndarray] = field(default_factory=dict)
 
     def tracking_ok(self, threshold: float) -> np.ndarray:
-        """(B,) True where the state stayed finite and both joints' max |e1| after
-        ``settle`` is at most ``threshold`` [rad]."""
+        """
+        Flag the lanes that track, (B,) bool.
+
+        True where the state stayed finite and both joints' max |e1| after ``settle``
+        is at most ``threshold`` [rad].
+        """
         err = np.where(np.isfinite(self.max_error_after_settle),
                        self.max_error_after_settle, np.inf)
         return self.finite & np.all(err <= threshold, axis=1)
 
     @property
     def env_steps(self) -> int:
-        """Control periods simulated over all lanes (B x steps)."""
+        """Control periods simulated, summed over all lanes (B x steps)."""
         return len(self.lanes) * self.steps
 
 
@@ -207,22 +218,39 @@ def simulate_batch(scenario: Scenario, lanes: Lanes, controller: Optional[str] =
                    tolerance: float = 0.005, duration: Optional[float] = None,
                    record: bool = False, workers: int = 1,
                    progress: Optional[Callable[[int, int], None]] = None) -> BatchResult:
-    """Run all ``lanes`` of ``scenario`` together and return their metrics.
+    """
+    Run all ``lanes`` of ``scenario`` together and return their metrics.
 
     Parameters
     ----------
-    scenario : the base scenario (plant, reference, disturbance, controller gains).
-    lanes : per-lane variations, B lanes.
-    controller : law to run (default: the scenario's): absmc, computed_torque, smc or
+    scenario : Scenario
+        The base scenario (plant, reference, disturbance, controller gains).
+    lanes : Lanes
+        Per-lane variations, B lanes.
+    controller : str, optional
+        Law to run (default: the scenario's): absmc, computed_torque, smc or
         pd_gravity. ``k2`` only affects absmc.
-    substeps : RK4 substeps per control period (default: the scenario's). Fewer is
-        faster; the error this adds is measured in bench/bench_core.py.
-    settle : start [s] of the window for the "after settle" metrics.
-    tolerance : convergence tolerance [rad] of ``convergence_time``.
-    duration : run length [s] (default: the scenario's).
-    record : keep the full series (memory n x B x 2 x 8 bytes per series).
-    workers : processes to split the lanes over (fork); 1 runs in this process.
-    progress : ``progress(k, n)`` every 200 steps (from this process only).
+    substeps : int, optional
+        RK4 substeps per control period (default: the scenario's). Fewer is faster;
+        the error this adds is measured in bench/bench_core.py.
+    settle : float
+        Start [s] of the window of the "after settle" metrics.
+    tolerance : float
+        Convergence tolerance [rad] of ``convergence_time``.
+    duration : float, optional
+        Run length [s] (default: the scenario's).
+    record : bool
+        Keep the full series (memory n x B x 2 x 8 bytes per series).
+    workers : int
+        Processes to split the lanes over (fork); 1 runs in this process.
+    progress : callable, optional
+        ``progress(k, n)`` every 200 steps (from this process only).
+
+    Returns
+    -------
+    BatchResult
+        Metrics per lane (and the series with ``record``).
+
     """
     kind = scenario.controller.kind if controller is None else controller
     if kind not in GAINS:
@@ -251,8 +279,12 @@ def _run_chunk(args, progress=None):
 
 
 def _run_parallel(scenario, lanes, kind, substeps, settle, tolerance, workers, progress):
-    """Split the lanes into ``workers`` chunks: the first runs here (and reports
-    progress), the others in forked processes; the results are joined in lane order."""
+    """
+    Split the lanes into ``workers`` chunks and run them at once.
+
+    The first chunk runs in this process (and reports progress), the others in forked
+    processes; the results are joined in lane order.
+    """
     bounds = np.linspace(0, len(lanes), min(workers, len(lanes)) + 1).astype(int)
     chunks = [(scenario, lanes.take(slice(a, b)), kind, substeps, settle, tolerance)
               for a, b in zip(bounds[:-1], bounds[1:])]
@@ -376,7 +408,7 @@ class _Loop:
     # -- plant ------------------------------------------------------------------------
 
     def _accel(self, S, C, V, tau, tau_d, h_e):
-        """Plant ddq (2, B) at sin/cos of q ``S, C`` (2, B), dq ``V`` (2, B), eq. (36)."""
+        """Compute plant ddq (2, B) at sin/cos of q ``S, C`` (2, B), dq ``V`` (2, B), (36)."""
         s1, s2 = S
         c1, c2 = C
         s12 = s1 * c2 + c1 * s2
@@ -406,7 +438,8 @@ class _Loop:
         return a
 
     def _rk4(self, X, S, C, tau, tau_d, h_e, dt):
-        """RK4 over one held period in ``substeps`` steps; X (4, B) -> new X (4, B).
+        """
+        Advance by RK4 over one held period in ``substeps`` steps: X (4, B) -> (4, B).
 
         ``S, C`` are sin/cos of X[:2] (already computed for the controller).
         """
@@ -443,7 +476,7 @@ class _Loop:
     # -- controllers (controller model per lane) ---------------------------------------
 
     def _model_terms(self, S, C, V):
-        """Controller model B entries, C(q, dq) dq and g(q), each (B,) or (2, B)."""
+        """Compute the controller model's B entries, C(q, dq) dq, g(q): (B,) or (2, B)."""
         s1, s2 = S
         c1, c2 = C
         v1, v2 = V
@@ -477,7 +510,7 @@ class _Loop:
         return tau
 
     def _law_absmc(self, k, tk, X, S, C, shared, st):
-        """ABSMC, eq. (44)-(54), exactly as ``controllers.Absmc`` per lane."""
+        """Apply ABSMC, eq. (44)-(54), exactly as ``controllers.Absmc``, per lane."""
         g, gv = self.scenario.controller.absmc, self.gains
         dt = 0.0 if st['last_t'] is None else tk - st['last_t']
         st['last_t'] = tk
@@ -501,7 +534,7 @@ class _Loop:
         return E1, tau, phi_hat
 
     def _law_computed_torque(self, k, tk, X, S, C, shared, st):
-        """Computed torque, as ``controllers.ComputedTorque``."""
+        """Apply computed torque, as ``controllers.ComputedTorque``."""
         kp, kd = self.gains['kp'], self.gains['kd']
         E, dE = self._errors(k, X, shared)
         a_cmd = shared.a_d[k][:, None] - kd * dE - kp * E
@@ -509,7 +542,7 @@ class _Loop:
         return E, self._torque(b11, b12, a_cmd, cor, grav), st['phi_hat']
 
     def _law_smc(self, k, tk, X, S, C, shared, st):
-        """Boundary-layer SMC, as ``controllers.BoundaryLayerSmc``."""
+        """Apply boundary-layer SMC, as ``controllers.BoundaryLayerSmc``."""
         g = self.gains
         lam, kk, width = g['lam'], g['k'], g['boundary_layer']
         E, dE = self._errors(k, X, shared)
@@ -519,29 +552,9 @@ class _Loop:
         return E, self._torque(b11, b12, a_cmd, cor, grav), st['phi_hat']
 
     def _law_pd_gravity(self, k, tk, X, S, C, shared, st):
-        """PD plus model gravity, as ``controllers.PdGravity``."""
+        """Apply PD plus model gravity, as ``controllers.PdGravity``."""
         kp, kd = self.gains['kp'], self.gains['kd']
         E, dE = self._errors(k, X, shared)
         _, _, _, grav = self._model_terms(S, C, X[2:])
         return E, -kp * E - kd * dE + grav, st['phi_hat']
 
-
-def lane_table(result: BatchResult, names: Sequence[str], threshold: float) -> list:
-    """One dict per lane: the varied fields and the metrics (JSON/CSV ready)."""
-    ok = result.tracking_ok(threshold)
-    rows = []
-    for i in range(len(result.lanes)):
-        row = {}
-        for name in names:
-            value = getattr(result.lanes, name)[i]
-            row[name] = float(value[0]) if name == 'pulse_amplitude' else float(value)
-        for j in range(2):
-            row[f'max_error_after_settle_{j + 1}'] = float(result.max_error_after_settle[i, j])
-            row[f'rms_error_after_settle_{j + 1}'] = float(result.rms_error_after_settle[i, j])
-            row[f'max_abs_error_{j + 1}'] = float(result.max_abs_error[i, j])
-            row[f'convergence_time_{j + 1}'] = float(result.convergence_time[i, j])
-            row[f'peak_torque_{j + 1}'] = float(result.peak_torque[i, j])
-        row['finite'] = bool(result.finite[i])
-        row['tracking_ok'] = bool(ok[i])
-        rows.append(row)
-    return rows

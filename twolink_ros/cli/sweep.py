@@ -1,0 +1,326 @@
+"""
+Batched robustness sweep offline: where does the controller stop tracking.
+
+Every grid point is the config's scenario with one combination of controller-model
+mass scale (mass error), joint pulse amplitude, plant friction scale and ABSMC k2; all
+points run together (twolink_ros.core.batch). Each range is ``START STOP N`` (linspace).
+With no range given, the sweep is mass scale 0.5..2 (7) x pulse amplitude 0..2 N m (9).
+
+Per point: max |e1| and RMS e1 after the settle time (default 3 s; the paper converges
+by 2.8 s), peak |tau| over the run, and "ok" when both joints' max |e1| after the settle
+time is at most --threshold (default 0.05 rad = 10 % of the paper's 0.5 rad amplitude)
+and the state stayed finite. RK4 uses --substeps per control period (default 1: on the
+paper scenario it changes q by < 1e-5 rad against 10 substeps, see BENCHMARKS.md).
+"""
+
+import csv
+import itertools
+import json
+import math
+import os
+from pathlib import Path
+import sys
+import time
+
+import numpy as np
+
+from twolink_ros.core.batch import Lanes, simulate_batch
+from twolink_ros.core.config import load_scenario
+from twolink_ros.core.errors import ConfigError
+
+# CLI axis -> (label for tables and plots, lane fields it sets).
+AXES = {
+    'mass_scale': ('controller-model mass scale', ('mass_scale',)),
+    'pulse': ('pulse amplitude [N m] (both joints)', ('pulse_amplitude',)),
+    'friction_scale': ('friction scale (F_v and F_s)', ('viscous_scale', 'coulomb_scale')),
+    'k2': ('ABSMC k2', ('k2',)),
+}
+DEFAULT_AXES = {'mass_scale': (0.5, 2.0, 7), 'pulse': (0.0, 2.0, 9)}
+
+
+def add_arguments(p):
+    """Arguments of ``twolink sweep``."""
+    p.add_argument('config', help='params file, e.g. config/paper.yaml')
+    rng = {'nargs': 3, 'metavar': ('START', 'STOP', 'N')}
+    p.add_argument('--mass-scale', **rng,
+                   help='controller-model mass and inertia scale (1 = exact model)')
+    p.add_argument('--pulse', **rng, help='joint pulse amplitude on both joints [N m] '
+                   '(start and width from the config)')
+    p.add_argument('--friction-scale', **rng,
+                   help='factor on the config friction F_v and F_s (needs friction)')
+    p.add_argument('--k2', **rng, help='ABSMC adaptation gain k2')
+    p.add_argument('--controller', choices=['absmc', 'computed_torque', 'smc', 'pd_gravity'],
+                   help='law to sweep (default: the config controller type)')
+    p.add_argument('--duration', type=float, help='run length [s] (default: config)')
+    p.add_argument('--settle', type=float, default=3.0,
+                   help='metrics "after settle" start at this time [s] (default 3)')
+    p.add_argument('--threshold', type=float, default=0.05,
+                   help='tracking ok if max |e1| after settle <= this [rad] (default 0.05)')
+    p.add_argument('--substeps', type=int, default=1,
+                   help='RK4 substeps per control period (default 1)')
+    p.add_argument('--workers', type=int, default=None,
+                   help='processes (default: the CPUs available to this process)')
+    p.add_argument('--out', help='folder for sweep.csv, sweep.json and sweep.png')
+    p.add_argument('--json', action='store_true', help='print the results as JSON')
+    p.add_argument('--quiet', action='store_true', help='no progress bar')
+
+
+def _parse_range(flag: str, values) -> np.ndarray:
+    try:
+        start, stop = float(values[0]), float(values[1])
+        n = float(values[2])
+    except ValueError:
+        raise ConfigError(f'{flag}: expected START STOP N numbers, '
+                          f'got {" ".join(values)}') from None
+    if not (math.isfinite(start) and math.isfinite(stop)):
+        raise ConfigError(f'{flag}: START and STOP must be finite')
+    if n != int(n) or n < 1:
+        raise ConfigError(f'{flag}: N must be an integer >= 1, got {values[2]}')
+    return np.linspace(start, stop, int(n))
+
+
+def build_grid(args, scenario):
+    """Build (axes {name: values}, grid shape, Lanes) from the parsed arguments."""
+    given = {name: getattr(args, name) for name in AXES if getattr(args, name) is not None}
+    if not given:
+        given = {name: [str(v) for v in rng] for name, rng in DEFAULT_AXES.items()}
+    axes = {name: _parse_range('--' + name.replace('_', '-'), v) for name, v in given.items()}
+    fr = scenario.plant.friction
+    if 'friction_scale' in axes and not (np.any(fr.viscous) or np.any(fr.coulomb)):
+        raise ConfigError('--friction-scale: the config has no friction to scale '
+                          '(plant friction.viscous and friction.coulomb are zero)')
+    shape = tuple(v.size for v in axes.values())
+    combos = np.array(list(itertools.product(*axes.values())), dtype=float)
+    columns = {}
+    for i, name in enumerate(axes):
+        for lane_field in AXES[name][1]:
+            col = combos[:, i]
+            columns[lane_field] = (np.repeat(col[:, None], 2, 1)
+                                   if lane_field == 'pulse_amplitude' else col)
+    return axes, shape, Lanes.like(scenario, size=combos.shape[0], **columns)
+
+
+def run(args) -> int:
+    """Run the sweep, print the table (or JSON), write CSV/JSON/plot into --out."""
+    scenario = load_scenario(args.config)
+    duration = scenario.duration if args.duration is None else args.duration
+    if not math.isfinite(duration) or duration <= args.settle:
+        raise ConfigError(f'--duration: {duration} s must exceed --settle {args.settle} s')
+    if not (math.isfinite(args.threshold) and args.threshold > 0.0):
+        raise ConfigError(f'--threshold: must be > 0, got {args.threshold}')
+    if args.substeps < 1:
+        raise ConfigError(f'--substeps: must be >= 1, got {args.substeps}')
+    workers = args.workers or len(os.sched_getaffinity(0))
+    if workers < 1:
+        raise ConfigError(f'--workers: must be >= 1, got {workers}')
+    axes, shape, lanes = build_grid(args, scenario)
+    kind = args.controller or scenario.controller.kind
+    bar = None if args.quiet else _ProgressBar(f'sweep {len(lanes)} points')
+    start = time.perf_counter()
+    result = simulate_batch(scenario, lanes, controller=kind, substeps=args.substeps,
+                            settle=args.settle, duration=duration, workers=workers,
+                            progress=bar)
+    seconds = time.perf_counter() - start
+    if bar is not None:
+        bar.done()
+    rows = _rows(axes, shape, result, args.threshold)
+    report = {
+        'config': str(args.config), 'controller': kind, 'duration': duration,
+        'rate': scenario.plant.rate, 'substeps': args.substeps, 'settle': args.settle,
+        'threshold': args.threshold, 'axes': {n: v.tolist() for n, v in axes.items()},
+        'shape': list(shape), 'points': rows,
+        'timing': {'seconds': seconds, 'workers': workers, 'env_steps': result.env_steps,
+                   'env_steps_per_s': result.env_steps / seconds},
+    }
+    if args.json:
+        print(json.dumps(_json_safe(report), indent=2))
+    else:
+        _print_table(report)
+    if args.out:
+        out = Path(args.out)
+        out.mkdir(parents=True, exist_ok=True)
+        _write_csv(out / 'sweep.csv', rows)
+        (out / 'sweep.json').write_text(json.dumps(_json_safe(report), indent=2) + '\n')
+        written = [out / 'sweep.csv', out / 'sweep.json']
+        if plot_sweep(out / 'sweep.png', report):
+            written.append(out / 'sweep.png')
+        print('wrote ' + ', '.join(str(p) for p in written), file=sys.stderr)
+    return 0
+
+
+def _rows(axes, shape, result, threshold):
+    ok = result.tracking_ok(threshold)
+    rows = []
+    for i in range(len(result.lanes)):
+        idx = np.unravel_index(i, shape)
+        row = {name: float(values[j]) for (name, values), j in zip(axes.items(), idx)}
+        for j in range(2):
+            row[f'max_err_{j + 1}'] = float(result.max_error_after_settle[i, j])
+        for j in range(2):
+            row[f'rms_err_{j + 1}'] = float(result.rms_error_after_settle[i, j])
+        for j in range(2):
+            row[f'peak_tau_{j + 1}'] = float(result.peak_torque[i, j])
+        row['finite'] = bool(result.finite[i])
+        row['ok'] = bool(ok[i])
+        rows.append(row)
+    return rows
+
+
+def _json_safe(value):
+    """NaN and inf (a diverged lane) become null: JSON has no non-finite numbers."""
+    if isinstance(value, dict):
+        return {k: _json_safe(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_json_safe(v) for v in value]
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+def _write_csv(path, rows):
+    with open(path, 'w', newline='') as f:
+        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+
+
+def _print_table(report):
+    names = list(report['axes'])
+    print(f"{report['controller']} sweep of {report['config']}: {len(report['points'])} "
+          f"points, {report['duration']:g} s at {report['rate']:g} Hz, RK4 substeps "
+          f"{report['substeps']}")
+    print(f"errors [rad] after t >= {report['settle']:g} s (joint 1, 2); peak |tau| [N m] "
+          f"over the run; ok = both max |e1| <= {report['threshold']:g} rad and finite")
+    header = [f'{n:>14s}' for n in names] + [
+        f'{h:>9s}' for h in ('max_e1', 'max_e2', 'rms_e1', 'rms_e2', 'tau1', 'tau2')] + [
+        '  ok']
+    print(' '.join(header))
+    for row in report['points']:
+        cells = [f'{row[n]:14.4g}' for n in names]
+        cells += [f'{row[k]:9.4g}' for k in ('max_err_1', 'max_err_2', 'rms_err_1',
+                                              'rms_err_2', 'peak_tau_1', 'peak_tau_2')]
+        cells.append('  yes' if row['ok'] else '   no')
+        print(' '.join(cells))
+    n_ok = sum(r['ok'] for r in report['points'])
+    timing = report['timing']
+    print(f"tracking ok at {n_ok} of {len(report['points'])} points; "
+          f"{timing['seconds']:.2f} s wall, {timing['env_steps_per_s']:.3g} env-steps/s "
+          f"on {timing['workers']} worker(s)")
+
+
+def _worst(report):
+    """Worst-joint max error after settle as an array of the grid shape (inf: diverged)."""
+    err = np.array([max(r['max_err_1'], r['max_err_2']) if r['finite'] else np.inf
+                    for r in report['points']], dtype=float)
+    err[np.isnan(err)] = np.inf
+    return err.reshape(report['shape'])
+
+
+def plot_sweep(path, report) -> bool:
+    """
+    Plot the worst-joint max error after settle over the grid into ``path``.
+
+    A heatmap for two swept axes (mass scale and pulse preferred), a curve for one,
+    with the threshold marked; further swept axes are reduced by their worst case.
+    Returns False (nothing written) when no axis has more than one value.
+    """
+    from matplotlib.colors import LogNorm
+    from matplotlib.figure import Figure
+
+    names = list(report['axes'])
+    swept = [i for i, n in enumerate(names) if len(report['axes'][n]) > 1]
+    if not swept:
+        return False
+    err = _worst(report)
+    keep = sorted(swept, key=lambda i: (names[i] not in ('mass_scale', 'pulse'), i))[:2]
+    err = np.max(err, axis=tuple(i for i in range(err.ndim) if i not in keep))
+    thr = report['threshold']
+    fig = Figure(figsize=(7.0, 5.0), layout='constrained')
+    ax = fig.add_subplot()
+    reduced = [names[i] for i in swept if i not in keep]
+    note = f' (worst over {", ".join(reduced)})' if reduced else ''
+    ax.set_title(f"{report['controller']}: max |e1| after {report['settle']:g} s{note}\n"
+                 f'x = not tracking (> {thr:g} rad or diverged); white line: {thr:g} rad',
+                 fontsize=10)
+    if len(keep) == 1:
+        x = np.asarray(report['axes'][names[keep[0]]])
+        shown = np.where(np.isfinite(err), err, np.nan)
+        ax.semilogy(x, shown, 'o-', label='worst joint')
+        ax.axhline(thr, color='tab:red', ls='--', label=f'threshold {thr:g} rad')
+        bad = ~(err <= thr)
+        ax.plot(x[bad], np.full(bad.sum(), thr), 'x', color='k', ms=8)
+        ax.set_xlabel(AXES[names[keep[0]]][0])
+        ax.set_ylabel('max |e1| after settle [rad]')
+        ax.legend()
+    else:
+        ix, iy = keep  # heatmap: first kept axis on y (rows), second on x
+        ya, xa = (np.asarray(report['axes'][names[i]]) for i in (ix, iy))
+        grid = err if ix < iy else err.T
+        finite = grid[np.isfinite(grid) & (grid > 0)]
+        lo = max(finite.min(), 1e-6) if finite.size else 1e-6
+        hi = max(finite.max(), lo * 10.0) if finite.size else 1.0
+        masked = np.ma.masked_invalid(np.where(np.isfinite(grid), np.maximum(grid, lo), np.nan))
+        cmap = _cmap()
+        mesh = ax.pcolormesh(_edges(xa), _edges(ya), masked, norm=LogNorm(lo, hi), cmap=cmap,
+                             shading='flat')
+        fig.colorbar(mesh, ax=ax, label='worst-joint max |e1| after settle [rad]')
+        yy, xx = np.meshgrid(ya, xa, indexing='ij')
+        bad = ~(grid <= thr)
+        ax.plot(xx[bad], yy[bad], 'x', color='k', ms=7)
+        if xa.size > 1 and ya.size > 1 and np.isfinite(grid).any():
+            ax.contour(xx, yy, np.where(np.isfinite(grid), grid, hi * 10.0), levels=[thr],
+                       colors='white', linewidths=1.5)
+        ax.set_xlabel(AXES[names[iy]][0])
+        ax.set_ylabel(AXES[names[ix]][0])
+    fig.savefig(path, dpi=120)
+    return True
+
+
+def _cmap():
+    from matplotlib import colormaps
+    return colormaps['viridis'].with_extremes(bad='0.15')  # grey: diverged points
+
+
+def _edges(centres: np.ndarray) -> np.ndarray:
+    """Cell edges around sorted grid centres (for pcolormesh)."""
+    if centres.size == 1:
+        return np.array([centres[0] - 0.5, centres[0] + 0.5])
+    mid = 0.5 * (centres[1:] + centres[:-1])
+    return np.concatenate([[2 * centres[0] - mid[0]], mid, [2 * centres[-1] - mid[-1]]])
+
+
+class _ProgressBar:
+    """``progress(k, n)`` callback: a redrawn bar on a terminal, else a line per 10 %."""
+
+    def __init__(self, label: str, width: int = 30, stream=None):
+        self.label, self.width = label, width
+        self.stream = sys.stderr if stream is None else stream
+        self.tty = self.stream.isatty()
+        self.start = time.perf_counter()
+        self.last_draw = -1.0
+        self.last_decile = -1
+
+    def __call__(self, k: int, n: int) -> None:
+        """Report step k of n (throttled: 10 redraws/s on a terminal)."""
+        frac = min(k / max(n - 1, 1), 1.0)
+        now = time.perf_counter()
+        elapsed = now - self.start
+        if self.tty:
+            if now - self.last_draw < 0.1 and frac < 1.0:
+                return
+            self.last_draw = now
+            fill = int(round(frac * self.width))
+            eta = f'{elapsed * (1.0 - frac) / frac:5.1f} s' if frac > 0 else '   -- '
+            print(f'\r{self.label} [{"#" * fill}{"." * (self.width - fill)}] '
+                  f'{100 * frac:5.1f} %  {elapsed:6.1f} s  eta {eta}', end='',
+                  file=self.stream, flush=True)
+        elif int(10 * frac) > self.last_decile:
+            self.last_decile = int(10 * frac)
+            print(f'{self.label}: {10 * self.last_decile:3d} %  {elapsed:6.1f} s',
+                  file=self.stream, flush=True)
+
+    def done(self) -> None:
+        """Report 100 % (and end the line on a terminal)."""
+        self(1, 2)
+        if self.tty:
+            print(file=self.stream, flush=True)
