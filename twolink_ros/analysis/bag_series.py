@@ -126,7 +126,7 @@ class BagRun:
                          'run).')
         for topic in self.absent:
             filled = 'NaN (phi_hat MSE not available)' if topic == LUMPED_DISTURBANCE else '0'
-            lines.append(f'Topic {topic} is not in the bag: filled with {filled}.')
+            lines.append(f'Topic {topic} has no message in the bag: filled with {filled}.')
         for what, counts in (('malformed messages skipped', self.rejected),
                              ('repeated stamps ignored', self.duplicates)):
             for topic, n in counts.items():
@@ -399,8 +399,11 @@ def read_bag(path, arm: Optional[ArmParameters] = None, label: str = 'unknown',
         except Exception:  # noqa: B902 -- a corrupt or foreign message counts as rejected
             values, stamp = None, 0
         series[kind].add(stamp, values)
-    present = [k for k in (*REQUIRED, *OPTIONAL) if names[k] in topics]
-    absent = tuple(names[k] for k in (*OPTIONAL, DISTURBANCE_TIP) if names[k] not in topics)
+    # An optional topic counts as absent when no message of it was recorded at all (the
+    # recorder may create a connection for a topic nobody published).
+    recorded = {k for k, s in series.items() if s.data or s.rejected}
+    present = list(REQUIRED) + [k for k in OPTIONAL if k in recorded]
+    absent = tuple(names[k] for k in (*OPTIONAL, DISTURBANCE_TIP) if k not in recorded)
     union = set().union(*(series[k].data for k in present))
     kept = sorted(set.intersection(*(set(series[k].data) for k in present)))
     if not kept:
@@ -429,7 +432,7 @@ def load_result(path, **kwargs) -> SimResult:
 def _assemble(kept, series, joints, arm, label) -> SimResult:
     n = len(kept)
 
-    def column(kind, i, default=np.nan):
+    def _column(kind, i, default=np.nan):
         data = series[kind].data
         if not data:
             return np.full((n, 2), default)
@@ -442,14 +445,14 @@ def _assemble(kept, series, joints, arm, label) -> SimResult:
         tip_force = np.where((pos >= 0)[:, None], tip_values[np.maximum(pos, 0)], 0.0)
     else:
         tip_force = np.zeros((n, 2))
-    state = {f: column(CONTROLLER_STATE, i) for i, f in enumerate(STATE_FIELDS)}
-    q, q_d = column(JOINT_STATES, 0), column(REFERENCE, 0)
+    state = {f: _column(CONTROLLER_STATE, i) for i, f in enumerate(STATE_FIELDS)}
+    q, q_d = _column(JOINT_STATES, 0), _column(REFERENCE, 0)
     model = TwoLinkModel(arm or ArmParameters())
     return SimResult(
-        t=np.asarray(kept, dtype=np.int64) * 1e-9, q=q, v=column(JOINT_STATES, 1),
-        q_d=q_d, v_d=column(REFERENCE, 1), a_d=column(REFERENCE, 2),
-        tau=state['tau'], tau_d=column(DISTURBANCE_TORQUE, 0, 0.0), tip_force=tip_force,
-        phi=column(LUMPED_DISTURBANCE, 0), phi_hat=state['phi_hat'], e1=state['e1'],
+        t=np.asarray(kept, dtype=np.int64) * 1e-9, q=q, v=_column(JOINT_STATES, 1),
+        q_d=q_d, v_d=_column(REFERENCE, 1), a_d=_column(REFERENCE, 2),
+        tau=state['tau'], tau_d=_column(DISTURBANCE_TORQUE, 0, 0.0), tip_force=tip_force,
+        phi=_column(LUMPED_DISTURBANCE, 0), phi_hat=state['phi_hat'], e1=state['e1'],
         e2=state['e2'], s=state['s'], tip=model.tip_position(q.T).T.reshape(n, 2),
         tip_d=model.tip_position(q_d.T).T.reshape(n, 2), controller=label)
 
