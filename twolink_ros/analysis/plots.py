@@ -174,7 +174,7 @@ def fig08_task_space(result: SimResult, joints: Sequence[str]) -> Figure:
     ax.set_aspect('equal', adjustable='datalim')
     ax.invert_yaxis()
     ax.set_xlabel('y [m]')
-    ax.set_ylabel('x [m] (along gravity, down)')
+    ax.set_ylabel('x (along gravity, down) [m]')
     ax.set_title('(a) tip path', loc='left', fontsize=10)
     ax.legend(loc='lower center', fontsize=8, ncol=2)
     err = 1e3 * np.linalg.norm(result.tip - result.tip_d, axis=1)
@@ -238,7 +238,7 @@ def fig10_disturbance_tracking(result: SimResult, joints: Sequence[str]) -> Opti
     fig, axes = _new(2, 2, 'Fig. 10  Trajectory tracking under external disturbance',
                      size=(10, 5.5), width_ratios=(1.6, 1))
     lo, hi = _zoom_window(result, dist)
-    zoom = (result.t >= lo) & (result.t <= hi)
+    zoom = (result.t >= lo - 1e-9) & (result.t <= hi + 1e-9)
     for j, joint in enumerate(joints):
         for c, sel in enumerate((slice(None), zoom)):
             ax = axes[j, c]
@@ -283,7 +283,7 @@ def fig11_disturbance_errors(result: SimResult, joints: Sequence[str],
                      ' after onset')
         _mark_disturbance(ax, dist, label=False)
         ax.set_xlim(lo, hi)
-        zoom = (result.t >= lo) & (result.t <= hi)
+        zoom = (result.t >= lo - 1e-9) & (result.t <= hi + 1e-9)
         top = 1.6 * max(float(np.max(np.abs(result.e1[zoom, j]))), evaluation.tolerance)
         ax.set_ylim(-top, top)
         ax.legend(loc='upper right', fontsize=6)
