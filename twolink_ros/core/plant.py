@@ -87,7 +87,8 @@ class PlantSimulator:
         return np.concatenate([v, a])
 
     def step(self, t: float, dt: float, tau, tau_d=(0.0, 0.0), tip_force=(0.0, 0.0)):
-        """Advance the state by ``dt`` seconds holding all inputs (zero-order hold).
+        """
+        Advance the state by ``dt`` seconds holding all inputs (zero-order hold).
 
         This is ``rk4(self.dynamics, t, x, u, dt, substeps)``; unless a subclass
         overrides ``dynamics`` it runs as the same arithmetic on Python floats
@@ -102,11 +103,12 @@ class PlantSimulator:
                 pass  # non-finite state (math.sin(inf)): the array form gives NaN as before
         self.x = rk4(self.dynamics, t, self.x, u, dt, self.config.substeps)
 
-    def _rk4_floats(self, x, u, dt):
-        """RK4 of ``dynamics`` on Python floats: x (4 floats), u (6 floats) -> new x (list).
+    def _float_dynamics(self, u):
+        """
+        Return ``f(q1, q2, v1, v2) -> (ddq1, ddq2)`` on Python floats, ``u`` (6,) held.
 
-        Inlines eq. (27)/(36): friction, J^T(q) h_e, C(q, dq) dq, g(q) and B(q)^-1 solved
-        in closed form. Operation order follows ``dynamics`` term by term.
+        Inlines eq. (27)/(36) as ``dynamics`` does, term by term: friction, J^T(q) h_e,
+        C(q, dq) dq, g(q), and B(q)^-1 solved in closed form.
         """
         key, consts = self.__dict__.get('_fast_cache', ((None, None, None), None))
         if key[0] is not self.model or key[1] is not self.friction or key[2] is not self.config:
@@ -115,10 +117,6 @@ class PlantSimulator:
         sin, cos = math.sin, math.cos
         tau1, tau2, td1, td2 = u[0], u[1], u[2], u[3]
         he1, he2 = he1c + u[4], he2c + u[5]
-        n = self.config.substeps
-        h = dt / n
-        hh = 0.5 * h
-        h6 = h / 6.0
 
         def f(q1, q2, v1, v2):
             s1, c1 = sin(q1), cos(q1)
@@ -142,6 +140,15 @@ class PlantSimulator:
             det = b11 * d0 - b12 * b12
             return (d0 * r1 - b12 * r2) / det, (b11 * r2 - b12 * r1) / det
 
+        return f
+
+    def _rk4_floats(self, x, u, dt):
+        """Run RK4 of ``dynamics`` on Python floats: x (4 floats), u (6 floats) -> x (list)."""
+        f = self._float_dynamics(u)
+        n = self.config.substeps
+        h = dt / n
+        hh = 0.5 * h
+        h6 = h / 6.0
         q1, q2, v1, v2 = x
         for _ in range(n):
             a1, a2 = f(q1, q2, v1, v2)
@@ -161,7 +168,8 @@ class PlantSimulator:
         return [q1, q2, v1, v2]
 
     def _fast_constants(self) -> tuple:
-        """Model, friction and contact constants as Python floats, cached per instance.
+        """
+        Return model, friction and contact constants as Python floats, cached.
 
         The cache holds the ``model``, ``friction`` and ``config`` objects it was built
         from, so replacing any of them (they are immutable) refreshes it.
