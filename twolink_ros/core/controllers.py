@@ -7,10 +7,12 @@ instant to ``t`` with the actual elapsed time -- never a nominal period.
 
 Each controller carries its own ``TwoLinkModel``, which may differ from the plant's
 (mass error). ``gravity_compensation=False`` drops g(q) from the law for drivers that
-compensate gravity themselves.
+compensate gravity themselves. Every torque is saturated at ``torque_limit`` before it
+leaves the controller; ABSMC then freezes its adaptation (conditional integration) so
+phi_hat cannot wind up while the actuator is saturated.
 """
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -18,6 +20,9 @@ from twolink_ros.core.errors import ConfigError, InputError
 from twolink_ros.core.model import ArmParameters, TwoLinkModel
 from twolink_ros.core.references import ReferenceSample
 from twolink_ros.core.validate import positive, vector
+
+# Effort limits of urdf/twolink.urdf [N m] (a test keeps the two in agreement).
+URDF_EFFORT_LIMITS = (10.0, 5.0)
 
 
 def _positive_vector(name, value):
@@ -111,8 +116,11 @@ class ControllerConfig:
     pd_gravity: PdGravityGains = field(default_factory=PdGravityGains)
     model: ArmParameters = field(default_factory=ArmParameters)
     gravity_compensation: bool = True
+    torque_limit: tuple = URDF_EFFORT_LIMITS
 
     def __post_init__(self):
+        object.__setattr__(self, 'torque_limit',
+                           vector('torque_limit', self.torque_limit, check=positive))
         if self.kind not in GAINS:
             raise ConfigError(f'controller.type: must be one of {sorted(GAINS)}, '
                               f'got {self.kind!r}')
@@ -125,13 +133,18 @@ class ControllerConfig:
 
 @dataclass(frozen=True)
 class ControlOutput:
-    """One control step: torque and the internal signals plotted by the paper, each (2,)."""
+    """One control step: torque and the internal signals plotted by the paper, each (2,).
+
+    ``tau`` is already saturated; ``saturated`` flags the joints where the law asked for
+    more than the limit.
+    """
 
     tau: np.ndarray
     e1: np.ndarray
     e2: np.ndarray
     s: np.ndarray
     phi_hat: np.ndarray
+    saturated: np.ndarray = field(default_factory=lambda: np.zeros(2, dtype=bool))
 
 
 def _check_inputs(q, v, ref: ReferenceSample):
@@ -149,10 +162,11 @@ class Controller:
     name = 'controller'
 
     def __init__(self, gains, model: ArmParameters = ArmParameters(),
-                 gravity_compensation: bool = True):
+                 gravity_compensation: bool = True, torque_limit=URDF_EFFORT_LIMITS):
         self.gains = gains
         self.model = TwoLinkModel(model)
         self.gravity_compensation = gravity_compensation
+        self.torque_limit = np.asarray(vector('torque_limit', torque_limit, check=positive))
         self.reset()
 
     def reset(self) -> None:
@@ -181,10 +195,16 @@ class Controller:
         dt = 0.0 if self._last_t is None else t - self._last_t
         out = self._law(dt, np.asarray(q, float), np.asarray(v, float), ref)
         self._last_t = t
-        return out
+        saturated = np.abs(out.tau) > self.torque_limit
+        self._after_saturation(saturated)
+        return replace(out, tau=np.clip(out.tau, -self.torque_limit, self.torque_limit),
+                       saturated=saturated)
 
     def _law(self, dt, q, v, ref) -> ControlOutput:
         raise NotImplementedError
+
+    def _after_saturation(self, saturated: np.ndarray) -> None:
+        """Hook for laws with state that must not wind up while saturated."""
 
 
 class Absmc(Controller):
@@ -220,6 +240,11 @@ class Absmc(Controller):
         tau = B @ a_cmd + self.model.coriolis_torque(q, v) + self.gravity(q) + self.phi_hat
         self._phi_rate = -np.linalg.solve(B.T, s) / g.k2
         return ControlOutput(tau, e1, e2, s, self.phi_hat.copy())
+
+    def _after_saturation(self, saturated: np.ndarray) -> None:
+        # Conditional integration: no adaptation over a period whose torque is clipped.
+        if saturated.any():
+            self._phi_rate = np.zeros(2)
 
 
 class ComputedTorque(Controller):
@@ -269,4 +294,5 @@ CONTROLLERS = {cls.name: cls for cls in (Absmc, ComputedTorque, BoundaryLayerSmc
 
 def make_controller(config: ControllerConfig) -> Controller:
     """Build the controller ``config.kind`` with its gains and model."""
-    return CONTROLLERS[config.kind](config.gains, config.model, config.gravity_compensation)
+    return CONTROLLERS[config.kind](config.gains, config.model, config.gravity_compensation,
+                                    config.torque_limit)

@@ -11,13 +11,14 @@ from dataclasses import dataclass
 from typing import Any, Dict, List, Optional
 
 from twolink_ros.core.controllers import (AbsmcGains, ComputedTorqueGains, ControllerConfig,
-                                          PdGravityGains, SmcGains)
+                                          PdGravityGains, SmcGains, URDF_EFFORT_LIMITS)
 from twolink_ros.core.disturbances import (DisturbanceConfig, DisturbanceSet, Impulse, Noise,
                                            Pulse, Sine, Step)
 from twolink_ros.core.errors import ConfigError
 from twolink_ros.core.model import ArmParameters, Friction
 from twolink_ros.core.plant import PlantConfig
 from twolink_ros.core.references import QuinticReference, SineReference, WaypointReference
+from twolink_ros.core.safety import SafetyConfig
 from twolink_ros.core.validate import choice
 
 DEFAULT_JOINTS = ('joint1', 'joint2')
@@ -139,6 +140,25 @@ CONTROLLER = COMMON + [
     ParamSpec('gravity_compensation', ControllerConfig.gravity_compensation,
               'include g(q) in the law; false for drivers that compensate gravity',
               read_only=True),
+    ParamSpec('torque_limit', list(URDF_EFFORT_LIMITS), 'per-joint saturation [N m]; '
+              'default: the effort limits of urdf/twolink.urdf', read_only=True),
+    ParamSpec('command_format', 'float64_multi_array', 'float64_multi_array (ros2_control '
+              'effort/forward command controller, order of joints) or joint_state '
+              '(names and efforts)', read_only=True),
+    ParamSpec('safety.state_timeout', SafetyConfig.state_timeout,
+              'realtime: joint_states older than this [s] -> safe command', minimum=0.0),
+    ParamSpec('safety.reference_timeout', SafetyConfig.reference_timeout,
+              'realtime: reference older than this [s] -> safe command', minimum=0.0),
+    ParamSpec('safety.safe_mode', SafetyConfig.safe_mode,
+              'safe command: zero, gravity (hold g(q)) or damping (g(q) - d dq)'),
+    ParamSpec('safety.safe_damping', SafetyConfig.safe_damping,
+              'damping of the safe command [N m s/rad]', minimum=0.0),
+    ParamSpec('safety.max_reference_jump', SafetyConfig.max_reference_jump,
+              'reject a reference moving more than this between messages [rad]',
+              minimum=0.0),
+    ParamSpec('safety.max_future_stamp', SafetyConfig.max_future_stamp,
+              'realtime: reject stamps further ahead of our clock than this [s]',
+              minimum=0.0),
 ] + _arm_specs('model', 'controller model', read_only=True)
 
 SCHEMAS: Dict[str, List[ParamSpec]] = {
@@ -253,4 +273,13 @@ def controller_from_params(p: Dict[str, Any]) -> ControllerConfig:
     sections[kind] = gains_from_params(p, kind)
     return ControllerConfig(kind=kind, model=model,
                             gravity_compensation=bool(p['gravity_compensation']),
-                            **sections)
+                            torque_limit=p['torque_limit'], **sections)
+
+
+def safety_from_params(p: Dict[str, Any]) -> SafetyConfig:
+    """SafetyConfig from the controller's flat parameter dict."""
+    choice('controller.command_format', p['command_format'],
+           ('float64_multi_array', 'joint_state'))
+    return SafetyConfig(**{k: p[f'safety.{k}'] for k in
+                           ('state_timeout', 'reference_timeout', 'safe_mode', 'safe_damping',
+                            'max_reference_jump', 'max_future_stamp')})

@@ -1,16 +1,30 @@
 """ABSMC controller node (or a baseline, by ``type``), publishing effort commands.
 
-Subscribes ``joint_states`` and ``reference``; publishes the torque on ``~/commands``
-(std_msgs/Float64MultiArray in the order of ``joints``: the ros2_control
-effort/forward command controller convention) and its internal signals on ``~/state``.
+Subscribes ``joint_states`` and ``reference``; publishes the torque on ``~/commands``,
+as std_msgs/Float64MultiArray in the order of ``joints`` (ros2_control's
+effort_controllers/JointGroupEffortController and forward_command_controller) or, with
+``command_format: joint_state``, as sensor_msgs/JointState with names and efforts. Its
+internal signals go to ``~/state`` and its health to /diagnostics.
 
 lockstep: computes once per stamp, when the joint state and the reference of that
-stamp have both arrived. realtime: computes on every joint state with the latest
-reference. Gains can be changed live (``ros2 param set``); gains that violate eq. (56),
-are non-positive or non-finite are refused with the reason and the old gains stay.
+stamp have both arrived (sim time stands still meanwhile, so there is no watchdog).
+realtime: computes on every joint state with the latest reference; a watchdog on the
+steady clock sends the safe command while joint_states or the reference are older than
+their timeout, and says so; fresh data resumes control.
+
+Every input is checked where it enters (names, lengths, finiteness, stamp order,
+future stamps, reference jumps); a rejected message is logged (throttled) and counted,
+never used. Every command is saturated at ``torque_limit`` and is finite.
+Gains can be changed live (``ros2 param set``); gains that violate eq. (56), are
+non-positive or non-finite are refused with the reason and the old gains stay.
 """
 
+import time
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+import numpy as np
 from rcl_interfaces.msg import SetParametersResult
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
@@ -19,15 +33,18 @@ from trajectory_msgs.msg import JointTrajectory
 from twolink_ros.core.controllers import make_controller
 from twolink_ros.core.errors import ConfigError, InputError
 from twolink_ros.core.params import (CONTROLLER, controller_from_params, gains_from_params,
-                                     joints_from_params)
+                                     joints_from_params, safety_from_params)
+from twolink_ros.core.safety import check_reference_jump, safe_torque
 from twolink_ros.ros import conversions as conv
 from twolink_ros.ros import topics
 from twolink_ros.ros.node_main import run
 from twolink_ros.ros.parameters import current, declare, plain
 
+COUNTERS = ('steps', 'rejected_inputs', 'saturated_steps', 'safe_commands', 'stale_events')
+
 
 class ControllerNode(Node):
-    """Thin shell over a core Controller: callbacks cache, ``_compute`` computes."""
+    """Thin shell over a core Controller: callbacks check and cache, ``_compute`` computes."""
 
     def __init__(self):
         super().__init__('controller')
@@ -35,51 +52,90 @@ class ControllerNode(Node):
         self.joints = joints_from_params(p)
         self.mode = p['mode']
         self.config = controller_from_params(p)
+        self.safety = safety_from_params(p)
         self.controller = make_controller(self.config)
+        self.command_format = p['command_format']
         qos = topics.control_qos(self.mode)
-        self.pub_command = self.create_publisher(Float64MultiArray, topics.COMMANDS_PRIVATE,
-                                                 qos)
+        msg_type = Float64MultiArray if self.command_format == 'float64_multi_array' \
+            else JointState
+        self.pub_command = self.create_publisher(msg_type, topics.COMMANDS_PRIVATE, qos)
         self.pub_state = self.create_publisher(JointState, topics.CONTROLLER_STATE_PRIVATE,
                                                topics.MONITOR_QOS)
+        self.pub_diagnostics = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS,
+                                                     topics.MONITOR_QOS)
         self.create_subscription(JointState, topics.JOINT_STATES, self.on_joint_state, qos)
         self.create_subscription(JointTrajectory, topics.REFERENCE, self.on_reference, qos)
-        self.states = {}       # lockstep: stamp ns -> (q, v)
-        self.references = {}   # lockstep: stamp ns -> ReferenceSample
+
+        self.states = {}        # lockstep: stamp ns -> (q, v)
+        self.references = {}    # lockstep: stamp ns -> ReferenceSample
         self.latest_reference = None
-        self.last_stamp = None
-        self.rejected = 0
+        self.last_reference_q = None
+        self.last_state = None  # (q, v) of the last accepted joint state
+        self.last_state_stamp = None
+        self.last_stamp = None  # stamp of the last computed command
+        self.state_rx = self.reference_rx = None   # steady receive times [s]
+        self.stale = None       # what is stale, or None
+        self.counters = dict.fromkeys(COUNTERS, 0)
+        self.last_error = None
+        self.last_e1 = np.zeros(2)
+        self._window = {'rejected': 0, 'saturated': 0, 'max_e1': np.zeros(2)}
+
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        if self.mode == 'realtime':
+            period = min(self.safety.state_timeout, self.safety.reference_timeout) / 4.0
+            self.create_timer(period, self._watchdog, clock=steady)
+        self.create_timer(1.0, self._publish_diagnostics, clock=steady)
         self.add_on_set_parameters_callback(self._validate_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
         self.get_logger().info(f'{self.config.kind} controller on {list(self.joints)}, '
-                               f'{self.mode}; commands on {self.pub_command.topic_name}')
+                               f'{self.mode}; commands ({self.command_format}) on '
+                               f'{self.pub_command.topic_name}')
 
-    # --- callbacks store ---------------------------------------------------------------
+    # --- callbacks check and store -----------------------------------------------------
     def on_joint_state(self, msg: JointState):
-        """Cache the measured state by stamp; compute when its reference is here."""
+        """Check and cache the measured state; compute when its reference is here."""
         try:
             js = conv.read_joint_state(msg, self.joints)
+            stamp = conv.from_time(msg.header.stamp)
+            if self.mode == 'realtime':
+                self._check_realtime_stamp(stamp)
         except InputError as err:
             self._reject(err)
             return
-        stamp = conv.from_time(msg.header.stamp)
+        q, v = js['position'], js['velocity']
         if self.mode == 'lockstep':
-            self.states[stamp] = (js['position'], js['velocity'])
+            self.states[stamp] = (q, v)
             self._compute_ready()
-        elif self.latest_reference is not None:
-            self._compute(stamp, js['position'], js['velocity'], self.latest_reference)
+            return
+        self.last_state, self.last_state_stamp = (q, v), stamp
+        self.state_rx = time.monotonic()
+        if self._reference_fresh():
+            self._compute(stamp, q, v, self.latest_reference)
 
     def on_reference(self, msg: JointTrajectory):
-        """Cache the reference by stamp (lockstep) or as the latest (realtime)."""
+        """Check and cache the reference by stamp (lockstep) or as the latest (realtime)."""
         try:
             ref = conv.read_reference(msg, self.joints)
+            check_reference_jump(self.last_reference_q, ref.q,
+                                 self.safety.max_reference_jump)
         except InputError as err:
             self._reject(err)
             return
+        self.last_reference_q = ref.q
         if self.mode == 'lockstep':
             self.references[conv.from_time(msg.header.stamp)] = ref
             self._compute_ready()
         else:
             self.latest_reference = ref
+            self.reference_rx = time.monotonic()
+
+    def _check_realtime_stamp(self, stamp):
+        if self.last_state_stamp is not None and stamp <= self.last_state_stamp:
+            raise InputError(f'joint_states stamp {stamp} ns is not after the last one '
+                             f'({self.last_state_stamp} ns)')
+        ahead = stamp - self.get_clock().now().nanoseconds
+        if ahead > self.safety.max_future_stamp * 1e9:
+            raise InputError(f'joint_states stamp is {ahead * 1e-9:.3f} s in the future')
 
     # --- one place computes ------------------------------------------------------------
     def _compute_ready(self):
@@ -102,14 +158,81 @@ class ControllerNode(Node):
             self._reject(err)
             return
         self.last_stamp = stamp
-        self.pub_command.publish(conv.command(out.tau, self.joints))
+        self.counters['steps'] += 1
+        if out.saturated.any():
+            self.counters['saturated_steps'] += 1
+            self._window['saturated'] += 1
+        self.last_e1 = out.e1
+        self._window['max_e1'] = np.maximum(self._window['max_e1'], np.abs(out.e1))
+        if self.stale is not None:
+            self.get_logger().info(f'{self.stale} fresh again: control resumed')
+            self.stale = None
+        self._publish_command(stamp, out.tau)
         self.pub_state.publish(conv.controller_state(
             stamp, self.joints, e1=out.e1, e2=out.e2, s=out.s, phi_hat=out.phi_hat,
             tau=out.tau))
 
+    def _publish_command(self, stamp, tau):
+        if not np.all(np.isfinite(tau)):  # unreachable by construction; never send NaN
+            tau = np.zeros(len(self.joints))
+        if self.command_format == 'float64_multi_array':
+            self.pub_command.publish(conv.command(tau, self.joints))
+        else:
+            self.pub_command.publish(conv.joint_state(stamp, self.joints, effort=tau))
+
+    # --- safety ------------------------------------------------------------------------
+    def _reference_fresh(self) -> bool:
+        return (self.reference_rx is not None and
+                time.monotonic() - self.reference_rx <= self.safety.reference_timeout)
+
+    def _watchdog(self):
+        now = time.monotonic()
+        stale = None
+        if self.state_rx is None or now - self.state_rx > self.safety.state_timeout:
+            stale = 'joint_states'
+        elif not self._reference_fresh():
+            stale = 'reference'
+        if stale is None or self.counters['steps'] == 0 and self.state_rx is None:
+            return  # nothing is stale, or nothing ever arrived (no arm to protect yet)
+        if self.stale != stale:
+            self.counters['stale_events'] += 1
+            self.get_logger().warn(f'{stale} stale: sending the safe command '
+                                   f'({self.safety.safe_mode})')
+            self.stale = stale
+        q, v = self.last_state if self.last_state is not None else (None, None)
+        tau = safe_torque(self.safety, self.controller.model, q, v,
+                          self.controller.torque_limit, self.config.gravity_compensation)
+        self.counters['safe_commands'] += 1
+        self._publish_command(self.get_clock().now().nanoseconds, tau)
+
     def _reject(self, err):
-        self.rejected += 1
+        self.counters['rejected_inputs'] += 1
+        self._window['rejected'] += 1
+        self.last_error = str(err)
         self.get_logger().warn(f'rejected input: {err}', throttle_duration_sec=1.0)
+
+    def _publish_diagnostics(self):
+        status = DiagnosticStatus(name=f'{self.get_name()}: {self.config.kind}',
+                                  hardware_id='twolink')
+        w = self._window
+        if self.stale is not None:
+            status.level, status.message = DiagnosticStatus.ERROR, f'{self.stale} stale'
+        elif w['saturated']:
+            status.level, status.message = DiagnosticStatus.WARN, 'saturating'
+        elif w['rejected']:
+            status.level, status.message = DiagnosticStatus.WARN, 'rejected input'
+        else:
+            status.level, status.message = DiagnosticStatus.OK, 'tracking'
+        values = {**self.counters,
+                  **{f'{j} |e1| [rad]': f'{e:.6g}' for j, e in zip(self.joints, self.last_e1)},
+                  **{f'{j} max |e1| last 1 s [rad]': f'{e:.6g}'
+                     for j, e in zip(self.joints, w['max_e1'])},
+                  'last rejected input': self.last_error or ''}
+        status.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
+        msg = DiagnosticArray(status=[status])
+        msg.header.stamp = self.get_clock().now().to_msg()
+        self.pub_diagnostics.publish(msg)
+        self._window = {'rejected': 0, 'saturated': 0, 'max_e1': np.zeros(2)}
 
     # --- live gains --------------------------------------------------------------------
     def _candidate(self, params):
@@ -119,16 +242,20 @@ class ControllerNode(Node):
 
     def _validate_parameters(self, params):
         try:
-            gains_from_params(self._candidate(params), self.config.kind)
+            candidate = self._candidate(params)
+            gains_from_params(candidate, self.config.kind)
+            safety_from_params(candidate)
         except ConfigError as err:
             return SetParametersResult(successful=False, reason=str(err))
         return SetParametersResult(successful=True)
 
     def _apply_parameters(self, params):
-        gains = gains_from_params(current(self, CONTROLLER), self.config.kind)
+        values = current(self, CONTROLLER)
+        gains = gains_from_params(values, self.config.kind)
         if gains != self.controller.gains:
             self.controller.set_gains(gains)
             self.get_logger().info(f'new gains: {gains}')
+        self.safety = safety_from_params(values)
 
 
 def main(args=None):

@@ -1,0 +1,71 @@
+"""What a controller sends when it cannot compute a command it trusts, and input checks.
+
+Used by the controller node's watchdog (stale joint states or reference) and after a
+rejected input; kept here so it is tested without a graph.
+"""
+
+from dataclasses import dataclass
+from typing import Optional
+
+import numpy as np
+
+from twolink_ros.core.errors import InputError
+from twolink_ros.core.model import TwoLinkModel
+from twolink_ros.core.validate import choice, non_negative, positive
+
+SAFE_MODES = ('zero', 'gravity', 'damping')
+
+
+@dataclass(frozen=True)
+class SafetyConfig:
+    """Watchdog timeouts [s], the safe command, and input plausibility bounds.
+
+    ``safe_mode``: 'zero' torque (default); 'gravity' holds g(q) of the last state
+    (for an arm whose driver does not compensate gravity); 'damping' adds
+    -``safe_damping`` dq to that. ``max_reference_jump`` [rad] bounds the change of the
+    reference between consecutive messages; ``max_future_stamp`` [s] bounds how far
+    ahead of the controller's clock a stamp may be.
+    """
+
+    state_timeout: float = 0.02
+    reference_timeout: float = 0.1
+    safe_mode: str = 'zero'
+    safe_damping: float = 0.5
+    max_reference_jump: float = 0.2
+    max_future_stamp: float = 0.5
+
+    def __post_init__(self):
+        for name in ('state_timeout', 'reference_timeout', 'max_reference_jump',
+                     'max_future_stamp'):
+            positive(name, getattr(self, name))
+        non_negative('safe_damping', self.safe_damping)
+        choice('safe_mode', self.safe_mode, SAFE_MODES)
+
+
+def safe_torque(config: SafetyConfig, model: TwoLinkModel, q: Optional[np.ndarray],
+                v: Optional[np.ndarray], torque_limit: np.ndarray,
+                gravity_compensation: bool = True) -> np.ndarray:
+    """The safe command [N m], (2,), always finite and within ``torque_limit``.
+
+    Without a trusted last state (q or v None) it is zero torque whatever the mode.
+    """
+    tau = np.zeros(2)
+    if config.safe_mode != 'zero' and q is not None and v is not None:
+        if gravity_compensation:
+            tau = tau + model.gravity(q)
+        if config.safe_mode == 'damping':
+            tau = tau - config.safe_damping * v
+    if not np.all(np.isfinite(tau)):
+        tau = np.zeros(2)
+    return np.clip(tau, -torque_limit, torque_limit)
+
+
+def check_reference_jump(previous: Optional[np.ndarray], q_d: np.ndarray,
+                         bound: float) -> None:
+    """Raise InputError if the reference moved more than ``bound`` rad in one message."""
+    if previous is None:
+        return
+    jump = float(np.max(np.abs(q_d - previous)))
+    if jump > bound:
+        raise InputError(f'reference jumps by {jump:.3g} rad (> max_reference_jump '
+                         f'{bound:g})')
