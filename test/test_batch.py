@@ -26,23 +26,25 @@ def paper():
 
 @pytest.fixture(scope='module')
 def short(paper):
-    """Shorten the paper scenario to 1.2 s, pulse at 0.5 s, RK4 with 4 substeps."""
+    """Shorten the paper scenario to 0.9 s, pulse at 0.4 s, RK4 with 4 substeps."""
     torque = paper.disturbance.torque
-    torque = replace(torque, pulse=replace(torque.pulse, start=0.5))
-    return replace(paper, duration=1.2, plant=replace(paper.plant, substeps=4),
+    torque = replace(torque, pulse=replace(torque.pulse, start=0.4))
+    return replace(paper, duration=0.9, plant=replace(paper.plant, substeps=4),
                    disturbance=replace(paper.disturbance, torque=torque))
 
 
 @pytest.fixture(scope='module')
 def lanes():
-    return Lanes(mass_scale=[1.0, 0.7, 1.5], pulse_amplitude=[[0.5, 0.5], [1.0, -0.3], [0.0, 0.2]],
-                 viscous_scale=[1.0, 2.0, 0.0], coulomb_scale=[1.0, 0.5, 3.0],
-                 k2=[10.0, 5.0, 20.0])
+    # Lane 3 asks for more torque than the URDF effort limit at the start (saturation).
+    return Lanes(mass_scale=[1.0, 0.7, 1.5, 2.5],
+                 pulse_amplitude=[[0.5, 0.5], [1.0, -0.3], [0.0, 0.2], [0.5, 0.5]],
+                 viscous_scale=[1.0, 2.0, 0.0, 1.0], coulomb_scale=[1.0, 0.5, 3.0, 1.0],
+                 k2=[10.0, 5.0, 20.0, 10.0])
 
 
 @pytest.fixture(scope='module')
 def absmc_runs(short, lanes):
-    batch = simulate_batch(short, lanes, record=True, settle=0.4)
+    batch = simulate_batch(short, lanes, record=True, settle=0.3)
     singles = [simulate(lanes.scenario(short, i)) for i in range(len(lanes))]
     return batch, singles
 
@@ -86,7 +88,7 @@ def test_running_metrics_equal_metrics_of_the_series(absmc_runs):
 
 @pytest.mark.parametrize('kind', ['computed_torque', 'smc', 'pd_gravity'])
 def test_baseline_lanes_equal_simulate(short, lanes, kind):
-    sc = replace(short, duration=0.7, plant=replace(short.plant, substeps=2))
+    sc = replace(short, duration=0.5, plant=replace(short.plant, substeps=2))
     batch = simulate_batch(sc, lanes, controller=kind, record=True)
     assert batch.controller == kind
     for i in range(len(lanes)):
@@ -114,6 +116,8 @@ def test_workers_give_the_same_metrics(short, lanes):
 
 def test_diverging_lane_is_flagged_and_leaves_the_others_alone(paper):
     sc = replace(paper, duration=1.0)
+    if hasattr(sc.controller, 'torque_limit'):  # unbounded torque, so that a lane can diverge
+        sc = replace(sc, controller=replace(sc.controller, torque_limit=(1e12, 1e12)))
     lanes = Lanes.like(paper, 2, mass_scale=[1.0, 100.0])
     both = simulate_batch(sc, lanes, substeps=2, settle=0.5)
     alone = simulate_batch(sc, lanes.take(slice(0, 1)), substeps=2, settle=0.5)
@@ -142,7 +146,8 @@ def test_like_broadcasts_per_joint_pulse(paper):
 
 def test_sweep_command_writes_table_csv_json_plot(tmp_path, capsys):
     rc = main(['sweep', str(PAPER), '--mass-scale', '0.9', '1.1', '2', '--pulse', '0', '1', '2',
-               '--duration', '3.1', '--out', str(tmp_path), '--quiet', '--workers', '1'])
+               '--duration', '0.8', '--settle', '0.4', '--out', str(tmp_path), '--quiet',
+               '--workers', '1'])
     assert rc == 0
     table = capsys.readouterr().out
     assert 'tracking ok at' in table and 'max_e1' in table

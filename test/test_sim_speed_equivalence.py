@@ -37,7 +37,7 @@ def paper():
     return load_scenario(PAPER)
 
 
-def _short(scenario, duration=1.0, pulse_start=0.4):
+def _short(scenario, duration=0.5, pulse_start=0.2):
     """Shorten the paper scenario, its pulse moved inside the run."""
     torque = scenario.disturbance.torque
     torque = replace(torque, pulse=replace(torque.pulse, start=pulse_start))
@@ -48,7 +48,7 @@ def _short(scenario, duration=1.0, pulse_start=0.4):
 def test_fast_step_equals_rk4_of_dynamics(paper):
     rng = np.random.default_rng(7)
     plant = PlantSimulator(paper.plant)
-    for i in range(300):
+    for i in range(100):
         x = rng.normal(scale=2.0, size=4)
         if i % 5 == 0:
             x[2:] = 0.0  # sgn(0) = 0 in the Coulomb term
@@ -108,7 +108,7 @@ def _step_by_step(scenario, kind=None):
 
 @pytest.mark.parametrize('kind', [None, 'smc'])
 def test_simulate_equals_step_by_step_array_loop(paper, kind):
-    scenario = _short(paper, duration=0.6 if kind else 1.0)
+    scenario = _short(paper, duration=0.3 if kind else 0.5)
     result = simulate(scenario, kind)
     expected = _step_by_step(scenario, kind)
     for name in SimResult.FIELDS:

@@ -12,7 +12,9 @@ Every lane is the base ``Scenario`` with its own
 The model, the disturbance semantics and the sampled-data loop are those of
 ``simulation.simulate``: at t_k = k * period the reference and disturbance are sampled,
 the controller computes tau_k from the state at t_k, and the plant integrates to t_{k+1}
-by RK4 holding tau_k and the disturbance. All lanes advance together as NumPy arrays of
+by RK4 holding tau_k and the disturbance. The torque is saturated at the controller's
+``torque_limit`` (when the config has one) and ABSMC skips adaptation over a saturated
+period, as ``Controller.update`` does. All lanes advance together as NumPy arrays of
 shape (2, B) (joint, lane), so one Python step serves B scenarios.
 
 Only running metrics are kept unless ``record=True`` (memory n x B x 2 per series).
@@ -156,8 +158,9 @@ class BatchResult:
     ``max_abs_error``: max |e1| over the run; ``max_error_after_settle`` and
     ``rms_error_after_settle``: over t >= ``settle``; ``convergence_time`` [s]: first
     time after which |e1| < ``tolerance`` (inf if never), as ``metrics.convergence_time``;
-    ``peak_torque``: max |tau| over the run; ``phi_hat_final``: last estimate;
-    ``finite`` (B,): the state stayed finite. With ``record``: ``t`` (n,) and ``q``,
+    ``peak_torque``: max |tau| over the run (after saturation);
+    ``saturated_fraction``: share of control periods with the torque at its limit;
+    ``phi_hat_final``: last estimate; ``finite`` (B,): the state stayed finite. With ``record``: ``t`` (n,) and ``q``,
     ``v``, ``tau``, ``phi_hat``, ``e1`` of shape (n, B, 2).
     """
 
@@ -171,6 +174,7 @@ class BatchResult:
     rms_error_after_settle: np.ndarray
     convergence_time: np.ndarray
     peak_torque: np.ndarray
+    saturated_fraction: np.ndarray
     phi_hat_final: np.ndarray
     finite: np.ndarray
     steps: int
@@ -295,7 +299,8 @@ def _run_parallel(scenario, lanes, kind, substeps, settle, tolerance, workers, p
         parts = [first] + rest.get()
     join = {name: np.concatenate([getattr(p, name) for p in parts]) for name in (
         'max_abs_error', 'max_error_after_settle', 'rms_error_after_settle',
-        'convergence_time', 'peak_torque', 'phi_hat_final', 'finite')}
+        'convergence_time', 'peak_torque', 'saturated_fraction', 'phi_hat_final',
+        'finite')}
     return BatchResult(lanes=lanes, controller=kind, substeps=substeps, settle=settle,
                        tolerance=tolerance, steps=parts[0].steps, **join)
 
@@ -333,6 +338,8 @@ class _Loop:
         self.cg1 = gc * (m1 * m.p1 + m2 * m.l1) * m.g
         self.cg2 = gc * m2 * m.p2 * m.g
         self.k2 = lanes.k2
+        limit = getattr(scenario.controller, 'torque_limit', None)
+        self.torque_limit = None if limit is None else np.asarray(limit, float)[:, None]
         gains = {kind: {name: np.asarray(value, dtype=float)[:, None]
                         for name, value in vars(getattr(scenario.controller, kind)).items()
                         if isinstance(value, tuple)} for kind in GAINS}
@@ -354,6 +361,7 @@ class _Loop:
         settle_sq = np.zeros((2, B))
         settle_n = 0
         peak = np.zeros((2, B))
+        sat_count = np.zeros((2, B))
         last_out = np.full((2, B), -1, dtype=np.int64)
         series = ({name: np.empty((n, 2, B)) for name in ('q', 'v', 'tau', 'phi_hat', 'e1')}
                   if self.record else {})
@@ -362,6 +370,13 @@ class _Loop:
             tk = shared.t[k]
             S, C = np.sin(X[:2]), np.cos(X[:2])
             E1, tau, phi_hat = law(k, tk, X, S, C, shared, ctrl_state)
+            if self.torque_limit is not None:
+                lim = self.torque_limit
+                sat = np.abs(tau) > lim
+                sat_count += sat
+                if self.kind == 'absmc':  # conditional integration, as Absmc
+                    ctrl_state['rate'][:, sat.any(axis=0)] = 0.0
+                tau = np.clip(tau, -lim, lim)
             abs_e = np.abs(E1)
             np.maximum(absmax, abs_e, out=absmax)
             if tk >= self.settle:
@@ -397,6 +412,7 @@ class _Loop:
             settle=self.settle, tolerance=tol, max_abs_error=absmax.T.copy(),
             max_error_after_settle=settle_max.T.copy(), rms_error_after_settle=rms.T.copy(),
             convergence_time=conv.T.copy(), peak_torque=peak.T.copy(),
+            saturated_fraction=(sat_count / n).T.copy(),
             phi_hat_final=ctrl_state['phi_hat'].T.copy(),
             finite=np.all(np.isfinite(X), axis=0), steps=sc.steps)
         if self.record:
