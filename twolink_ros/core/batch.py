@@ -160,8 +160,9 @@ class BatchResult:
     time after which |e1| < ``tolerance`` (inf if never), as ``metrics.convergence_time``;
     ``peak_torque``: max |tau| over the run (after saturation);
     ``saturated_fraction``: share of control periods with the torque at its limit;
-    ``phi_hat_final``: last estimate; ``finite`` (B,): the state stayed finite. With ``record``: ``t`` (n,) and ``q``,
-    ``v``, ``tau``, ``phi_hat``, ``e1`` of shape (n, B, 2).
+    ``phi_hat_final``: last estimate; ``finite`` (B,): the state stayed finite.
+    With ``record``: ``t`` (n,) and ``q``, ``v``, ``tau``, ``phi_hat``, ``e1`` of shape
+    (n, B, 2).
     """
 
     lanes: Lanes
