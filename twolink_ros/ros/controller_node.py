@@ -60,7 +60,7 @@ class ControllerNode(Node):
             else JointState
         self.pub_command = self.create_publisher(msg_type, topics.COMMANDS_PRIVATE, qos)
         self.pub_state = self.create_publisher(JointState, topics.CONTROLLER_STATE_PRIVATE,
-                                               topics.MONITOR_QOS)
+                                               topics.monitor_qos(self.mode))
         self.pub_diagnostics = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS,
                                                      topics.MONITOR_QOS)
         self.create_subscription(JointState, topics.JOINT_STATES, self.on_joint_state, qos)

@@ -52,7 +52,7 @@ class PlantNode(Node):
         qos = topics.control_qos(self.mode)
         self.pub_state = self.create_publisher(JointState, topics.JOINT_STATES, qos)
         self.pub_truth = self.create_publisher(JointState, topics.LUMPED_DISTURBANCE_PRIVATE,
-                                               topics.MONITOR_QOS)
+                                               topics.monitor_qos(self.mode))
         self.pub_clock = (self.create_publisher(ClockMsg, topics.CLOCK, qos)
                           if self.mode == 'lockstep' else None)
         self.sub_command = self.create_subscription(Float64MultiArray, topics.COMMANDS,

@@ -39,6 +39,11 @@ MONITOR_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
                          durability=DurabilityPolicy.VOLATILE)
 
 
+def monitor_qos(mode: str) -> QoSProfile:
+    """QoS of the monitoring topics: in lockstep a bag must hold every step, so as control."""
+    return LOCKSTEP_QOS if mode == 'lockstep' else MONITOR_QOS
+
+
 def control_qos(mode: str) -> QoSProfile:
     """QoS of the control-loop topics for ``mode`` ('lockstep' or 'realtime')."""
     return LOCKSTEP_QOS if mode == 'lockstep' else REALTIME_QOS
