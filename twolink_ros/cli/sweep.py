@@ -160,6 +160,8 @@ def _rows(axes, shape, result, threshold):
             row[f'rms_err_{j + 1}'] = float(result.rms_error_after_settle[i, j])
         for j in range(2):
             row[f'peak_tau_{j + 1}'] = float(result.peak_torque[i, j])
+        for j in range(2):
+            row[f'saturated_{j + 1}'] = float(result.saturated_fraction[i, j])
         row['finite'] = bool(result.finite[i])
         row['ok'] = bool(ok[i])
         rows.append(row)
@@ -190,15 +192,17 @@ def _print_table(report):
           f"points, {report['duration']:g} s at {report['rate']:g} Hz, RK4 substeps "
           f"{report['substeps']}")
     print(f"errors [rad] after t >= {report['settle']:g} s (joint 1, 2); peak |tau| [N m] "
-          f"over the run; ok = both max |e1| <= {report['threshold']:g} rad and finite")
+          'over the run; sat = % of periods at the torque limit (worst joint); '
+          f"ok = both max |e1| <= {report['threshold']:g} rad and finite")
     header = [f'{n:>14s}' for n in names] + [
         f'{h:>9s}' for h in ('max_e1', 'max_e2', 'rms_e1', 'rms_e2', 'tau1', 'tau2')] + [
-        '  ok']
+        '  sat%', '  ok']
     print(' '.join(header))
     for row in report['points']:
         cells = [f'{row[n]:14.4g}' for n in names]
         cells += [f'{row[k]:9.4g}' for k in ('max_err_1', 'max_err_2', 'rms_err_1',
                                               'rms_err_2', 'peak_tau_1', 'peak_tau_2')]
+        cells.append(f"{100 * max(row['saturated_1'], row['saturated_2']):6.2f}")
         cells.append('  yes' if row['ok'] else '   no')
         print(' '.join(cells))
     n_ok = sum(r['ok'] for r in report['points'])
