@@ -2,6 +2,7 @@
 
 from dataclasses import replace
 from pathlib import Path
+import xml.etree.ElementTree as ET
 
 import numpy as np
 import pytest
@@ -10,7 +11,7 @@ from twolink_ros.core.config import load_scenario
 from twolink_ros.core.controllers import (Absmc, AbsmcGains, BoundaryLayerSmc,
                                           ComputedTorque, ComputedTorqueGains,
                                           ControllerConfig, make_controller, PdGravity,
-                                          PdGravityGains, SmcGains)
+                                          PdGravityGains, SmcGains, URDF_EFFORT_LIMITS)
 from twolink_ros.core.disturbances import DisturbanceConfig, DisturbanceSet, Step
 from twolink_ros.core.errors import ConfigError, InputError
 from twolink_ros.core.model import ArmParameters, Friction, TwoLinkModel
@@ -18,9 +19,19 @@ from twolink_ros.core.plant import PlantConfig, PlantSimulator
 from twolink_ros.core.references import ReferenceSample, SineReference
 from twolink_ros.core.simulation import simulate
 
-PAPER = Path(__file__).resolve().parents[1] / 'config' / 'paper.yaml'
+ROOT = Path(__file__).resolve().parents[1]
+PAPER = ROOT / 'config' / 'paper.yaml'
 MODEL = TwoLinkModel(ArmParameters())
 NAN, INF = float('nan'), float('inf')
+# The laws are checked unsaturated (random states ask for large torques); saturation
+# has its own tests below.
+NO_LIMIT = (1e9, 1e9)
+KINDS = ['absmc', 'computed_torque', 'smc', 'pd_gravity']
+
+
+def unlimited(kind, **kwargs):
+    """Return the controller ``kind`` with default gains and no torque saturation."""
+    return make_controller(ControllerConfig(kind=kind, torque_limit=NO_LIMIT, **kwargs))
 
 
 def random_cases(seed, n=100):
@@ -122,7 +133,7 @@ def test_make_controller_builds_each_kind():
 
 def test_set_gains_checks_type_and_keeps_estimate():
     """set_gains rejects another law's gains and keeps phi_hat (bumpless)."""
-    ctrl = Absmc(AbsmcGains())
+    ctrl = Absmc(AbsmcGains(), torque_limit=NO_LIMIT)
     q, v, ref = next(random_cases(21))
     ctrl.update(0.0, q, v, ref)
     ctrl.update(0.01, q, v, ref)
@@ -147,7 +158,7 @@ def test_absmc_gives_ds_dt_equal_minus_h_s():
     lam, k1, h = (np.asarray(x) for x in (gains.lam, gains.k1, gains.h))
     rng = np.random.default_rng(22)
     for q, v, ref in random_cases(23):
-        ctrl = Absmc(gains)
+        ctrl = Absmc(gains, torque_limit=NO_LIMIT)
         phi = rng.uniform(-1.0, 1.0, 2)
         ctrl.phi_hat = phi.copy()
         out = ctrl.update(0.0, q, v, ref)
@@ -167,7 +178,8 @@ def test_absmc_one_step_simulation_reduces_s_at_rate_h():
     h = np.asarray(gains.h)
     for q, v, _ in random_cases(24, n=20):
         plant = PlantSimulator(PlantConfig(initial_position=q, initial_velocity=v))
-        out = Absmc(gains).update(0.0, plant.q, plant.v, ref_fn.sample(0.0))
+        out = Absmc(gains, torque_limit=NO_LIMIT).update(0.0, plant.q, plant.v,
+                                                         ref_fn.sample(0.0))
         plant.step(0.0, dt, out.tau)
         s1 = Absmc(gains).update(dt, plant.q, plant.v, ref_fn.sample(dt)).s
         # O(dt) term: measured |ds/dt + h s| / |h s| <= 1.5e-4 at dt = 1e-6.
@@ -178,7 +190,7 @@ def test_absmc_adaptation_step_is_euler_of_eq_54():
     """phi_hat advances by the elapsed time times -(1/k2) B^-T s of the previous instant."""
     gains = AbsmcGains(k2=4.0)
     q, v, ref = next(random_cases(25))
-    ctrl = Absmc(gains)
+    ctrl = Absmc(gains, torque_limit=NO_LIMIT)
     s0 = ctrl.update(1.0, q, v, ref).s
     out = ctrl.update(1.003, q, v, ref)
     expect = np.clip(-0.003 / 4.0 * np.linalg.solve(MODEL.inertia(q).T, s0), -2.0, 2.0)
@@ -189,7 +201,7 @@ def test_computed_torque_error_dynamics():
     """Computed torque on the exact model: ddq - ddq_d = -kd de - kp e."""
     gains = ComputedTorqueGains(kp=(100.0, 60.0), kd=(20.0, 12.0))
     for q, v, ref in random_cases(26):
-        out = ComputedTorque(gains).update(0.0, q, v, ref)
+        out = ComputedTorque(gains, torque_limit=NO_LIMIT).update(0.0, q, v, ref)
         a = MODEL.forward_dynamics(q, v, out.tau)
         np.testing.assert_allclose(a - ref.a, -np.asarray(gains.kd) * (v - ref.v)
                                    - np.asarray(gains.kp) * (q - ref.q), rtol=0, atol=1e-9)
@@ -200,7 +212,7 @@ def test_smc_reaching_law():
     gains = SmcGains(lam=(5.0, 3.0), k=(15.0, 9.0), boundary_layer=(0.05, 0.5))
     lam, k, w = (np.asarray(x) for x in (gains.lam, gains.k, gains.boundary_layer))
     for q, v, ref in random_cases(27):
-        out = BoundaryLayerSmc(gains).update(0.0, q, v, ref)
+        out = BoundaryLayerSmc(gains, torque_limit=NO_LIMIT).update(0.0, q, v, ref)
         a = MODEL.forward_dynamics(q, v, out.tau)
         s = (v - ref.v) + lam * (q - ref.q)
         np.testing.assert_allclose(out.s, s)
@@ -212,17 +224,16 @@ def test_pd_gravity_law():
     """PD + gravity: tau = -kp e - kd de + g(q)."""
     gains = PdGravityGains(kp=(30.0, 10.0), kd=(3.0, 1.0))
     for q, v, ref in random_cases(28):
-        out = PdGravity(gains).update(0.0, q, v, ref)
+        out = PdGravity(gains, torque_limit=NO_LIMIT).update(0.0, q, v, ref)
         np.testing.assert_allclose(out.tau, -np.asarray(gains.kp) * (q - ref.q)
                                    - np.asarray(gains.kd) * (v - ref.v) + MODEL.gravity(q),
                                    rtol=1e-12, atol=1e-12)
 
 
-@pytest.mark.parametrize('kind', ['absmc', 'computed_torque', 'smc', 'pd_gravity'])
+@pytest.mark.parametrize('kind', KINDS)
 def test_gravity_compensation_false_drops_g(kind):
     """With gravity_compensation=False the torque is exactly g(q) lower."""
-    with_g = make_controller(ControllerConfig(kind=kind))
-    without = make_controller(ControllerConfig(kind=kind, gravity_compensation=False))
+    with_g, without = unlimited(kind), unlimited(kind, gravity_compensation=False)
     for q, v, ref in random_cases(29, n=20):
         with_g.reset()
         without.reset()
@@ -255,7 +266,7 @@ def test_phi_hat_converges_to_constant_disturbance(paper):
 def test_phi_hat_projection_bound():
     """phi_hat never leaves [-phi_hat_limit, phi_hat_limit], and reaches it under load."""
     gains = AbsmcGains(phi_hat_limit=0.7, k2=1.0)
-    ctrl = Absmc(gains)
+    ctrl = Absmc(gains, torque_limit=NO_LIMIT)
     ref = ReferenceSample(np.zeros(2), np.zeros(2), np.zeros(2))
     q, v = np.array([1.0, -1.0]), np.zeros(2)
     seen = []
@@ -285,6 +296,52 @@ def test_each_controller_tracks_paper_reference(paper, kind, bound):
     assert np.abs(run.e1).max() < 0.05
 
 
+# --- torque saturation ------------------------------------------------------------------
+
+def test_default_torque_limit_is_the_urdf_effort_limit():
+    """The controllers saturate at the effort limits written in urdf/twolink.urdf."""
+    root = ET.parse(ROOT / 'urdf' / 'twolink.urdf').getroot()
+    urdf = tuple(float(root.find(f"joint[@name='{name}']/limit").get('effort'))
+                 for name in ('joint1', 'joint2'))
+    assert urdf == URDF_EFFORT_LIMITS == ControllerConfig().torque_limit
+
+
+@pytest.mark.parametrize('bad', [(10.0, 0.0), (-1.0, 5.0), (10.0, NAN), (INF, 5.0), (1.0,)])
+def test_torque_limit_validated(bad):
+    """A torque limit must be two finite values > 0, named in the error."""
+    with pytest.raises(ConfigError, match='torque_limit'):
+        ControllerConfig(torque_limit=bad)
+
+
+@pytest.mark.parametrize('kind', KINDS)
+def test_torque_saturated_and_flagged(kind):
+    """The output is the unsaturated law clipped to the limit; flags mark clipped joints."""
+    limit = np.array([0.5, 0.2])
+    clipped = make_controller(ControllerConfig(kind=kind, torque_limit=tuple(limit)))
+    free = unlimited(kind)
+    flagged = 0
+    for q, v, ref in random_cases(32, n=50):
+        clipped.reset()
+        free.reset()
+        a, b = clipped.update(0.0, q, v, ref), free.update(0.0, q, v, ref)
+        np.testing.assert_array_equal(a.tau, np.clip(b.tau, -limit, limit))
+        np.testing.assert_array_equal(a.saturated, np.abs(b.tau) > limit)
+        assert not b.saturated.any()
+        flagged += int(a.saturated.sum())
+    assert 0 < flagged < 100  # both branches seen
+
+
+def test_absmc_adaptation_frozen_while_saturated():
+    """After a saturated step phi_hat does not move (conditional integration)."""
+    q, v, ref = next(random_cases(33))
+    tight = Absmc(AbsmcGains(), torque_limit=(1e-3, 1e-3))
+    assert tight.update(0.0, q, v, ref).saturated.all()
+    np.testing.assert_array_equal(tight.update(0.01, q, v, ref).phi_hat, [0.0, 0.0])
+    free = Absmc(AbsmcGains(), torque_limit=NO_LIMIT)
+    free.update(0.0, q, v, ref)
+    assert np.all(free.update(0.01, q, v, ref).phi_hat != 0.0)
+
+
 # --- bad inputs -----------------------------------------------------------------------------
 
 def _state(ctrl):
@@ -302,7 +359,7 @@ BAD_INPUTS = {
 }
 
 
-@pytest.mark.parametrize('kind', ['absmc', 'computed_torque', 'smc', 'pd_gravity'])
+@pytest.mark.parametrize('kind', KINDS)
 @pytest.mark.parametrize('bad', sorted(BAD_INPUTS))
 def test_bad_input_rejected_state_unchanged(kind, bad):
     """
@@ -329,7 +386,7 @@ def test_bad_input_rejected_state_unchanged(kind, bad):
         np.testing.assert_array_equal(a.phi_hat, b.phi_hat)
 
 
-@pytest.mark.parametrize('kind', ['absmc', 'computed_torque', 'smc', 'pd_gravity'])
+@pytest.mark.parametrize('kind', KINDS)
 def test_time_going_backwards_rejected_state_unchanged(kind):
     """A stamp earlier than the last one raises InputError; the state is kept."""
     cases = list(random_cases(31, n=3))

@@ -111,8 +111,8 @@ def test_run_is_deterministic(scenario):
 # --- stability of the adaptive loop in k2 ----------------------------------------------------
 #
 # The rigid-body loop alone: no friction, no tip force, the paper's reference, gains and
-# pulse, zero-order hold at 1 kHz, and the phi_hat projection lifted (limit 1e9) so that
-# it cannot hide a growing oscillation. The phi_hat - s loop is then a lightly damped
+# pulse, zero-order hold at 1 kHz, and the phi_hat projection and the torque saturation
+# lifted (1e9) so that neither can hide a growing oscillation. The phi_hat - s loop is then a lightly damped
 # oscillator (damping h / 2) whose frequency grows like 1 / sqrt(k2); the sampled
 # adaptation adds negative damping that grows with that frequency, so below some k2 the
 # oscillation grows. Measured with 0.05 steps: the envelope of |s| grows for k2 <= 1.4,
@@ -127,7 +127,7 @@ def k2_run(scenario, k2, limit=1e9):
     return simulate(replace(
         scenario, duration=SWEEP_DURATION,
         plant=replace(scenario.plant, friction=Friction(), tip_force=(0.0, 0.0)),
-        controller=replace(scenario.controller, absmc=absmc)))
+        controller=replace(scenario.controller, absmc=absmc, torque_limit=(1e9, 1e9))))
 
 
 def growth(run):
