@@ -18,15 +18,15 @@ publishers are, so samples published just before the match still arrive.
 Readiness: once every requested topic has a subscription the node logs
 ``recording N topics into PATH``; from then on its subscriptions (node name
 ``recorder``) are visible in the graph, e.g. with ``get_subscriptions_info_by_topic``.
-SIGINT or SIGTERM ends the recording: what the subscriptions still hold is written, the
-bag is closed and metadata.yaml written, and a summary line with the counts is printed.
+SIGINT or SIGTERM ends the recording: the handlers only set ``done`` (never an exception
+in the middle of a write), run() stops spinning and calls ``finish()``, which writes what
+the subscriptions still hold, closes the bag (metadata.yaml) and prints the counts.
 """
 
 import importlib
 import signal
 import sys
 import time
-from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Dict, List, Optional
 
@@ -97,6 +97,8 @@ class RecorderNode(Node):
 
     def __init__(self, **kwargs):
         super().__init__('recorder', **kwargs)
+        self.done = False
+        self._stop_on_signals()
         desc = ParameterDescriptor
         bag = self.declare_parameter('bag', '', desc(
             description="output bag folder ('' = rosbag2_<date>-<time>)",
@@ -122,13 +124,32 @@ class RecorderNode(Node):
         self._known = {self.resolve_topic_name(k): v for k, v in KNOWN_TYPES.items()}
         self._control = {self.resolve_topic_name(k) for k in CONTROL_TOPICS}
         self.requested = list(dict.fromkeys(self.resolve_topic_name(n) for n in names))
-        self.writer = BagWriter(prepare_output(bag, overwrite), storage)
         self.streams: Dict[str, List[_Stream]] = {name: [] for name in self.requested}
         self.ready = False
         self._finished = False
         self._bad_types = set()
-        self._refresh_graph()
-        self.create_timer(GRAPH_PERIOD, self._refresh_graph)
+        self.writer = BagWriter(prepare_output(bag, overwrite), storage)
+        try:
+            self._refresh_graph()
+            self.create_timer(GRAPH_PERIOD, self._refresh_graph)
+        except BaseException:
+            # run() calls finish() only for a constructed node: leave a valid bag anyway.
+            self.finish()
+            raise
+
+    def _stop_on_signals(self) -> None:
+        # Python's SIGINT handler raises KeyboardInterrupt wherever the main thread is,
+        # which can fall between taking a message and writing it (the message is lost)
+        # or inside the storage writer (the file is corrupt). Here a signal only sets
+        # `done`: run() leaves its spin loop within one spin period and calls finish().
+        def stop(signum, frame):
+            self.done = True
+
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            try:
+                signal.signal(sig, stop)
+            except ValueError:  # not the main thread (embedded): keep rclpy's handlers
+                return
 
     # -- subscriptions ------------------------------------------------------------------
 
@@ -244,34 +265,20 @@ class RecorderNode(Node):
         if self._finished:
             return
         self._finished = True
-        with _signals_held():
-            for streams in self.streams.values():
-                for stream in streams:
-                    self._drain(stream)
-            # A topic with no message is still listed (count 0), as rosbag2 does.
-            for streams in self.streams.values():
-                for stream in streams:
-                    self.writer.connection(stream.topic, stream.msgtype,
-                                           [to_bag(stream.qos)], stream.type_hash)
-            self.writer.close()
+        # Signals still only set `done` here, so a second Ctrl-C cannot cut this short.
+        for streams in self.streams.values():
+            for stream in streams:
+                self._drain(stream)
+        # A topic with no message is still listed (count 0), as rosbag2 does.
+        for streams in self.streams.values():
+            for stream in streams:
+                self.writer.connection(stream.topic, stream.msgtype, [to_bag(stream.qos)],
+                                       stream.type_hash)
+        self.writer.close()
         counts = ', '.join(f'{k}: {v}' for k, v in sorted(self.writer.counts.items()))
-        # The context is usually shut down by now (signal), so rosout is gone: print.
+        # On stdout/stderr even if rosout is gone (the context may be shut down).
         print(f'[recorder] recorded {self.writer.total} messages into {self.writer.path} '
               f'({counts})', file=sys.stderr, flush=True)
-
-
-@contextmanager
-def _signals_held():
-    # A second Ctrl-C (or a launcher's SIGTERM after SIGINT) must not cut the bag short.
-    try:
-        old = {s: signal.signal(s, signal.SIG_IGN) for s in (signal.SIGINT, signal.SIGTERM)}
-    except ValueError:  # not the main thread: nothing to hold
-        old = {}
-    try:
-        yield
-    finally:
-        for sig, handler in old.items():
-            signal.signal(sig, handler)
 
 
 def main(args=None) -> int:

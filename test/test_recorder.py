@@ -1,0 +1,251 @@
+"""The recorder node over DDS: counts, payloads, QoS, signals, overwrite protection.
+
+A publisher node in the test process publishes on some of the graph's topics; the
+recorder runs as a child process (``.venv/bin/recorder``) and the bag is read back with
+rosbags. The test publishers use the graph's reliability and durability with KEEP_ALL
+history, so that a writer never discards a sample the recorder has not acknowledged:
+then "bag count == published count" is exact on any machine load.
+"""
+
+import re
+import signal
+import time
+
+from rclpy.duration import Duration
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import HistoryPolicy, QoSProfile
+from rclpy.serialization import deserialize_message
+from rosbags.interfaces import QosDurability, QosReliability
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray, String
+from ruamel.yaml import YAML
+
+from support import spin_until
+from twolink_ros.bag.reader import bag_info, counts, raw_messages
+from twolink_ros.bag.writer import BagWriter
+from twolink_ros.ros import topics
+from twolink_ros.ros.recorder_node import DEFAULT_TOPICS
+
+MATCH_TIMEOUT = 20.0  # [s] recorder start-up (imports, DDS discovery) on a loaded machine
+ACK_TIMEOUT = Duration(seconds=15)
+
+
+def keep_all(qos: QoSProfile) -> QoSProfile:
+    """``qos`` with KEEP_ALL history (matching is decided by the other policies)."""
+    return QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=qos.reliability,
+                      durability=qos.durability)
+
+
+class Publisher:
+    """In-process publishers on graph topics; messages carry their index for checks."""
+
+    def __init__(self, context, specs):
+        self.node = Node('test_publisher', context=context)
+        self.executor = SingleThreadedExecutor(context=context)
+        self.executor.add_node(self.node)
+        self.pubs = {name: self.node.create_publisher(cls, name, keep_all(qos))
+                     for name, (cls, qos) in specs.items()}
+        self.sent = {self.node.resolve_topic_name(name): [] for name in specs}
+
+    def wait_matched(self, readers: int) -> None:
+        ok = spin_until(self.executor, lambda: all(
+            p.get_subscription_count() >= readers for p in self.pubs.values()),
+            MATCH_TIMEOUT)
+        assert ok, {n: p.get_subscription_count() for n, p in self.pubs.items()}
+
+    def publish(self, name: str, i: int) -> None:
+        pub = self.pubs[name]
+        if pub.msg_type is JointState:
+            msg = JointState(name=['joint1'], position=[float(i)])
+        elif pub.msg_type is Float64MultiArray:
+            msg = Float64MultiArray(data=[float(i), -float(i)])
+        else:
+            msg = String(data=str(i))
+        pub.publish(msg)
+        self.sent[self.node.resolve_topic_name(name)].append(msg)
+
+    def decoded(self, topic, payloads):
+        """Recorded CDR bytes of ``topic`` as messages (CDR padding bytes are arbitrary)."""
+        cls = type(self.sent[topic][0])
+        return [deserialize_message(data, cls) for data in payloads]
+
+    def wait_acked(self) -> None:
+        for name, pub in self.pubs.items():
+            assert pub.wait_for_all_acked(ACK_TIMEOUT), f'{name} not acknowledged'
+
+
+def start_recorder(processes, bag, *params, ros_args=()):
+    args = ['recorder', '--ros-args', '-p', f'bag:={bag}', *ros_args]
+    for p in params:
+        args += ['-p', p]
+    return processes.start(args)
+
+
+def recorded_counts(output: str):
+    """Counts from the recorder's summary line '... (/a: 3, /b: 0)'."""
+    line = re.search(r'recorded (\d+) messages into \S+ \((.*)\)', output)
+    assert line, output
+    return {k: int(v) for k, v in (item.split(': ') for item in line.group(2).split(', '))}
+
+
+GRAPH_SPECS = {
+    topics.JOINT_STATES: (JointState, topics.LOCKSTEP_QOS),
+    topics.COMMANDS: (Float64MultiArray, topics.LOCKSTEP_QOS),
+    topics.CONTROLLER_STATE: (JointState, topics.MONITOR_QOS),
+}
+
+
+def test_records_every_message_mcap_and_sqlite3(tmp_path, processes, rclpy_context):
+    bags = {'mcap': tmp_path / 'mcap', 'sqlite3': tmp_path / 'sqlite3'}
+    t_start = time.time_ns()
+    recorders = {storage: start_recorder(processes, bag, f'storage:={storage}')
+                 for storage, bag in bags.items()}
+    # In a namespace, relative names resolve there; /clock and /diagnostics stay global.
+    ns_bag = tmp_path / 'ns'
+    ns_recorder = start_recorder(processes, ns_bag, ros_args=['-r', '__ns:=/arm'])
+    pub = Publisher(rclpy_context, GRAPH_SPECS)
+    pub.wait_matched(readers=2)
+    sent = {topics.JOINT_STATES: 120, topics.COMMANDS: 80, topics.CONTROLLER_STATE: 50}
+    for i in range(max(sent.values())):
+        for name, n in sent.items():
+            if i < n:
+                pub.publish(name, i)
+    pub.wait_acked()
+    outputs = {s: processes.stop(p, signal.SIGINT) for s, p in recorders.items()}
+    t_end = time.time_ns()
+    ns_output = processes.stop(ns_recorder, signal.SIGINT)
+
+    for storage, bag in bags.items():
+        output = outputs[storage]
+        assert recorders[storage].returncode == 0, output
+        assert f'recording {len(DEFAULT_TOPICS)} topics into {bag}' in output
+        info = bag_info(bag)
+        assert (info.version, info.storage) == (9, storage)
+        assert set(info.topics) == {'/' + n.lstrip('/') for n in DEFAULT_TOPICS}
+        expected = {t: len(pub.sent.get(t, [])) for t in info.topics}
+        assert {t: v.count for t, v in info.topics.items()} == expected
+        assert counts(bag) == expected  # the storage file agrees with metadata.yaml
+        assert recorded_counts(output) == expected
+        got = {}
+        stamps = []
+        for topic, msgtype, stamp, data in raw_messages(bag):
+            got.setdefault(topic, []).append(data)
+            stamps.append(stamp)
+        for topic, sent in pub.sent.items():
+            assert pub.decoded(topic, got[topic]) == sent, topic  # same values and order
+        assert t_start < min(stamps) and max(stamps) < t_end  # receive time, node clock
+        qos = {t: v.qos for t, v in info.topics.items()}
+        assert all(len(q) == 1 and q[0].reliability == QosReliability.RELIABLE
+                   for q in qos.values())
+        assert qos['/joint_states'][0].durability == QosDurability.TRANSIENT_LOCAL
+        assert qos['/controller/state'][0].durability == QosDurability.VOLATILE
+        meta = YAML(typ='safe').load((bag / 'metadata.yaml').read_text())
+        entry = meta['rosbag2_bagfile_information']['topics_with_message_count'][0]
+        assert entry['topic_metadata']['offered_qos_profiles'][0]['reliability'] == 'reliable'
+
+    assert ns_recorder.returncode == 0, ns_output
+    ns_topics = bag_info(ns_bag).topics
+    assert {'/arm/joint_states', '/arm/controller/commands', '/clock',
+            '/diagnostics'} <= set(ns_topics)
+    assert not any(v.count for v in ns_topics.values())
+
+
+def test_signal_mid_stream_leaves_complete_bag(tmp_path, processes, rclpy_context):
+    bags = {signal.SIGINT: tmp_path / 'int', signal.SIGTERM: tmp_path / 'term'}
+    recorders = {sig: start_recorder(processes, bag) for sig, bag in bags.items()}
+    pub = Publisher(rclpy_context, {topics.JOINT_STATES: GRAPH_SPECS[topics.JOINT_STATES],
+                                    topics.CONTROLLER_STATE:
+                                        GRAPH_SPECS[topics.CONTROLLER_STATE]})
+    pub.wait_matched(readers=2)
+    before = 200
+    for i in range(before):
+        for name in pub.pubs:
+            pub.publish(name, i)
+    pub.wait_acked()  # both recorders hold 0..before-1 before any signal
+    total = 1200
+    for i in range(before, total):
+        for name in pub.pubs:
+            pub.publish(name, i)
+        if i == before + 100:
+            for sig, proc in recorders.items():
+                proc.send_signal(sig)
+        time.sleep(0.0005)  # keeps the stream going for about a second
+    for sig, proc in recorders.items():
+        output = processes.stop(proc, sig)
+        assert proc.returncode == 0, output
+        bag = bags[sig]
+        stored = {}
+        for topic, _, _, data in raw_messages(bag):
+            stored.setdefault(topic, []).append(data)
+        for topic in pub.sent:
+            n = len(stored.get(topic, []))
+            # Everything received before the signal, in order, nothing skipped.
+            assert before <= n <= total, (sig, topic, n)
+            assert pub.decoded(topic, stored[topic]) == pub.sent[topic][:n], (sig, topic)
+        assert recorded_counts(output) == {t: v.count for t, v in bag_info(bag).topics.items()}
+        assert recorded_counts(output) == counts(bag)
+
+
+def test_adapts_to_volatile_publishers_and_unknown_types(tmp_path, processes,
+                                                         rclpy_context):
+    bag = tmp_path / 'bag'
+    # disturbance/torque defaults to transient-local (lockstep); this publisher is
+    # volatile, as in realtime mode: the recorder must resubscribe volatile to match.
+    # /extra is no graph topic: its type comes from the graph once it is published.
+    rec = start_recorder(processes, bag, "topics:=['disturbance/torque', '/extra']")
+    # Publish only once the recorder has subscribed, so it has to adapt afterwards.
+    probe = Node('test_probe', context=rclpy_context)
+    executor = SingleThreadedExecutor(context=rclpy_context)
+    executor.add_node(probe)
+    assert spin_until(executor, lambda: probe.get_subscriptions_info_by_topic(
+        '/disturbance/torque'), MATCH_TIMEOUT)
+    pub = Publisher(rclpy_context, {
+        topics.DISTURBANCE_TORQUE: (JointState, topics.REALTIME_QOS),
+        '/extra': (String, topics.MONITOR_QOS)})
+    pub.wait_matched(readers=1)
+    for i in range(30):
+        for name in pub.pubs:
+            pub.publish(name, i)
+    pub.wait_acked()
+    output = processes.stop(rec, signal.SIGINT)
+    assert rec.returncode == 0, output
+    assert 'resubscribing volatile/reliable' in output
+    info = bag_info(bag)
+    assert {t: v.count for t, v in info.topics.items()} == {
+        '/disturbance/torque': 30, '/extra': 30}
+    assert info.topics['/extra'].msgtype == 'std_msgs/msg/String'
+    assert info.topics['/disturbance/torque'].qos[0].durability == QosDurability.VOLATILE
+    extra = [d for _, _, _, d in raw_messages(bag, ['/extra'])]
+    assert pub.decoded('/extra', extra) == pub.sent['/extra']
+
+
+def test_refuses_to_overwrite(tmp_path, processes, rclpy_context):
+    old = tmp_path / 'old'
+    BagWriter(old).close()
+    before = sorted(p.name for p in old.iterdir())
+    other = tmp_path / 'notes'
+    other.mkdir()
+    (other / 'keep.txt').write_text('not a bag')
+    refused = start_recorder(processes, old)
+    not_bag = start_recorder(processes, other, 'overwrite:=true')
+    for proc, path in ((refused, old), (not_bag, other)):
+        out, _ = proc.communicate(timeout=30)
+        assert proc.returncode == 2, out
+        errors = [line for line in out.splitlines() if line.strip()]
+        assert len(errors) == 1 and errors[0].startswith('error: ') and str(path) in errors[0]
+    assert sorted(p.name for p in old.iterdir()) == before
+    assert (other / 'keep.txt').read_text() == 'not a bag'
+    # With overwrite, the old bag is replaced by a new, valid one.
+    replaced = start_recorder(processes, old, 'overwrite:=true', "topics:=['/clock']")
+    # Readiness as a launcher sees it: the recorder's subscription shows in the graph.
+    probe = Node('test_probe', context=rclpy_context)
+    executor = SingleThreadedExecutor(context=rclpy_context)
+    executor.add_node(probe)
+    assert spin_until(executor, lambda: any(
+        i.node_name == 'recorder' for i in probe.get_subscriptions_info_by_topic('/clock')),
+        MATCH_TIMEOUT)
+    output = processes.stop(replaced, signal.SIGINT)
+    assert replaced.returncode == 0, output
+    assert 'recording 1 topics into' in output and 'recorded 0 messages' in output
+    assert {t: v.count for t, v in bag_info(old).topics.items()} == {'/clock': 0}
