@@ -92,7 +92,7 @@ def recorded_counts(output: str):
 GRAPH_SPECS = {
     topics.JOINT_STATES: (JointState, topics.LOCKSTEP_QOS),
     topics.COMMANDS: (Float64MultiArray, topics.LOCKSTEP_QOS),
-    topics.CONTROLLER_STATE: (JointState, topics.MONITOR_QOS),
+    topics.CONTROLLER_STATE: (JointState, topics.monitor_qos('lockstep')),
 }
 
 
@@ -139,7 +139,8 @@ def test_records_every_message_mcap_and_sqlite3(tmp_path, processes, rclpy_conte
         assert all(len(q) == 1 and q[0].reliability == QosReliability.RELIABLE
                    for q in qos.values())
         assert qos['/joint_states'][0].durability == QosDurability.TRANSIENT_LOCAL
-        assert qos['/controller/state'][0].durability == QosDurability.VOLATILE
+        assert qos['/controller/state'][0].durability == QosDurability.TRANSIENT_LOCAL
+        assert qos['/diagnostics'][0].durability == QosDurability.VOLATILE
         meta = YAML(typ='safe').load((bag / 'metadata.yaml').read_text())
         entry = meta['rosbag2_bagfile_information']['topics_with_message_count'][0]
         assert entry['topic_metadata']['offered_qos_profiles'][0]['reliability'] == 'reliable'

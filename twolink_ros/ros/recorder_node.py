@@ -7,8 +7,8 @@ storage : 'mcap' (default, as Jazzy's ``ros2 bag record``) or 'sqlite3'.
 topics : names to record; relative names resolve in the node's namespace. The default
     is every topic of the graph (``DEFAULT_TOPICS``).
 overwrite : replace an existing bag folder (never anything that is not a bag).
-mode : 'lockstep' or 'realtime', as for the other nodes: picks the durability of the
-    control topics until their publishers are seen.
+mode : 'lockstep' or 'realtime', as for the other nodes: gives the durability of the
+    graph's topics until their publishers are seen.
 
 Every message is written as the serialized CDR bytes it arrived as, stamped with its
 receive time on the node clock (sim time with ``use_sim_time``). Subscriptions are
@@ -56,9 +56,15 @@ KNOWN_TYPES = {
     t.LUMPED_DISTURBANCE: 'sensor_msgs/msg/JointState',
     t.DIAGNOSTICS: 'diagnostic_msgs/msg/DiagnosticArray',
 }
-# Published with topics.control_qos(mode): transient-local in lockstep.
-CONTROL_TOPICS = (t.CLOCK, t.JOINT_STATES, t.REFERENCE, t.DISTURBANCE_TORQUE,
-                  t.DISTURBANCE_TIP, t.COMMANDS)
+# How the graph publishes them (transient-local in lockstep); any other topic is
+# assumed volatile until its publishers are seen.
+PUBLISHED_QOS = {
+    **{name: t.control_qos for name in (t.CLOCK, t.JOINT_STATES, t.REFERENCE,
+                                        t.DISTURBANCE_TORQUE, t.DISTURBANCE_TIP,
+                                        t.COMMANDS)},
+    t.CONTROLLER_STATE: t.monitor_qos,
+    t.LUMPED_DISTURBANCE: t.monitor_qos,
+}
 GRAPH_PERIOD = 0.2  # [s] how often publishers are looked up (types, QoS)
 BURST = 200  # messages taken per callback before yielding to the other subscriptions
 
@@ -111,7 +117,7 @@ class RecorderNode(Node):
         overwrite = self.declare_parameter('overwrite', False, desc(
             description='replace an existing bag folder', read_only=True)).value
         self.mode = self.declare_parameter('mode', 'lockstep', desc(
-            description='lockstep or realtime: default durability of the control topics',
+            description='lockstep or realtime: default durability of the graph topics',
             read_only=True)).value
         if storage not in STORAGES:
             raise ConfigError(f'storage: {storage!r} is not one of {sorted(STORAGES)}')
@@ -122,7 +128,8 @@ class RecorderNode(Node):
         bag = bag or time.strftime('rosbag2_%Y_%m_%d-%H_%M_%S')
         # Resolve names here: the bag holds absolute names, as rosbag2 records them.
         self._known = {self.resolve_topic_name(k): v for k, v in KNOWN_TYPES.items()}
-        self._control = {self.resolve_topic_name(k) for k in CONTROL_TOPICS}
+        self._durability = {self.resolve_topic_name(k): v(self.mode).durability
+                            for k, v in PUBLISHED_QOS.items()}
         self.requested = list(dict.fromkeys(self.resolve_topic_name(n) for n in names))
         self.streams: Dict[str, List[_Stream]] = {name: [] for name in self.requested}
         self.ready = False
@@ -161,7 +168,7 @@ class RecorderNode(Node):
             reliable = all(p.qos_profile.reliability == ReliabilityPolicy.RELIABLE
                            for p in publishers)
         else:
-            durable = self.mode == 'lockstep' and topic in self._control
+            durable = self._durability.get(topic) == DurabilityPolicy.TRANSIENT_LOCAL
             reliable = True
         return recording_qos(
             DurabilityPolicy.TRANSIENT_LOCAL if durable else DurabilityPolicy.VOLATILE,
