@@ -245,15 +245,17 @@ def plot(path, a, b) -> None:
     ax1, ax2 = fig.subplots(1, 2)
     if a is not None:
         s = a['solve_ivp']['tolerance_search']
-        ax1.loglog([r['seconds'] for r in s], [r['max_q_error'] for r in s], 'o-',
+        ax1.loglog([r['nfev'] for r in s], [r['max_q_error'] for r in s], 'o-',
                    label='solve_ivp RK45 per period (rtol labelled)')
         for r in s:
-            ax1.annotate(f"{r['rtol']:.0e}", (r['seconds'], r['max_q_error']), fontsize=8)
-        ax1.loglog([a['simulate']['median_seconds']], [a['simulate']['max_q_error']], 's',
-                   ms=9, label=f"simulate, RK4 x {a['scenario']['substeps']}")
-        ax1.set_xlabel('wall time of the 20 s run [s]')
+            ax1.annotate(f"{r['rtol']:.0e}", (r['nfev'], r['max_q_error']), fontsize=8)
+        ax1.loglog([a['simulate']['f_evals']], [a['simulate']['max_q_error']], 's', ms=9,
+                   label=f"simulate, RK4 x {a['scenario']['substeps']} substeps")
+        ax1.set_xlabel('plant right-hand-side evaluations over the run (load-independent)')
         ax1.set_ylabel('max |q - q_ref| [rad]')
-        ax1.set_title('(a) paper scenario: accuracy vs time', fontsize=10)
+        ratio = a['ratio_solve_ivp_over_simulate_median']
+        ax1.set_title(f'(a) paper scenario: accuracy vs work\nwall time at matched '
+                      f'accuracy: solve_ivp / simulate = {ratio:.2f}', fontsize=10)
         ax1.legend(fontsize=8)
     if b is not None:
         for sub in sorted({r['substeps'] for r in b['runs']}):
