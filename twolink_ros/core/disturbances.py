@@ -11,8 +11,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from twolink_ros.core.errors import ConfigError
-from twolink_ros.core.validate import finite, non_negative, positive, vector
+from twolink_ros.core.validate import finite, integer, non_negative, positive, vector
 
 
 @dataclass(frozen=True)
@@ -102,9 +101,7 @@ class Noise:
 
     def __post_init__(self):
         object.__setattr__(self, 'std', vector('noise.std', self.std, check=non_negative))
-        if int(self.seed) != self.seed or self.seed < 0:
-            raise ConfigError(f'noise.seed: must be a non-negative integer, got {self.seed}')
-        object.__setattr__(self, 'seed', int(self.seed))
+        object.__setattr__(self, 'seed', integer('noise.seed', self.seed, minimum=0))
 
     def value(self, t: float) -> np.ndarray:
         """Value at ``t`` [s]."""

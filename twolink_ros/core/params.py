@@ -19,7 +19,7 @@ from twolink_ros.core.model import ArmParameters, Friction
 from twolink_ros.core.plant import PlantConfig
 from twolink_ros.core.references import QuinticReference, SineReference, WaypointReference
 from twolink_ros.core.safety import SafetyConfig
-from twolink_ros.core.validate import choice
+from twolink_ros.core.validate import boolean, choice, finite, integer
 
 DEFAULT_JOINTS = ('joint1', 'joint2')
 
@@ -182,8 +182,45 @@ def with_defaults(schema: List[ParamSpec], values: Dict[str, Any], section: str,
         if unknown:
             raise ConfigError(f'{section}.{unknown[0]}: unknown parameter')
     merged = {name: spec.default for name, spec in known.items()}
-    merged.update({k: v for k, v in values.items() if k in known})
+    merged.update({k: check(known[k], v, section) for k, v in values.items() if k in known})
     return merged
+
+
+def check(spec: ParamSpec, value: Any, section: str) -> Any:
+    """``value`` if it has the type of the spec's default and lies in its range.
+
+    The same checks the nodes' parameter descriptors make, so a file the offline
+    simulation accepts is accepted by the graph too.
+    """
+    name = f'{section}.{spec.name}'
+    default = spec.default
+    if isinstance(default, bool):
+        return boolean(name, value)
+    if isinstance(default, str):
+        if not isinstance(value, str):
+            raise ConfigError(f'{name}: expected a string, got {value!r}')
+        return value
+    if isinstance(default, list):
+        if not isinstance(value, (list, tuple)):
+            raise ConfigError(f'{name}: expected a list, got {value!r}')
+        if default and isinstance(default[0], str):
+            if not all(isinstance(v, str) for v in value):
+                raise ConfigError(f'{name}: expected a list of strings, got {value!r}')
+            return list(value)
+        items = [finite(f'{name}[{i}]', v) for i, v in enumerate(value)]
+        for i, v in enumerate(items):
+            _in_range(spec, f'{name}[{i}]', v)
+        return items
+    number = (integer(name, value) if isinstance(default, int) else finite(name, value))
+    _in_range(spec, name, number)
+    return number
+
+
+def _in_range(spec: ParamSpec, name: str, value: float) -> None:
+    if spec.minimum is not None and value < spec.minimum:
+        raise ConfigError(f'{name}: must be >= {spec.minimum}, got {value}')
+    if spec.maximum is not None and value > spec.maximum:
+        raise ConfigError(f'{name}: must be <= {spec.maximum}, got {value}')
 
 
 def _arm(p: Dict[str, Any], prefix: str) -> ArmParameters:

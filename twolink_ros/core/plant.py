@@ -12,10 +12,9 @@ import math
 
 import numpy as np
 
-from twolink_ros.core.errors import ConfigError
 from twolink_ros.core.integrate import rk4
 from twolink_ros.core.model import ArmParameters, Friction, TwoLinkModel
-from twolink_ros.core.validate import positive, vector
+from twolink_ros.core.validate import integer, positive, vector
 
 
 @dataclass(frozen=True)
@@ -37,8 +36,7 @@ class PlantConfig:
         object.__setattr__(self, 'initial_velocity',
                            vector('initial_velocity', self.initial_velocity))
         positive('rate', self.rate)
-        if int(self.substeps) != self.substeps or self.substeps < 1:
-            raise ConfigError(f'substeps: must be an integer >= 1, got {self.substeps}')
+        object.__setattr__(self, 'substeps', integer('substeps', self.substeps, minimum=1))
 
     @property
     def period_ns(self) -> int:

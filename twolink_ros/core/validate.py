@@ -9,6 +9,8 @@ from twolink_ros.core.errors import ConfigError
 
 def finite(name: str, value: float) -> float:
     """Return ``value`` as float, or raise ConfigError naming ``name``."""
+    if isinstance(value, (bool, str)):
+        raise ConfigError(f'{name}: expected a number, got {value!r}')
     try:
         value = float(value)
     except (TypeError, ValueError):
@@ -31,6 +33,24 @@ def non_negative(name: str, value: float) -> float:
     value = finite(name, value)
     if value < 0.0:
         raise ConfigError(f'{name}: must be >= 0, got {value}')
+    return value
+
+
+def integer(name: str, value, minimum=None) -> int:
+    """Return ``value`` as int if it is a whole finite number (not a bool) >= ``minimum``."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ConfigError(f'{name}: expected an integer, got {value!r}')
+    if not math.isfinite(value) or int(value) != value:
+        raise ConfigError(f'{name}: expected an integer, got {value!r}')
+    if minimum is not None and value < minimum:
+        raise ConfigError(f'{name}: must be >= {minimum}, got {int(value)}')
+    return int(value)
+
+
+def boolean(name: str, value) -> bool:
+    """Return ``value`` if it is a bool (YAML true/false), else raise naming ``name``."""
+    if not isinstance(value, bool):
+        raise ConfigError(f'{name}: expected true or false, got {value!r}')
     return value
 
 
