@@ -115,6 +115,8 @@ def run(args) -> int:
         raise ConfigError(f'--workers: must be >= 1, got {workers}')
     axes, shape, lanes = build_grid(args, scenario)
     kind = args.controller or scenario.controller.kind
+    if 'k2' in axes and kind != 'absmc':
+        raise ConfigError(f'--k2: only ABSMC has k2 (controller is {kind})')
     bar = None if args.quiet else _ProgressBar(f'sweep {len(lanes)} points')
     start = time.perf_counter()
     result = simulate_batch(scenario, lanes, controller=kind, substeps=args.substeps,

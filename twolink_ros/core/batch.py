@@ -247,7 +247,8 @@ def simulate_batch(scenario: Scenario, lanes: Lanes, controller: Optional[str] =
     record : bool
         Keep the full series (memory n x B x 2 x 8 bytes per series).
     workers : int
-        Processes to split the lanes over (fork); 1 runs in this process.
+        Processes to split the lanes over (fork; where fork is unavailable, and with
+        ``record``, everything runs in this process).
     progress : callable, optional
         ``progress(k, n)`` every 200 steps (from this process only).
 
@@ -269,12 +270,20 @@ def simulate_batch(scenario: Scenario, lanes: Lanes, controller: Optional[str] =
     if np.any(lanes.pulse_amplitude) and pulse.width < 1.0 / scenario.plant.rate:
         raise ConfigError(f'disturbance.torque.pulse.width: {pulse.width} s is shorter than '
                           'the control period and would not be seen')
-    if workers > 1 and len(lanes) > 1 and not record:
+    if workers > 1 and len(lanes) > 1 and not record and _can_fork():
         return _run_parallel(scenario, lanes, kind, int(substeps), settle, tolerance,
                              workers, progress)
     with np.errstate(all='ignore'):
         return _Loop(scenario, lanes, kind, int(substeps), settle, tolerance,
                      record).run(progress)
+
+
+def _can_fork() -> bool:
+    try:
+        multiprocessing.get_context('fork')
+    except ValueError:  # no fork on this platform: run in this process
+        return False
+    return True
 
 
 def _run_chunk(args, progress=None):
