@@ -112,11 +112,12 @@ def test_run_is_deterministic(scenario):
 #
 # The rigid-body loop alone: no friction, no tip force, the paper's reference, gains and
 # pulse, zero-order hold at 1 kHz, and the phi_hat projection and the torque saturation
-# lifted (1e9) so that neither can hide a growing oscillation. The phi_hat - s loop is then a lightly damped
-# oscillator (damping h / 2) whose frequency grows like 1 / sqrt(k2); the sampled
-# adaptation adds negative damping that grows with that frequency, so below some k2 the
-# oscillation grows. Measured with 0.05 steps: the envelope of |s| grows for k2 <= 1.4,
-# stays level at 1.45 and decays for k2 >= 1.5 (docs/PAPER.md).
+# lifted (1e9) so that neither can hide a growing oscillation. The phi_hat - s loop is
+# then a lightly damped oscillator (damping h / 2) whose frequency grows like
+# 1 / sqrt(k2); the sampled adaptation adds negative damping that grows with that
+# frequency, so below some k2 the oscillation grows. Measured envelope ratios (growth()):
+# 3.64 (k2 = 1.2), 1.38 (1.4), 1.04 (1.47), 0.97 (1.49), 0.68 (1.6), 0.25 (2): the
+# boundary is k2 = 1.48 +- 0.01 (docs/PAPER.md has it per control rate).
 
 SWEEP_DURATION = 5.0
 
