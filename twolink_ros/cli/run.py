@@ -34,6 +34,9 @@ def add_arguments(p):
     p.add_argument('--no-report', action='store_true', help='do not write the report')
     p.add_argument('--controller', choices=['absmc', 'computed_torque', 'smc', 'pd_gravity'],
                    help='override the controller type of the config')
+    p.add_argument('--compare', action='store_true',
+                   help='run the scenario once per controller (ABSMC and every baseline), '
+                        'record each, and write one comparison page')
     p.add_argument('--timeout', type=float, default=600.0,
                    help='give up after this many wall seconds [s]')
 
@@ -116,6 +119,9 @@ def run_graph(config, duration=None, bag=None, controller=None, timeout=600.0,
     out = Path(out_dir) if out_dir else (Path(bag).parent if bag else Path('runs') / stamp)
     bag_path = Path(bag) if bag else out / 'bag'
     log_dir = out / (f'{bag_path.name}-logs' if bag else 'logs')
+    if bag is None and out_dir is None and out.exists():
+        out = out.with_name(out.name + f'-{os.getpid()}')
+        bag_path, log_dir = out / 'bag', out / 'logs'
     log_dir.mkdir(parents=True, exist_ok=True)
     if record and bag_path.exists():
         raise TwolinkError(f'{bag_path}: already exists; choose another --bag')
@@ -179,8 +185,37 @@ def _progress(graph: Graph, duration: float):
         print(f'\r{last.split("]: ")[-1][:70]:70s}', end='', file=sys.stderr, flush=True)
 
 
+CONTROLLERS = ('absmc', 'computed_torque', 'smc', 'pd_gravity')
+
+
+def run_comparison(args) -> int:
+    """Run the graph once per controller into runs/<stamp>/<controller>/, then compare."""
+    from twolink_ros.cli.compare import write_comparison
+    root = Path(args.bag) if args.bag else Path('runs') / (
+        datetime.datetime.now().strftime('%Y%m%d-%H%M%S') + '-compare')
+    bags = {}
+    for kind in CONTROLLERS:
+        print(f'{kind}: running the graph', file=sys.stderr)
+        code, bag, logs = run_graph(args.config, args.duration, None, kind, args.timeout,
+                                    out_dir=root / kind)
+        if code != 0:
+            print(f'{kind}: the run failed; logs in {logs}', file=sys.stderr)
+            return code
+        bags[kind] = bag
+    comparison = write_comparison(bags, root / 'comparison')
+    print(comparison.table)
+    print(f'bags: {", ".join(str(b) for b in bags.values())}')
+    print(f'comparison: {comparison.out_dir}')
+    return 0
+
+
 def run(args) -> int:
     """``twolink run``: the graph, the bag, the report."""
+    if args.compare:
+        if args.no_bag or args.controller:
+            raise TwolinkError('--compare records every controller; it takes neither '
+                               '--no-bag nor --controller')
+        return run_comparison(args)
     code, bag, logs = run_graph(args.config, args.duration, args.bag, args.controller,
                                 args.timeout, record=not args.no_bag)
     print(f'logs: {logs}')
