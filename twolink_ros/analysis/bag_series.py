@@ -85,7 +85,8 @@ class BagRun:
     """A bag read back: its ``SimResult`` and what was kept, dropped or filled in.
 
     ``stamps`` steps were kept; ``dropped`` steps had some but not all needed topics,
-    ``missing[topic]`` counts the steps that lacked ``topic``. ``absent`` lists optional
+    ``missing[topic]`` counts the steps that lacked ``topic``; ``ahead`` counts stamps
+    after the plant's last state that carry only inputs (a step the plant never ran). ``absent`` lists optional
     topics not in the bag (tau_d, tip force filled with 0, phi with NaN). ``rejected``
     counts malformed messages (missing joint, wrong length, non-finite value) and
     ``duplicates`` repeated stamps (the first message is kept). ``applied_torque_error``
@@ -100,6 +101,7 @@ class BagRun:
     storage: str
     stamps: int
     dropped: int = 0
+    ahead: int = 0
     missing: Dict[str, int] = field(default_factory=dict)
     absent: Tuple[str, ...] = ()
     rejected: Dict[str, int] = field(default_factory=dict)
@@ -121,6 +123,9 @@ class BagRun:
                          f'message at that stamp (missing per topic: {detail}).')
         else:
             lines.append('No step dropped: every needed topic has a message at every stamp.')
+        if self.ahead:
+            lines.append('Inputs stamped after the plant\'s last state ignored '
+                         f'({_steps(self.ahead)} the plant did not run).')
         if self.gaps:
             lines.append(f'{self.gaps} gap(s) in the kept stamps (steps missing inside the '
                          'run).')
@@ -409,10 +414,15 @@ def read_bag(path, arm: Optional[ArmParameters] = None, label: str = 'unknown',
     if not kept:
         raise BagError(f'{raw.path}: no stamp has a message on every needed topic '
                        f'({", ".join(names[k] for k in present)})')
+    # Inputs (reference, disturbance) stamped after the plant's last state belong to a
+    # step the plant never ran (the run ended): not data lost, so not counted as dropped.
+    last_state = max(series[JOINT_STATES].data, default=-1)
+    ahead = {s for s in union if s > last_state}
+    union -= ahead
     run = BagRun(path=raw.path, result=_assemble(kept, series, joints, arm, label),
                  joints=joints, storage=raw.storage, stamps=len(kept),
-                 dropped=len(union) - len(kept),
-                 missing={names[k]: len(union) - len(series[k].data) for k in present},
+                 dropped=len(union) - len(kept), ahead=len(ahead),
+                 missing={names[k]: len(union - set(series[k].data)) for k in present},
                  absent=absent,
                  rejected={names[k]: s.rejected for k, s in series.items()},
                  duplicates={names[k]: s.duplicates for k, s in series.items()},

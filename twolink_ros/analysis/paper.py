@@ -169,7 +169,7 @@ class ComparisonRow:
 
     @property
     def ratio(self) -> Optional[float]:
-        """ours / paper, None when the paper gives no value or it is zero."""
+        """Ratio ours / paper; None when the paper gives no value or it is zero."""
         if self.paper is None or self.paper == 0.0 or not np.isfinite(self.ours):
             return None
         return self.ours / self.paper
