@@ -86,8 +86,9 @@ class BagRun:
 
     ``stamps`` steps were kept; ``dropped`` steps had some but not all needed topics,
     ``missing[topic]`` counts the steps that lacked ``topic``; ``ahead`` counts stamps
-    after the plant's last state that carry only inputs (a step the plant never ran). ``absent`` lists optional
-    topics not in the bag (tau_d, tip force filled with 0, phi with NaN). ``rejected``
+    after the plant's last state that carry only inputs (a step the plant never ran).
+    ``absent`` lists optional topics without any message in the bag (tau_d and the tip
+    force are filled with 0, phi with NaN). ``rejected``
     counts malformed messages (missing joint, wrong length, non-finite value) and
     ``duplicates`` repeated stamps (the first message is kept). ``applied_torque_error``
     [N m] is the largest |effort of joint_states at step k - tau of step k-1| over
