@@ -1,4 +1,5 @@
-"""The recorder node over DDS: counts, payloads, QoS, signals, overwrite protection.
+"""
+The recorder node over DDS: counts, payloads, QoS, signals, overwrite protection.
 
 A publisher node in the test process publishes on some of the graph's topics; the
 recorder runs as a child process (``.venv/bin/recorder``) and the bag is read back with
@@ -17,9 +18,9 @@ from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile
 from rclpy.serialization import deserialize_message
 from rosbags.interfaces import QosDurability, QosReliability
+from ruamel.yaml import YAML
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
-from ruamel.yaml import YAML
 
 from support import spin_until
 from twolink_ros.bag.reader import bag_info, counts, raw_messages
@@ -32,7 +33,7 @@ ACK_TIMEOUT = Duration(seconds=15)
 
 
 def keep_all(qos: QoSProfile) -> QoSProfile:
-    """``qos`` with KEEP_ALL history (matching is decided by the other policies)."""
+    """Return ``qos`` with KEEP_ALL history (the other policies decide matching)."""
     return QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=qos.reliability,
                       durability=qos.durability)
 
@@ -66,7 +67,7 @@ class Publisher:
         self.sent[self.node.resolve_topic_name(name)].append(msg)
 
     def decoded(self, topic, payloads):
-        """Recorded CDR bytes of ``topic`` as messages (CDR padding bytes are arbitrary)."""
+        """Decode recorded CDR bytes of ``topic`` (compare messages: padding is arbitrary)."""
         cls = type(self.sent[topic][0])
         return [deserialize_message(data, cls) for data in payloads]
 
@@ -83,7 +84,7 @@ def start_recorder(processes, bag, *params, ros_args=()):
 
 
 def recorded_counts(output: str):
-    """Counts from the recorder's summary line '... (/a: 3, /b: 0)'."""
+    """Parse the counts of the recorder's summary line '... (/a: 3, /b: 0)'."""
     line = re.search(r'recorded (\d+) messages into \S+ \((.*)\)', output)
     assert line, output
     return {k: int(v) for k, v in (item.split(': ') for item in line.group(2).split(', '))}

@@ -1,4 +1,5 @@
-"""QoS profiles between rclpy and the ``offered_qos_profiles`` of a bag's metadata.
+"""
+QoS profiles between rclpy and the ``offered_qos_profiles`` of a bag's metadata.
 
 rosbag2 stores durations as {sec, nsec}; rmw's "infinite" is int64-max nanoseconds,
 which splits into sec 9223372036, nsec 854775807 (what Jazzy's ``ros2 bag`` writes).
@@ -41,7 +42,8 @@ def to_bag(profile: QoSProfile) -> Qos:
 
 
 def from_bag(qos: Qos) -> QoSProfile:
-    """Give the QoSProfile of a publisher that replays a topic recorded with ``qos``.
+    """
+    Give the QoSProfile of a publisher that replays a topic recorded with ``qos``.
 
     Reliability, durability, deadline, lifespan and liveliness (what decides matching)
     are kept; KEEP_ALL or an unknown depth becomes KEEP_LAST(PLAYBACK_DEPTH), so a

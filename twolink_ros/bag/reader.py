@@ -36,7 +36,7 @@ class BagInfo:
 
     @property
     def message_count(self) -> int:
-        """Messages over all topics."""
+        """Return the number of messages over all topics."""
         return sum(t.count for t in self.topics.values())
 
 
@@ -53,7 +53,7 @@ def _open(path) -> Reader:
 
 
 def bag_info(path) -> BagInfo:
-    """Version, storage, start, duration and topics of the bag at ``path``."""
+    """Read version, storage, start, duration and topics of the bag at ``path``."""
     reader = _open(path)
     try:
         meta = YAML(typ='safe').load((Path(path) / 'metadata.yaml').read_text())
@@ -74,7 +74,8 @@ def bag_info(path) -> BagInfo:
 
 def raw_messages(path, topics: Optional[Iterable[str]] = None,
                  start_ns: Optional[int] = None) -> Iterator[Tuple[str, str, int, bytes]]:
-    """(topic, type, timestamp ns, CDR bytes) in timestamp order, recording order on ties.
+    """
+    Yield (topic, type, stamp ns, CDR bytes) in stamp order, recording order on ties.
 
     ``topics`` selects topics (all if None); ``start_ns`` skips earlier messages.
     """
@@ -91,7 +92,8 @@ def raw_messages(path, topics: Optional[Iterable[str]] = None,
 
 
 def messages(path, topics: Optional[Iterable[str]] = None) -> Iterator[Tuple[str, int, object]]:
-    """(topic, timestamp ns, message) with messages decoded by the rosbags type store.
+    """
+    Yield (topic, stamp ns, message), messages decoded by the rosbags type store.
 
     The messages are rosbags dataclasses with the ROS field names (``msg.position``,
     ``msg.header.stamp.sec``); no rclpy needed.
@@ -102,7 +104,7 @@ def messages(path, topics: Optional[Iterable[str]] = None) -> Iterator[Tuple[str
 
 
 def counts(path) -> Dict[str, int]:
-    """Messages per topic, counted in the storage file (not taken from metadata)."""
+    """Count the messages per topic in the storage file (not taken from metadata)."""
     out: Dict[str, int] = {name: 0 for name in bag_info(path).topics}
     for topic, _, _, _ in raw_messages(path):
         out[topic] += 1

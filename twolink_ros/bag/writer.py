@@ -1,10 +1,11 @@
-"""Write a rosbag2 bag: MCAP + metadata version 9 (Jazzy's default) or sqlite3.
+"""
+Write a rosbag2 bag: MCAP + metadata version 9 (Jazzy's default) or sqlite3.
 
 No rclpy here: messages arrive as serialized CDR bytes and go to the file unchanged.
 """
 
-import shutil
 from pathlib import Path
+import shutil
 from typing import Dict, Optional, Sequence, Tuple
 
 from rosbags.interfaces import Connection, Qos
@@ -20,14 +21,15 @@ _BAG_SUFFIXES = ('.mcap', '.db3', '.db3-shm', '.db3-wal', '.db3-journal', '.zstd
 
 
 def is_bag_folder(path: Path) -> bool:
-    """True if ``path`` is a folder that holds nothing but bag files (or nothing)."""
+    """Tell whether ``path`` is a folder holding nothing but bag files (or nothing)."""
     if not path.is_dir():
         return False
     return all(p.is_file() and p.name.endswith(_BAG_SUFFIXES) for p in path.iterdir())
 
 
 def prepare_output(path, overwrite: bool) -> Path:
-    """Check that a bag can be written at ``path``; remove an old bag if ``overwrite``.
+    """
+    Check that a bag can be written at ``path``; remove an old bag if ``overwrite``.
 
     Raises ConfigError (one line, naming the path) rather than replacing anything that
     is not a bag folder.
@@ -45,7 +47,8 @@ def prepare_output(path, overwrite: bool) -> Path:
 
 
 class BagWriter:
-    """A bag being recorded; one connection per (topic, type), added on first use.
+    """
+    A bag being recorded; one connection per (topic, type), added on first use.
 
     Parameters
     ----------
@@ -69,7 +72,8 @@ class BagWriter:
 
     def connection(self, topic: str, msgtype: str, qos: Sequence[Qos] = (),
                    type_hash: Optional[str] = None) -> Connection:
-        """The connection of ``topic`` with ``msgtype`` ('pkg/msg/Name'), added if new.
+        """
+        Return the connection of ``topic`` with ``msgtype`` ('pkg/msg/Name'); add if new.
 
         ``qos`` goes to offered_qos_profiles. The message definition comes from the
         rosbags Jazzy type store; a type it lacks is written without definition, under
@@ -96,7 +100,7 @@ class BagWriter:
 
     @property
     def total(self) -> int:
-        """Messages written so far."""
+        """Return the number of messages written so far."""
         return sum(self.counts.values())
 
     def close(self) -> None:

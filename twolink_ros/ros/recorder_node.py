@@ -1,13 +1,13 @@
-"""Recorder node: the graph's topics into a rosbag2 bag (MCAP, metadata version 9).
+"""
+Recorder node: the graph's topics into a rosbag2 bag (MCAP, metadata version 9).
 
-Parameters
-----------
-bag : output folder; '' gives rosbag2_YYYY_MM_DD-HH_MM_SS in the working directory.
-storage : 'mcap' (default, as Jazzy's ``ros2 bag record``) or 'sqlite3'.
-topics : names to record; relative names resolve in the node's namespace. The default
+ROS parameters:
+  bag: output folder; '' gives rosbag2_YYYY_MM_DD-HH_MM_SS in the working directory.
+  storage: 'mcap' (default, as Jazzy's ``ros2 bag record``) or 'sqlite3'.
+  topics: names to record; relative names resolve in the node's namespace. The default
     is every topic of the graph (``DEFAULT_TOPICS``).
-overwrite : replace an existing bag folder (never anything that is not a bag).
-mode : 'lockstep' or 'realtime', as for the other nodes: gives the durability of the
+  overwrite: replace an existing bag folder (never anything that is not a bag).
+  mode: 'lockstep' or 'realtime', as for the other nodes: gives the durability of the
     graph's topics until their publishers are seen.
 
 Every message is written as the serialized CDR bytes it arrived as, stamped with its
@@ -23,11 +23,11 @@ in the middle of a write), run() stops spinning and calls ``finish()``, which wr
 the subscriptions still hold, closes the bag (metadata.yaml) and prints the counts.
 """
 
+from dataclasses import dataclass
 import importlib
 import signal
 import sys
 import time
-from dataclasses import dataclass
 from typing import Dict, List, Optional
 
 from rcl_interfaces.msg import ParameterDescriptor
@@ -70,7 +70,7 @@ BURST = 200  # messages taken per callback before yielding to the other subscrip
 
 
 def message_class(msgtype: str):
-    """The Python class of 'pkg/msg/Name' (rosidl_runtime_py is not needed)."""
+    """Import the Python class of 'pkg/msg/Name' (rosidl_runtime_py is not needed)."""
     parts = msgtype.split('/')
     if len(parts) != 3 or not all(parts):
         raise ConfigError(f'message type {msgtype!r} is not of the form pkg/msg/Name')
@@ -82,7 +82,7 @@ def message_class(msgtype: str):
 
 def recording_qos(durability: DurabilityPolicy,
                   reliability: ReliabilityPolicy = ReliabilityPolicy.RELIABLE) -> QoSProfile:
-    """KEEP_ALL: the reader never drops a sample it has received."""
+    """Return a KEEP_ALL profile: the reader never drops a sample it has received."""
     return QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=reliability,
                       durability=durability)
 

@@ -1,0 +1,219 @@
+"""
+Player node: publish a bag's messages again, with their recorded timing.
+
+ROS parameters:
+  bag: bag folder (rosbag2: MCAP or sqlite3).
+  rate: speed factor; 2.0 plays twice as fast.
+  topics: topics to play, as named in the bag; unset = all.
+  start_offset: [s] skip this much of the start of the bag (bag time).
+  loop: play again from the start (and the offset) when the end is reached.
+  clock: also play the bag's /clock when ``topics`` does not list it, so that nodes
+    with ``use_sim_time`` follow the bag's time (default true).
+  delay: [s] pause after the publishers are created, before the first message.
+  wait_for_subscribers: [s] wait up to this long until every played topic but /clock
+    has a subscriber (0: do not wait), so that a node started with the player sees
+    the start.
+
+Messages keep their recorded spacing: message i is published at
+``t0 + (stamp_i - stamp_0) / rate`` on the wall clock, with ``stamp_0`` the first played
+stamp of the pass; lateness does not accumulate. The serialized bytes from the bag are
+published as they are (no deserialization). Each publisher uses the QoS recorded in the
+bag (offered_qos_profiles), so transient-local reliable subscribers match. Remap topics
+with ``--ros-args -r /old:=/new``. The node exits when done, unless ``loop``.
+"""
+
+import math
+import sys
+import threading
+import time
+from typing import Dict, Tuple
+
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.exceptions import ParameterUninitializedException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+from twolink_ros.bag.qos import from_bag, PLAYBACK_DEPTH
+from twolink_ros.bag.reader import bag_info, raw_messages
+from twolink_ros.core.errors import ConfigError
+from twolink_ros.ros import topics as t
+from twolink_ros.ros.node_main import run
+from twolink_ros.ros.recorder_node import message_class
+
+WAIT_STEP = 0.05  # [s] polling period while waiting for subscribers
+
+
+def playback_qos(profiles) -> QoSProfile:
+    """
+    Choose one publisher QoS for a topic recorded with ``profiles`` (one per publisher).
+
+    As rosbag2 does: reliable / transient-local only if every recorded profile is.
+    """
+    if not profiles:
+        return QoSProfile(depth=PLAYBACK_DEPTH)
+    qos = from_bag(profiles[0])
+    others = [from_bag(p) for p in profiles[1:]]
+    if any(o.reliability != ReliabilityPolicy.RELIABLE for o in others):
+        qos.reliability = ReliabilityPolicy.BEST_EFFORT
+    if any(o.durability != DurabilityPolicy.TRANSIENT_LOCAL for o in others):
+        qos.durability = DurabilityPolicy.VOLATILE
+    return qos
+
+
+def _number(value) -> bool:
+    return (isinstance(value, (int, float)) and not isinstance(value, bool)
+            and math.isfinite(value))
+
+
+class PlayerNode(Node):
+    """Publishes the selected topics of a bag on a background thread, then sets done."""
+
+    def __init__(self, **kwargs):
+        super().__init__('player', **kwargs)
+        self.done = False
+        desc = ParameterDescriptor
+        bag = self.declare_parameter('bag', '', desc(
+            description='bag folder to play', read_only=True)).value
+        # Numbers are typed dynamically so that `rate:=2` works as well as `rate:=2.0`.
+        self.rate = self.declare_parameter('rate', 1.0, desc(
+            description='speed factor (2.0 = twice as fast)', read_only=True,
+            dynamic_typing=True)).value
+        self.declare_parameter('topics', Parameter.Type.STRING_ARRAY, desc(
+            description='topics to play (unset: all)', read_only=True))
+        self.start_offset = self.declare_parameter('start_offset', 0.0, desc(
+            description='[s] skip this much of the start of the bag', read_only=True,
+            dynamic_typing=True)).value
+        self.loop = self.declare_parameter('loop', False, desc(
+            description='play again from the start when done', read_only=True)).value
+        clock = self.declare_parameter('clock', True, desc(
+            description="also play the bag's /clock when topics does not list it",
+            read_only=True)).value
+        self.delay = self.declare_parameter('delay', 0.0, desc(
+            description='[s] pause before the first message', read_only=True,
+            dynamic_typing=True)).value
+        self.wait_subscribers = self.declare_parameter('wait_for_subscribers', 0.0, desc(
+            description='[s] wait up to this long for a subscriber on every topic',
+            read_only=True, dynamic_typing=True)).value
+        if not bag:
+            raise ConfigError('bag: no bag folder given (-p bag:=FOLDER)')
+        if not (_number(self.rate) and self.rate > 0):
+            raise ConfigError(f'rate: {self.rate!r} must be a finite number > 0')
+        for name in ('start_offset', 'delay', 'wait_for_subscribers'):
+            value = self.get_parameter(name).value
+            if not (_number(value) and value >= 0):
+                raise ConfigError(f'{name}: {value!r} must be a finite number >= 0')
+        self.info = bag_info(bag)
+        self.selected = self._select(self._topics_param(), clock)
+        self.publishers_by_topic: Dict[str, Tuple[str, object]] = {}
+        for name in self.selected:
+            topic = self.info.topics[name]
+            pub = self.create_publisher(message_class(topic.msgtype), name,
+                                        playback_qos(topic.qos))
+            self.publishers_by_topic[name] = (topic.msgtype, pub)
+        self.played = {name: 0 for name in self.selected}
+        self.passes = 0
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._play, name='playback', daemon=True)
+        self._thread.start()
+
+    def _topics_param(self):
+        try:
+            return list(self.get_parameter('topics').value)
+        except ParameterUninitializedException:
+            return None
+
+    def _select(self, wanted, clock: bool):
+        names = list(self.info.topics)
+        if wanted is None:
+            return names
+        wanted = ['/' + w.lstrip('/') for w in wanted]
+        missing = [w for w in wanted if w not in self.info.topics]
+        if missing:
+            raise ConfigError(f'topics: {missing} not in bag {self.info.path} '
+                              f'(it has {names})')
+        if clock and t.CLOCK in self.info.topics and t.CLOCK not in wanted:
+            wanted.append(t.CLOCK)
+        return [n for n in names if n in wanted]
+
+    # -- playback thread ----------------------------------------------------------------
+
+    def _wait_for_subscribers(self) -> None:
+        if not self.wait_subscribers:
+            return
+        deadline = time.monotonic() + self.wait_subscribers
+        pubs = [p for n, (_, p) in self.publishers_by_topic.items() if n != t.CLOCK]
+        while not self._stop.is_set() and time.monotonic() < deadline:
+            if all(p.get_subscription_count() > 0 for p in pubs):
+                return
+            self._stop.wait(WAIT_STEP)
+        lonely = [n for n, (_, p) in self.publishers_by_topic.items()
+                  if n != t.CLOCK and p.get_subscription_count() == 0]
+        if lonely and not self._stop.is_set():
+            self.get_logger().warn(f'no subscriber after {self.wait_subscribers:g} s on '
+                                   f'{lonely}; playing anyway')
+
+    def _play_once(self) -> int:
+        start_ns = self.info.start_ns + int(round(self.start_offset * 1e9))
+        played = 0
+        stamp0 = wall0 = None
+        for topic, msgtype, stamp, data in raw_messages(self.info.path, self.selected,
+                                                        start_ns):
+            expected_type, pub = self.publishers_by_topic[topic]
+            if msgtype != expected_type:  # a second type on one topic cannot be played
+                continue
+            if stamp0 is None:
+                stamp0, wall0 = stamp, time.monotonic()
+            due = wall0 + (stamp - stamp0) / 1e9 / self.rate
+            wait = due - time.monotonic()
+            if wait > 0 and self._stop.wait(wait):
+                break
+            if self._stop.is_set():
+                break
+            pub.publish(data)
+            self.played[topic] += 1
+            played += 1
+        return played
+
+    def _play(self) -> None:
+        try:
+            self._wait_for_subscribers()
+            if self.delay and self._stop.wait(self.delay):
+                return
+            self.get_logger().info(
+                f'playing {len(self.selected)} topics of {self.info.path} at rate '
+                f'{self.rate:g}' + (', looping' if self.loop else ''))
+            while not self._stop.is_set():
+                played = self._play_once()
+                if self._stop.is_set():
+                    break
+                self.passes += 1
+                if not self.loop or played == 0:
+                    break
+            if not self._stop.is_set():
+                self.get_logger().info(self._summary())
+        except Exception as err:  # noqa: B902 - report, then let run() exit non-zero
+            if not self._stop.is_set():
+                self.get_logger().error(f'playback failed: {err}')
+                self.exit_code = 1
+        finally:
+            self.done = True
+
+    def _summary(self) -> str:
+        counts = ', '.join(f'{k}: {v}' for k, v in self.played.items())
+        return (f'played {sum(self.played.values())} messages in {self.passes} '
+                f'pass(es) ({counts})')
+
+    def finish(self) -> None:
+        """Stop the playback thread (Ctrl-C or the end of the bag)."""
+        self._stop.set()
+        self._thread.join(timeout=5.0)
+
+
+def main(args=None) -> int:
+    """Entry point of ``ros2 run twolink_ros player``."""
+    return run(PlayerNode, args)
+
+
+if __name__ == '__main__':
+    sys.exit(main())
