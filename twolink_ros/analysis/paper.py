@@ -62,15 +62,20 @@ PAPER_PULSE_AMPLITUDE = 0.5
 # a value the paper leaves open or a definition it does not give.
 REASONS = (
     'k2 (adaptation gain of eq. (54)) is not stated. It sets how fast phi_hat follows '
-    'the friction and contact torques, hence the size and decay of the transient. At '
-    '1 kHz with a zero-order hold, k2 <~ 1 is unstable, so the paper cannot have used '
-    'such a value in a sampled loop.',
+    'the friction and contact torques, hence the size and decay of the transient. In a '
+    'sampled loop at 1 kHz with zero-order hold, k2 <~ 1 makes the adaptation unstable, '
+    'so we use a larger k2; a continuous-time simulation such as the paper\'s has no such '
+    'limit.',
+    'The paper does not say how well the controller knows B, C and g. Our controller '
+    'uses its own model of the arm, by default the exact Table 1 model; then phi_hat '
+    'only has to learn friction, contact and the pulse, which favours small errors.',
     'Friction F_v, F_s and the tip contact force h_e are not stated. They make up most of '
     'the lumped disturbance phi that phi_hat has to learn, so they set the error level '
     'and the MSE of Fig. 9.',
     'The pulse "0.5 delta(t)" has no width and no unit. We apply a rectangular joint '
     'torque pulse (start, width and height measured from the run below). A Dirac of '
-    'area 0.5 N m s would be a far larger kick than 0.5 N m held for 0.1 s (0.05 N m s).',
+    'area 0.5 N m s would be a far larger kick than 0.5 N m held for a fraction of a '
+    'second.',
     'The initial state is not stated. We start at rest at q(0) = q_d(0) = 0, so the '
     'transient comes from the velocity error dq_d(0) = 0.5 rad/s only; the paper\'s '
     'maxima at 1.6 s and 1.2 s suggest a different start or slower error dynamics.',
@@ -247,6 +252,14 @@ class Evaluation:
     def findings(self) -> List[str]:
         """Plain statements of where our numbers differ from the paper's, from the data."""
         out = []
+        ratios = [r.ratio for r in self.rows()
+                  if r.ratio is not None and r.quantity == 'max error' and r.unit == 'rad']
+        if ratios:
+            lo, hi = min(ratios), max(ratios)
+            word = ('smaller' if hi < 1.0 else 'larger' if lo > 1.0
+                    else 'partly smaller, partly larger')
+            out.append(f'Overall, our max tracking errors are {lo:.2f} to {hi:.2f} times the '
+                       f'paper\'s ({word}).')
         for row in self.rows():
             if row.ratio is None or row.unit.startswith('%'):
                 continue
@@ -349,14 +362,23 @@ def evaluate(result: SimResult, joints: Sequence[str] = ('joint1', 'joint2'),
 def scenario_notes(scenario) -> List[str]:
     """Our values of what the paper leaves open, from a ``Scenario`` (config file)."""
     c, p = scenario.controller, scenario.plant
-    notes = [f'Controller: {c.kind}; lambda = {list(c.absmc.lam)}, k1 = {list(c.absmc.k1)}, '
-             f'h = {list(c.absmc.h)} (paper), k2 = {c.absmc.k2:g} (ours).',
+    if c.kind == 'absmc':
+        gains = (f'Controller: absmc; lambda = {list(c.absmc.lam)}, k1 = {list(c.absmc.k1)}, '
+                 f'h = {list(c.absmc.h)} (paper), k2 = {c.absmc.k2:g} (ours).')
+    else:
+        gains = f'Controller: {c.kind} (a baseline, not in the paper); gains {c.gains}.'
+    notes = [gains,
              f'Friction F_v = {list(p.friction.viscous)} N m s/rad, '
              f'F_s = {list(p.friction.coulomb)} N m; tip force h_e = {list(p.tip_force)} N '
              '(ours; the paper gives none).',
              f'Initial state q(0) = {list(p.initial_position)} rad, dq(0) = '
              f'{list(p.initial_velocity)} rad/s; control rate {p.rate:g} Hz with '
              f'zero-order hold, {p.substeps} RK4 substeps per period (ours).']
+    same = c.model == p.arm
+    notes.append('Controller model of the arm: ' + (
+        'identical to the plant\'s (Table 1).' if same else
+        f'differs from the plant\'s (m1 {c.model.m1:g} vs {p.arm.m1:g} kg, m2 '
+        f'{c.model.m2:g} vs {p.arm.m2:g} kg).'))
     pulse = scenario.disturbance.torque.pulse
     if np.any(np.asarray(pulse.amplitude)):
         notes.append(f'Joint torque pulse {list(pulse.amplitude)} N m from {pulse.start:g} s '
