@@ -133,13 +133,13 @@ def test_bad_type_named(tmp_path, text, field):
     (node('plant', 'substeps: ten'), 'substeps'),
     (node('disturbance', 'torque:\n  noise:\n    seed: .nan'), r'noise\.seed'),
 ])
-def test_bad_type_named_core_bugs(tmp_path, text, field):
+def test_bad_type_named_integers_and_bools(tmp_path, text, field):
     """
-    Known core bugs (see the report): these must raise ConfigError naming the field.
+    Integer and bool parameters are type-checked too, naming the field.
 
-    Today a string for the bool ``gravity_compensation`` is taken as True (bool('no')),
-    and a non-finite or non-numeric ``substeps`` / ``noise.seed`` escapes as
-    OverflowError or a bare ValueError from int().
+    Regression: a string for the bool ``gravity_compensation`` was taken as True
+    (bool('no')), and a non-finite or non-numeric ``substeps`` / ``noise.seed`` escaped
+    as OverflowError or a bare ValueError from int().
     """
     with pytest.raises(ConfigError, match=field):
         load_scenario(write(tmp_path, text))
@@ -188,9 +188,9 @@ def test_schema_bounds_enforced_offline():
     Values outside a ParamSpec's minimum/maximum are rejected offline too.
 
     The nodes declare these ranges (twolink_ros/ros/parameters.py), so a file the
-    offline simulation accepts must not be refused by the graph. Known core bug today:
-    e.g. plant ``rate: 40000`` (maximum 20000) and ``substeps: 2000`` (maximum 1000)
-    load offline.
+    offline simulation accepts must not be refused by the graph. Regression: plant
+    ``rate: 40000`` (maximum 20000) and ``substeps: 2000`` (maximum 1000) used to load
+    offline.
     """
     accepted = []
     for section, specs in schema.SCHEMAS.items():

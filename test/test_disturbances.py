@@ -152,8 +152,8 @@ def test_noise_seed_not_a_number_named(seed):
     """
     A non-numeric or non-finite seed is a ConfigError naming noise.seed.
 
-    Known core bug (see the report): today int() raises OverflowError, ValueError or
-    TypeError with no field name.
+    Regression: int() used to raise OverflowError, ValueError or TypeError with no
+    field name.
     """
     with pytest.raises(ConfigError, match='noise.seed'):
         Noise(seed=seed)
