@@ -118,7 +118,7 @@ def test_bad_value_named(tmp_path, text, field):
     (node('plant', 'tip_force: [0.0, null]'), r'tip_force\[1\]'),
     (node('plant', 'substeps: 2.5'), 'substeps'),
     (node('plant', 'duration: [1.0]'), 'duration'),
-    (node('trajectory', 'sine:\n  amplitude: [0.5, "big"]'), r"trajectory\.sine\.amplitude\[1\]"),
+    (node('trajectory', 'sine:\n  amplitude: [0.5, "big"]'), r'trajectory\.sine\.amplitude\[1\]'),
     (node('disturbance', 'torque:\n  noise:\n    seed: 1.5'), r'noise\.seed'),
 ])
 def test_bad_type_named(tmp_path, text, field):
