@@ -145,6 +145,22 @@ def test_bad_type_named_integers_and_bools(tmp_path, text, field):
         load_scenario(write(tmp_path, text))
 
 
+@pytest.mark.parametrize('text, field', ids=case_id, argvalues=[
+    (node('plant', 'arm:\n  m2: 0.0'), r'plant\.arm\.m2'),
+    (node('controller', 'model:\n  I1: 0.0'), r'controller\.model\.I1'),
+])
+def test_arm_error_names_its_section(tmp_path, text, field):
+    """
+    An arm parameter error says whose arm: the plant's or the controller's model.
+
+    Known core bug (see the report): both raise a bare ``m2: must be > 0`` / ``I1: ...``
+    because the schema's minimum is 0 (inclusive) and ArmParameters, which requires
+    > 0, does not know the section.
+    """
+    with pytest.raises(ConfigError, match=field):
+        load_scenario(write(tmp_path, text))
+
+
 @pytest.mark.parametrize('text, what', ids=case_id, argvalues=[
     ('plant:\n  ros__parameters: [unclosed\n', 'not valid YAML'),
     ('plant:\n\tros__parameters: {}\n', 'not valid YAML'),
