@@ -8,20 +8,26 @@ be late on a loaded machine but never early, so "rate 0.5 takes at least twice a
 as rate 2" holds with a wide margin (the ideal ratio is 4).
 """
 
+import dataclasses
 import signal
+import subprocess
 
 from builtin_interfaces.msg import Time
+import numpy as np
+import pytest
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message, serialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from std_msgs.msg import String
+from std_msgs.msg import Float64MultiArray, String
 
-from support import spin_until
+from support import BIN, ROOT, spin_until
 from twolink_ros.bag.qos import to_bag
-from twolink_ros.bag.reader import raw_messages
+from twolink_ros.bag.reader import bag_info, messages, raw_messages
 from twolink_ros.bag.writer import BagWriter
+from twolink_ros.core.config import load_scenario
+from twolink_ros.core.simulation import simulate
 from twolink_ros.ros import topics
 
 T0 = 1_700_000_000_000_000_000  # [ns] bag start, any epoch time
@@ -168,3 +174,81 @@ def test_bad_arguments_exit_with_one_line(tmp_path, processes):
         assert proc.returncode == 2, (name, out)
         lines = [line for line in out.splitlines() if line.strip()]
         assert len(lines) == 1 and cases[name][1] in lines[0], (name, out)
+
+
+# -- a recorded lockstep run of the real graph ------------------------------------------
+
+RUN_DURATION = 0.2  # [s] sim time: 200 control steps at 1 kHz
+PAPER = ROOT / 'config' / 'paper.yaml'
+
+
+@pytest.fixture(scope='module')
+def lockstep_run(tmp_path_factory):
+    """Record ``twolink run config/paper.yaml`` (one process per node) into a bag."""
+    bag = tmp_path_factory.mktemp('run') / 'bag'
+    proc = subprocess.run([str(BIN / 'twolink'), 'run', str(PAPER), '--duration',
+                           str(RUN_DURATION), '--bag', str(bag), '--no-report'],
+                          cwd=ROOT, capture_output=True, text=True, timeout=240)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    scenario = dataclasses.replace(load_scenario(PAPER), duration=RUN_DURATION)
+    return bag, scenario, simulate(scenario)
+
+
+def _stamp(msg) -> int:
+    stamp = msg.clock if hasattr(msg, 'clock') else msg.header.stamp
+    return stamp.sec * 10**9 + stamp.nanosec
+
+
+def test_lockstep_run_is_recorded_completely(lockstep_run):
+    bag, scenario, expected = lockstep_run
+    steps = scenario.steps + 1  # k = 0 .. steps-1, one message each per node and topic
+    info = bag_info(bag)
+    assert (info.version, info.storage) == (9, 'mcap')
+    by_topic = {}
+    for topic, _, msg in messages(bag):
+        by_topic.setdefault(topic, []).append(msg)
+    period = scenario.plant.period_ns
+    # The plant publishes /clock, joint_states and the lumped disturbance once per step,
+    # the controller one command and one state per step; the trajectory and disturbance
+    # nodes publish one step ahead, so one more message each. No tip wrench here.
+    published = {'/clock': steps, '/joint_states': steps, '/plant/lumped_disturbance': steps,
+                 '/controller/commands': steps, '/controller/state': steps,
+                 '/reference': steps + 1, '/disturbance/torque': steps + 1,
+                 '/disturbance/tip_wrench': 0}
+    assert {t: info.topics[t].count for t in published} == published
+    for topic, n in published.items():
+        if n and topic != '/controller/commands':
+            assert [_stamp(m) for m in by_topic[topic]] == [k * period for k in range(n)], \
+                topic  # strictly increasing, none missing, none twice
+    js = by_topic['/joint_states']
+    np.testing.assert_allclose([m.position for m in js], expected.q, rtol=0, atol=1e-9)
+    np.testing.assert_allclose([m.velocity for m in js], expected.v, rtol=0, atol=1e-9)
+    np.testing.assert_allclose([m.data for m in by_topic['/controller/commands']],
+                               expected.tau, rtol=0, atol=1e-9)
+    np.testing.assert_allclose([m.effort for m in by_topic['/plant/lumped_disturbance']],
+                               expected.phi, rtol=0, atol=1e-9)
+
+
+def test_replay_into_fresh_controller_reproduces_commands(lockstep_run, processes,
+                                                          rclpy_context):
+    bag, scenario, _ = lockstep_run
+    recorded = [m.data.tolist() for _, _, m in messages(bag, ['/controller/commands'])]
+    # A fresh controller in namespace /replay: joint_states, reference and its commands
+    # resolve to /replay/...; the player feeds it the bag's inputs (and /clock).
+    commands = []
+    node = Node('test_commands', context=rclpy_context)
+    node.create_subscription(Float64MultiArray, '/replay/controller/commands',
+                             lambda m: commands.append(list(m.data)), topics.LOCKSTEP_QOS)
+    executor = SingleThreadedExecutor(context=rclpy_context)
+    executor.add_node(node)
+    controller = processes.start(['controller', '--ros-args', '--params-file', str(PAPER),
+                                  '-r', '__ns:=/replay'])
+    player = processes.start(['twolink', 'play', str(bag), '--topics', '/joint_states',
+                              '/reference', '--wait-for-subscribers', str(TIMEOUT),
+                              '--remap', '/joint_states:=/replay/joint_states',
+                              '/reference:=/replay/reference'])
+    ok = spin_until(executor, lambda: len(commands) >= len(recorded), 2 * TIMEOUT)
+    player_out = processes.stop(player)
+    controller_out = processes.stop(controller)
+    assert ok, (len(commands), len(recorded), player_out, controller_out)
+    assert commands == recorded  # bit for bit: same inputs, same order, same floats
