@@ -212,15 +212,20 @@ def bench_batch(scenario, args, q_ref, log) -> dict:
             if substeps > 1 and size != args.lanes[len(args.lanes) // 2]:
                 continue  # many substeps only at the middle lane count (time)
             for workers in args.workers:
-                seconds, res = timed(simulate_batch, short, lanes, substeps=substeps,
-                                     settle=min(3.0, args.batch_duration / 2),
-                                     workers=workers)
-                rate = res.env_steps / seconds
+                times = []
+                for _ in range(args.batch_repeat):
+                    seconds, res = timed(simulate_batch, short, lanes, substeps=substeps,
+                                         settle=min(3.0, args.batch_duration / 2),
+                                         workers=workers)
+                    times.append(seconds)
+                best, med = min(times), statistics.median(times)
                 runs.append({'lanes': size, 'substeps': substeps, 'workers': workers,
                              'duration': short.duration, 'env_steps': res.env_steps,
-                             'seconds': seconds, 'env_steps_per_s': rate})
-                log(f'(b) B={size:6d} substeps={substeps:2d} workers={workers}: '
-                    f'{seconds:6.2f} s, {rate / 1e6:5.2f} M env-steps/s')
+                             'seconds': times, 'env_steps_per_s': res.env_steps / best,
+                             'env_steps_per_s_median': res.env_steps / med})
+                log(f'(b) B={size:6d} substeps={substeps:2d} workers={workers}: best '
+                    f'{best:6.2f} s = {res.env_steps / best / 1e6:5.2f} M env-steps/s, '
+                    f'median {res.env_steps / med / 1e6:5.2f} M/s ({len(times)} runs)')
     log('(b) accuracy: the paper lane with 1 RK4 substep over the whole run ...')
     one = Lanes.like(scenario, 1)
     settle = min(3.0, scenario.duration / 2)
@@ -266,7 +271,7 @@ def plot(path, a, b) -> None:
                              label=f'substeps {sub}, workers {w}')
         ax2.axhline(2.0, color='tab:red', ls='--', label='target 2 M/s')
         ax2.set_xlabel('lanes B')
-        ax2.set_ylabel('M env-steps/s')
+        ax2.set_ylabel('M env-steps/s (best of the repeats)')
         ax2.set_title('(b) simulate_batch throughput', fontsize=10)
         ax2.legend(fontsize=8)
     fig.savefig(path, dpi=110)
@@ -288,8 +293,10 @@ def main(argv=None) -> int:
     p.add_argument('--lanes', type=int, nargs='+', default=[1024, 4096, 16384])
     p.add_argument('--batch-substeps', type=int, nargs='+', default=[1, 10])
     p.add_argument('--workers', type=int, nargs='+', default=[1, 2])
-    p.add_argument('--batch-duration', type=float, default=2.0,
+    p.add_argument('--batch-duration', type=float, default=1.0,
                    help='sim time of each throughput run [s]')
+    p.add_argument('--batch-repeat', type=int, default=3,
+                   help='runs per throughput figure (best and median are reported)')
     p.add_argument('--duration', type=float, help='override the scenario duration [s]')
     p.add_argument('--out', default=str(ROOT / 'bench' / 'results'))
     args = p.parse_args(argv)
