@@ -7,7 +7,6 @@ import sys
 
 import numpy as np
 import pytest
-import yaml
 
 from twolink_ros.analysis import paper, tables
 from twolink_ros.cli.main import main
@@ -15,6 +14,7 @@ from twolink_ros.cli.sim import Progress
 from twolink_ros.core.config import load_scenario
 from twolink_ros.core.metrics import compute_metrics
 from twolink_ros.core.simulation import SimResult, simulate
+import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = ROOT / 'config' / 'paper.yaml'
@@ -23,7 +23,8 @@ PULSE = 0.5
 
 
 def write_config(path: Path, duration=DURATION, pulse=PULSE, **changes) -> Path:
-    """config/paper.yaml with a short run and the pulse moved inside it.
+    """
+    config/paper.yaml with a short run and the pulse moved inside it.
 
     ``changes`` maps 'node.dotted.name' to a value, e.g. {'controller.absmc.k2': -1}.
     """

@@ -22,13 +22,12 @@ def result():
     torque = scenario.disturbance.torque
     disturbance = dataclasses.replace(scenario.disturbance, torque=dataclasses.replace(
         torque, pulse=dataclasses.replace(torque.pulse, start=PULSE, width=0.05)))
-    return simulate(dataclasses.replace(scenario, duration=DURATION,
-                                    disturbance=disturbance))
+    return simulate(dataclasses.replace(scenario, duration=DURATION, disturbance=disturbance))
 
 
 @pytest.fixture(scope='module')
 def quiet(result):
-    """The same run with the disturbance series zeroed: no Figs. 10-11."""
+    """Return the same run with the disturbance series zeroed: no Figs. 10-11."""
     return dataclasses.replace(result, tau_d=np.zeros_like(result.tau_d))
 
 

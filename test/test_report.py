@@ -1,4 +1,5 @@
-"""Bags back into SimResults, ``twolink report`` and ``twolink compare``.
+"""
+Bags back into SimResults, ``twolink report`` and ``twolink compare``.
 
 Synthetic bags are written by ``bag_series.write_result_bag`` from a ``simulate()``
 result in the graph's layout; the last test records a real bag with ``twolink run``
@@ -36,7 +37,7 @@ TIP_STEP = 0.8
 
 
 def short_scenario(duration=1.2, controller=None):
-    """The paper scenario, shorter, with the pulse at 0.5 s and a tip force step at 0.8 s."""
+    """Return the paper scenario, shorter, with the pulse at 0.5 s, a tip force step at 0.8 s."""
     sc = load_scenario(PAPER)
     d = sc.disturbance
     torque = dataclasses.replace(d.torque, pulse=dataclasses.replace(

@@ -1,4 +1,5 @@
-"""Analysis of a run, offline or recorded: the paper's figures, tables and comparisons.
+"""
+Analysis of a run, offline or recorded: the paper's figures, tables and comparisons.
 
 Nothing here imports rclpy: bags are read with ``rosbags``, whose typestore decodes CDR
 without ROS, and figures are drawn with matplotlib's object API on the Agg canvas (no

@@ -1,4 +1,5 @@
-"""Read a rosbag2 bag written by the node graph back into a ``SimResult``.
+"""
+Read a rosbag2 bag written by the node graph back into a ``SimResult``.
 
 The bag is read with ``rosbags`` (MCAP or sqlite3 storage, metadata version 8 or 9);
 messages are decoded by its Jazzy typestore, without ROS. Series are joined on the
@@ -82,7 +83,8 @@ def _typestore():
 
 @dataclass
 class BagRun:
-    """A bag read back: its ``SimResult`` and what was kept, dropped or filled in.
+    """
+    A bag read back: its ``SimResult`` and what was kept, dropped or filled in.
 
     ``stamps`` steps were kept; ``dropped`` steps had some but not all needed topics,
     ``missing[topic]`` counts the steps that lacked ``topic``; ``ahead`` counts stamps
@@ -125,7 +127,7 @@ class BagRun:
         else:
             lines.append('No step dropped: every needed topic has a message at every stamp.')
         if self.ahead:
-            lines.append('Inputs stamped after the plant\'s last state ignored '
+            lines.append("Inputs stamped after the plant's last state ignored "
                          f'({_steps(self.ahead)} the plant did not run).')
         if self.gaps:
             lines.append(f'{self.gaps} gap(s) in the kept stamps (steps missing inside the '
@@ -139,7 +141,7 @@ class BagRun:
                 if n:
                     lines.append(f'{n} {what} on {topic}.')
         if np.isfinite(self.applied_torque_error):
-            lines.append(f'joint_states effort vs the previous step\'s command: max '
+            lines.append(f"joint_states effort vs the previous step's command: max "
                          f'difference {self.applied_torque_error:.3g} N m.')
         if self.recovered:
             lines.append(f'Recovered: {self.recovery_note}')
@@ -372,7 +374,8 @@ def _first_joint_names(raw: _RawReader, ns: str, store) -> Tuple[str, ...]:
 def read_bag(path, arm: Optional[ArmParameters] = None, label: str = 'unknown',
              joints: Optional[Sequence[str]] = None,
              namespace: Optional[str] = None) -> BagRun:
-    """Read the bag at ``path`` (folder, or an .mcap/.db3 file) into a ``BagRun``.
+    """
+    Read the bag at ``path`` (folder, or an .mcap/.db3 file) into a ``BagRun``.
 
     ``joints`` defaults to the joint names of the first /reference message (else of the
     first /joint_states); ``label`` becomes ``SimResult.controller`` (the controller
@@ -488,7 +491,8 @@ def write_result_bag(result: SimResult, path, joints: Sequence[str] = ('joint1',
                      reverse_order: bool = False, tip_wrench: bool = True,
                      lumped: bool = True, stop_after: Optional[Dict[str, int]] = None
                      ) -> Path:
-    """Write ``result`` as the graph records it (layout of the module docstring).
+    """
+    Write ``result`` as the graph records it (layout of the module docstring).
 
     Used by the tests and to turn an offline run into a bag. ``extra_joints`` adds
     joints (e.g. a gripper) to /joint_states and ``reverse_order`` lists its joints in
@@ -538,9 +542,9 @@ def write_result_bag(result: SimResult, path, joints: Sequence[str] = ('joint1',
                 return
             writer.write(conns[topic], when, store.serialize_cdr(msg, msg.__msgtype__))
 
-        layout = T['std_msgs/msg/MultiArrayLayout'](
-            dim=[T['std_msgs/msg/MultiArrayDimension'](label='joints', size=len(joints),
-                                                        stride=len(joints))], data_offset=0)
+        dim = T['std_msgs/msg/MultiArrayDimension'](label='joints', size=len(joints),
+                                                    stride=len(joints))
+        layout = T['std_msgs/msg/MultiArrayLayout'](dim=[dim], data_offset=0)
         zero_dur = T['builtin_interfaces/msg/Duration'](sec=0, nanosec=0)
         for k in range(result.t.size):
             ns = int(round(result.t[k] * 1e9))
@@ -560,10 +564,10 @@ def write_result_bag(result: SimResult, path, joints: Sequence[str] = ('joint1',
                 effort=_vec(result.tau_d[k])), ns + 2000)
             force = T['geometry_msgs/msg/Vector3'](x=float(result.tip_force[k, 0]),
                                                    y=float(result.tip_force[k, 1]), z=0.0)
-            _put('/' + DISTURBANCE_TIP, T[TYPES[DISTURBANCE_TIP]](
-                header=header, wrench=T['geometry_msgs/msg/Wrench'](
-                    force=force, torque=T['geometry_msgs/msg/Vector3'](x=0.0, y=0.0, z=0.0))),
-                ns + 2500)
+            wrench = T['geometry_msgs/msg/Wrench'](
+                force=force, torque=T['geometry_msgs/msg/Vector3'](x=0.0, y=0.0, z=0.0))
+            _put('/' + DISTURBANCE_TIP,
+                 T[TYPES[DISTURBANCE_TIP]](header=header, wrench=wrench), ns + 2500)
             applied = result.tau[k - 1] if k else np.zeros(2)
             _put('/' + JOINT_STATES, T[JOINT_STATE_TYPE](
                 header=header, name=js_names, position=_vec(result.q[k], js_perm, n_extra),

@@ -1,4 +1,5 @@
-"""The paper's reported numbers (section 4) and the comparison of a run with them.
+"""
+The paper's reported numbers (section 4) and the comparison of a run with them.
 
 The paper reports two regimes, apparently from two runs: without the disturbance
 (Figs. 5-9) and with the pulse at 6 s (Figs. 10-11). Our run has the pulse in it
@@ -35,7 +36,8 @@ CONVERGENCE_TOLERANCE = 0.005
 
 @dataclass(frozen=True)
 class PaperRegime:
-    """What the paper reports for one regime, per joint (joint 1, joint 2).
+    """
+    What the paper reports for one regime, per joint (joint 1, joint 2).
 
     Errors in rad, percentages of 0.5 rad, times in s; None where the paper is silent.
     """
@@ -64,7 +66,7 @@ REASONS = (
     'k2 (adaptation gain of eq. (54)) is not stated. It sets how fast phi_hat follows '
     'the friction and contact torques, hence the size and decay of the transient. In a '
     'sampled loop at 1 kHz with zero-order hold, k2 <~ 1 makes the adaptation unstable, '
-    'so we use a larger k2; a continuous-time simulation such as the paper\'s has no such '
+    "so we use a larger k2; a continuous-time simulation such as the paper's has no such "
     'limit.',
     'The paper does not say how well the controller knows B, C and g. Our controller '
     'uses its own model of the arm, by default the exact Table 1 model; then phi_hat '
@@ -77,7 +79,7 @@ REASONS = (
     'area 0.5 N m s would be a far larger kick than 0.5 N m held for a fraction of a '
     'second.',
     'The initial state is not stated. We start at rest at q(0) = q_d(0) = 0, so the '
-    'transient comes from the velocity error dq_d(0) = 0.5 rad/s only; the paper\'s '
+    "transient comes from the velocity error dq_d(0) = 0.5 rad/s only; the paper's "
     'maxima at 1.6 s and 1.2 s suggest a different start or slower error dynamics.',
     'The paper simulates a continuous-time Simulink model; we run a sampled controller '
     'at 1 kHz with zero-order hold on an RK4 plant, as a ROS 2 graph would.',
@@ -85,7 +87,7 @@ REASONS = (
     'instantaneous mean over the joints of (phi - phi_hat)^2; phi_hat starts at 0, so '
     'the MSE at t = 0 is mean(phi(0)^2), and the Coulomb term F_s sgn(dq) jumps at '
     'every velocity reversal, which phi_hat cannot follow instantly.',
-    'The paper\'s joint 2 error with the disturbance (0.076 rad) is below its error '
+    "The paper's joint 2 error with the disturbance (0.076 rad) is below its error "
     'without (0.0896 rad), impossible for one run measured over the whole run; its Figs. '
     '10-11 come from another run or setting, so only the magnitudes are comparable.',
 )
@@ -93,7 +95,8 @@ REASONS = (
 
 @dataclass(frozen=True)
 class DisturbanceWindow:
-    """First and last instants [s] of a non-zero external disturbance and its peak.
+    """
+    First and last instants [s] of a non-zero external disturbance and its peak.
 
     ``peak_torque`` [N m] per joint is the largest |tau_d|, ``peak_tip_force`` [N] the
     largest |tip force| per axis; ``width`` [s] runs from ``start`` to one sample after
@@ -108,7 +111,7 @@ class DisturbanceWindow:
 
 
 def find_disturbance(result: SimResult) -> Optional[DisturbanceWindow]:
-    """The disturbance of ``result`` (joint torque or extra tip force), None if none."""
+    """Find the disturbance of ``result`` (joint torque or extra tip force); None if none."""
     on = np.any(result.tau_d != 0.0, axis=1) | np.any(result.tip_force != 0.0, axis=1)
     idx = np.nonzero(on)[0]
     if idx.size == 0:
@@ -129,7 +132,8 @@ def phi_hat_mse(result: SimResult) -> np.ndarray:
 
 @dataclass(frozen=True)
 class RegimeResult:
-    """Metrics of one regime over the stamps ``window`` = (first, last) [s], inclusive.
+    """
+    Metrics of one regime over the stamps ``window`` = (first, last) [s], inclusive.
 
     ``max_error_time`` [s] per joint is the instant of the largest |e1| in the window.
     """
@@ -182,7 +186,8 @@ class ComparisonRow:
 
 @dataclass(frozen=True)
 class Evaluation:
-    """A run measured in the paper's regimes (see the module docstring).
+    """
+    A run measured in the paper's regimes (see the module docstring).
 
     ``full`` is the whole run; ``without`` is [t0, t_p) (the whole run if there is no
     disturbance); ``with_`` (the full run) and ``after`` ([t_p, t_end]) exist only when
@@ -201,7 +206,7 @@ class Evaluation:
 
     @property
     def regimes(self) -> Dict[str, RegimeResult]:
-        """The regimes present, by name."""
+        """Regimes present, by name."""
         return {r.name: r for r in (self.without, self.with_, self.after) if r is not None}
 
     def recovery_time(self) -> Tuple[float, ...]:
@@ -259,7 +264,7 @@ class Evaluation:
             word = ('smaller' if hi < 1.0 else 'larger' if lo > 1.0
                     else 'partly smaller, partly larger')
             out.append(f'Overall, our max tracking errors are {lo:.2f} to {hi:.2f} times the '
-                       f'paper\'s ({word}).')
+                       f"paper's ({word}).")
         for row in self.rows():
             if row.ratio is None or row.unit.startswith('%'):
                 continue
@@ -294,7 +299,7 @@ class Evaluation:
                     out.append(f'{joint}: the pulse raises |e| to {after:.4g} rad, above the '
                                f'start-up transient ({before:.4g} rad).')
         else:
-            out.append('The run has no external disturbance, so only the paper\'s '
+            out.append("The run has no external disturbance, so only the paper's "
                        '"without disturbance" figures are compared (over the whole run).')
         return out + list(self.notes)
 
@@ -315,7 +320,7 @@ class Evaluation:
 
 
 def paper_numbers(joints: Sequence[str] = ('joint1', 'joint2')) -> dict:
-    """The paper's figures as a JSON-ready dict (errors rad, percent, times s)."""
+    """Return the paper's figures as a JSON-ready dict (errors rad, percent, times s)."""
     def _regime(p: PaperRegime) -> dict:
         out = {}
         for j, joint in enumerate(joints):
@@ -376,8 +381,8 @@ def scenario_notes(scenario) -> List[str]:
              f'zero-order hold, {p.substeps} RK4 substeps per period (ours).']
     same = c.model == p.arm
     notes.append('Controller model of the arm: ' + (
-        'identical to the plant\'s (Table 1).' if same else
-        f'differs from the plant\'s (m1 {c.model.m1:g} vs {p.arm.m1:g} kg, m2 '
+        "identical to the plant's (Table 1)." if same else
+        f"differs from the plant's (m1 {c.model.m1:g} vs {p.arm.m1:g} kg, m2 "
         f'{c.model.m2:g} vs {p.arm.m2:g} kg).'))
     pulse = scenario.disturbance.torque.pulse
     if np.any(np.asarray(pulse.amplitude)):

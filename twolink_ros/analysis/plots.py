@@ -1,4 +1,5 @@
-"""The paper's Figs. 5-11 and the controller comparison, from a ``SimResult``.
+"""
+The paper's Figs. 5-11 and the controller comparison, from a ``SimResult``.
 
 Drawn with matplotlib's object API (``matplotlib.figure.Figure``) and saved through the
 Agg canvas, so no pyplot state or interactive backend is touched. Every function takes
@@ -20,9 +21,9 @@ from twolink_ros.analysis import paper
 from twolink_ros.analysis.tables import OutputError
 from twolink_ros.core.simulation import SimResult
 
-REF_STYLE = dict(color='black', linestyle='--', linewidth=1.2)
+REF_STYLE = {'color': 'black', 'linestyle': '--', 'linewidth': 1.2}
 JOINT_COLORS = ('tab:blue', 'tab:red')
-PULSE_STYLE = dict(color='tab:orange', alpha=0.25, linewidth=0)
+PULSE_STYLE = {'color': 'tab:orange', 'alpha': 0.25, 'linewidth': 0}
 DPI = 150
 # Zoom of Figs. 10-11 around the disturbance onset [s]: before, after.
 ZOOM = (0.5, 2.5)
@@ -72,7 +73,8 @@ def fig05_tracking(result: SimResult, joints: Sequence[str]) -> Figure:
 
 
 def fig06_torque(result: SimResult, joints: Sequence[str]) -> Figure:
-    """Fig. 6: control torques tau_1, tau_2 [N m] vs time; inset without the first 0.5 s.
+    """
+    Fig. 6: control torques tau_1, tau_2 [N m] vs time; inset without the first 0.5 s.
 
     The first control step meets the full velocity error dq_d(0) and gives a spike that
     flattens the rest of the curve, so each panel's y range is set by the torque after
@@ -126,7 +128,8 @@ def _error_panel(ax, result, j, evaluation: paper.Evaluation, regime: paper.Regi
 
 def fig07_errors(result: SimResult, joints: Sequence[str],
                  evaluation: Optional[paper.Evaluation] = None) -> Figure:
-    """Fig. 7: tracking errors e = q - q_d [rad], max and convergence of the undisturbed part.
+    """
+    Fig. 7: tracking errors e = q - q_d [rad], max and convergence of the undisturbed part.
 
     The paper's maximum (dotted) and our convergence band |e| < tolerance are drawn for
     comparison; maxima and convergence times are those of the "without disturbance"
@@ -155,7 +158,8 @@ def _fit_errors(ax, e, paper_max):
 
 
 def fig08_task_space(result: SimResult, joints: Sequence[str]) -> Figure:
-    """Fig. 8: tip path in task space, actual vs desired [m], and the tip error [mm].
+    """
+    Fig. 8: tip path in task space, actual vs desired [m], and the tip error [mm].
 
     The frame is the paper's: x along gravity, y across it, angles from x (q = 0 hangs
     down). The path is drawn with y to the right and x downwards, so the picture shows
@@ -188,7 +192,8 @@ def fig08_task_space(result: SimResult, joints: Sequence[str]) -> Figure:
 
 
 def fig09_phi_hat_mse(result: SimResult, joints: Sequence[str]) -> Figure:
-    """Fig. 9: MSE of the estimate phi_hat [(N m)^2], log scale; phi and phi_hat [N m].
+    """
+    Fig. 9: MSE of the estimate phi_hat [(N m)^2], log scale; phi and phi_hat [N m].
 
     The MSE is the mean over joints of (phi - phi_hat)^2 at each instant, phi being the
     plant's true lumped disturbance; the paper's reported range is drawn dotted.
@@ -228,7 +233,8 @@ def _zoom_window(result: SimResult, dist: paper.DisturbanceWindow):
 
 
 def fig10_disturbance_tracking(result: SimResult, joints: Sequence[str]) -> Optional[Figure]:
-    """Fig. 10: tracking with the disturbance [rad]: full run (left), zoom on it (right).
+    """
+    Fig. 10: tracking with the disturbance [rad]: full run (left), zoom on it (right).
 
     None if the run has no disturbance.
     """
@@ -257,7 +263,8 @@ def fig10_disturbance_tracking(result: SimResult, joints: Sequence[str]) -> Opti
 def fig11_disturbance_errors(result: SimResult, joints: Sequence[str],
                              evaluation: Optional[paper.Evaluation] = None
                              ) -> Optional[Figure]:
-    """Fig. 11: tracking errors with the disturbance [rad]: full run, zoom on the pulse.
+    """
+    Fig. 11: tracking errors with the disturbance [rad]: full run, zoom on the pulse.
 
     The maximum marked in the full run is that of the whole run (the paper's "with
     disturbance" figure); in the zoom it is the maximum after the onset. None if the
@@ -320,7 +327,8 @@ def save(fig: Figure, path) -> Path:
 
 def write_figures(result: SimResult, out_dir, joints: Sequence[str] = ('joint1', 'joint2'),
                   evaluation: Optional[paper.Evaluation] = None) -> List[Path]:
-    """Write Figs. 5-11 of ``result`` as ``<out_dir>/figNN_<name>.png``; return the paths.
+    """
+    Write Figs. 5-11 of ``result`` as ``<out_dir>/figNN_<name>.png``; return the paths.
 
     Figs. 10-11 are skipped when the run has no disturbance.
     """
@@ -337,7 +345,8 @@ def write_figures(result: SimResult, out_dir, joints: Sequence[str] = ('joint1',
 def comparison_figure(results: Mapping[str, SimResult], stats: Mapping[str, dict],
                       joints: Sequence[str] = ('joint1', 'joint2'),
                       settle: float = 0.0) -> Figure:
-    """Controllers side by side: errors vs time, error and torque figures as bars.
+    """
+    Draw the controllers side by side: errors vs time, error and torque figures as bars.
 
     ``stats[label]`` holds per-joint lists (one value per joint): 'max_abs_error',
     'rms_after' [rad], 'peak_torque' [N m], 'torque_variation' [N m/s]; ``settle`` [s]

@@ -33,7 +33,7 @@ JOINT_ROWS = (('max_abs_error', 'max error [rad]'),
 
 
 def fmt(x, digits: int = 4) -> str:
-    """A number for a table: ``digits`` significant digits, 'never' for inf, '-' for None."""
+    """Format a number for a table: ``digits`` significant digits, 'never' for inf."""
     if x is None:
         return '-'
     if isinstance(x, str):
@@ -72,7 +72,8 @@ def metrics_table(metrics: RunMetrics, joints: Sequence[str]) -> str:
 
 
 def comparison_table(rows, joints: Sequence[str] = ('joint1', 'joint2')) -> str:
-    """Markdown table of ``paper.ComparisonRow`` items: paper and ours, per joint.
+    """
+    Markdown table of ``paper.ComparisonRow`` items: paper and ours, per joint.
 
     One line per (regime, quantity, unit); a figure that is a mean over the joints
     (``joint`` not in ``joints``) is shown in the first joint's columns.
@@ -101,7 +102,8 @@ def series_columns(joints: Sequence[str]) -> List[str]:
 
 
 def write_csv(result: SimResult, path, joints: Sequence[str]) -> Path:
-    """Write every series of ``result`` to ``path`` as CSV, one column per signal and joint.
+    """
+    Write every series of ``result`` to ``path`` as CSV, one column per signal and joint.
 
     Values are written with 12 significant digits; the header carries the units.
     """
@@ -162,7 +164,8 @@ def bullet_list(items: Iterable[str], prefix: Optional[str] = '- ') -> str:
 
 
 def jsonable(value):
-    """``value`` with numpy scalars and arrays made plain and inf/NaN made None (null).
+    """
+    ``value`` with numpy scalars and arrays made plain and inf/NaN made None (null).
 
     JSON has no inf or NaN: a convergence time of inf ("never") and a figure that is
     not available (NaN) both become null.
@@ -185,7 +188,8 @@ def jsonable(value):
 def report_markdown(title: str, evaluation, source_lines: Sequence[str] = (),
                     config_notes: Sequence[str] = (), figures: Sequence[Path] = (),
                     files: Sequence[Path] = ()) -> str:
-    """The report page: how the run was obtained, paper comparison, differences, metrics.
+    """
+    Build the report page: how the run was obtained, paper comparison, differences, metrics.
 
     ``evaluation`` is a ``paper.Evaluation``; ``source_lines`` say where the data came
     from (bag summary or scenario), ``config_notes`` our values of what the paper leaves
@@ -200,15 +204,15 @@ def report_markdown(title: str, evaluation, source_lines: Sequence[str] = (),
            'paper\'s "mm" are radians), percentages of the paper\'s 0.5 rad amplitude, '
            'torques in N m, phi_hat MSE in (N m)^2.', '',
            '## Source', '', bullet_list(source_lines), '',
-           '## The paper\'s numbers side by side', '']
+           "## The paper's numbers side by side", '']
     if ev.disturbance is not None:
         d = ev.disturbance
         out += [f'The run carries the disturbance (onset t_p = {d.start:.4g} s), so one run '
-                'gives both of the paper\'s regimes:', '',
+                "gives both of the paper's regimes:", '',
                 '- **without disturbance**: the steps before the onset, '
-                f'[{ev.without.window[0]:.4g}, {d.start:.4g}) s (the paper\'s Figs. 5-9);',
+                f"[{ev.without.window[0]:.4g}, {d.start:.4g}) s (the paper's Figs. 5-9);",
                 f'- **with disturbance**: the **full run** [{r.window[0]:.4g}, '
-                f'{r.window[1]:.4g}] s, as the paper\'s Figs. 10-11 span the whole run, so its '
+                f"{r.window[1]:.4g}] s, as the paper's Figs. 10-11 span the whole run, so its "
                 'maximum includes the start-up transient;',
                 f'- **after the disturbance** (ours): [{d.start:.4g}, {r.window[1]:.4g}] s, the '
                 'response to the pulse alone, and the recovery time from the onset.', '']

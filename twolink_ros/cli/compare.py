@@ -1,4 +1,5 @@
-"""ABSMC and the baselines side by side, from one bag per controller.
+"""
+ABSMC and the baselines side by side, from one bag per controller.
 
 Writes to --out one Markdown page (comparison.md), one figure (comparison.png) and
 comparison.json: per controller and joint the max tracking error and the RMS error
@@ -53,7 +54,8 @@ def run(args) -> int:
 
 
 def label_bags(bags: Sequence[str], labels: Optional[Sequence[str]] = None) -> Dict[str, str]:
-    """{label: bag} in order; labels given, else inferred from the folder names.
+    """
+    {label: bag} in order; labels given, else inferred from the folder names.
 
     Inferred duplicates get a suffix ('absmc', 'absmc#2'); given duplicates are an error.
     """
@@ -76,7 +78,8 @@ def label_bags(bags: Sequence[str], labels: Optional[Sequence[str]] = None) -> D
 
 @dataclass(frozen=True)
 class Comparison:
-    """What ``write_comparison`` computed and wrote.
+    """
+    What ``write_comparison`` computed and wrote.
 
     ``stats[label]`` maps each figure name to one value per joint (see ``FIGURES``);
     ``table`` is the Markdown table printed and written.
@@ -101,7 +104,8 @@ FIGURES = {'max_abs_error': ('max error', 'rad'),
 
 def controller_stats(result: SimResult, settle: float,
                      tolerance: float = paper.CONVERGENCE_TOLERANCE) -> Dict[str, list]:
-    """Per-joint figures of one run (lists over joints); see ``FIGURES`` for units.
+    """
+    Per-joint figures of one run (lists over joints); see ``FIGURES`` for units.
 
     max error and peak torque are over the whole run; RMS error and torque variation
     (chattering) over t >= ``settle``; the convergence time over the steps before the
@@ -135,7 +139,8 @@ def comparison_table(stats: Mapping[str, Mapping[str, list]], joints: Sequence[s
 
 def write_comparison(bags: Mapping[str, object], out_dir, settle: float = SETTLE,
                      joints: Optional[Sequence[str]] = None) -> Comparison:
-    """Read ``bags`` ({label: bag folder}) and write the comparison to ``out_dir``.
+    """
+    Read ``bags`` ({label: bag folder}) and write the comparison to ``out_dir``.
 
     Writes comparison.md, comparison.png and comparison.json; returns a
     ``Comparison``. ``settle`` [s] starts the after-convergence window (clipped to half
@@ -187,7 +192,7 @@ def write_comparison_results(results: Mapping[str, SimResult], out_dir,
 def _page(results, stats, joints, settle, note, table, sources) -> str:
     out = ['# Controllers side by side', '',
            f'Same scenario, one run per controller. Window "after settle": t >= {settle:g} s'
-           f'{note}, the same for every controller. Chattering is the torque\'s total '
+           f"{note}, the same for every controller. Chattering is the torque's total "
            'variation per second, sum |tau_k+1 - tau_k| / T [N m/s]. Convergence: |e| < '
            f'{paper.CONVERGENCE_TOLERANCE:g} rad from then on, before any disturbance.', '',
            table, '']

@@ -1,4 +1,5 @@
-"""The paper's figures and metrics from a recorded bag, side by side with the paper.
+"""
+The paper's figures and metrics from a recorded bag, side by side with the paper.
 
 Reads only the bag (MCAP or sqlite3; a bag cut short is read up to where it stops)
 and writes to --out: Figs. 5-11 as PNG, report.md (metrics, the paper's numbers, where
@@ -65,7 +66,8 @@ class Report:
 
 def write_report(bag, out_dir, label: Optional[str] = None,
                  config: Optional[str] = None) -> Report:
-    """Read ``bag`` and write its report to ``out_dir`` (created if needed).
+    """
+    Read ``bag`` and write its report to ``out_dir`` (created if needed).
 
     Files: report.md, metrics.json, series.csv and Figs. 5-11 (PNG). ``label`` names the
     controller (default: inferred from the bag folder name); ``config`` is the params
@@ -95,7 +97,8 @@ def write_report(bag, out_dir, label: Optional[str] = None,
 
 
 def infer_label(bag) -> str:
-    """Controller kind from the bag's path, e.g. 'runs/pd_gravity/bag' -> 'pd_gravity'.
+    """
+    Infer the controller kind from the bag's path: 'runs/pd_gravity/bag' -> 'pd_gravity'.
 
     Looks for a known controller kind among the '_'/'-'/'.'-separated words of the bag
     folder's name, then of its parent's (longest kind first, so 'absmc' is not read as
@@ -116,7 +119,8 @@ def infer_label(bag) -> str:
 
 
 def metrics_dict(evaluation: paper.Evaluation, controller: str, joints) -> dict:
-    """JSON-ready metrics: RunMetrics.as_dict of the whole run plus the paper comparison.
+    """
+    JSON-ready metrics: RunMetrics.as_dict of the whole run plus the paper comparison.
 
     Top-level keys per joint (``max_abs_error``, ``rms_error`` [rad], ``peak_torque``
     [N m], ...) and ``phi_hat_mse`` are those of ``compute_metrics`` over the whole run,
@@ -137,7 +141,8 @@ def metrics_dict(evaluation: paper.Evaluation, controller: str, joints) -> dict:
 
 def write_outputs(result, evaluation, out_dir, joints, data: dict, title: str,
                   source_lines=(), config_notes=()) -> List[Path]:
-    """Write series.csv, Figs. 5-11, metrics.json and report.md to ``out_dir``.
+    """
+    Write series.csv, Figs. 5-11, metrics.json and report.md to ``out_dir``.
 
     Returns the paths written; OutputError if a file cannot be written.
     """

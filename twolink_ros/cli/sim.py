@@ -1,4 +1,5 @@
-"""Run a scenario's closed loop offline (no ROS graph) and report it against the paper.
+"""
+Run a scenario's closed loop offline (no ROS graph) and report it against the paper.
 
 Prints the metrics of the whole run (per joint: max and RMS tracking error in rad,
 peak torque in N m, ...) and the paper's numbers side by side: "without disturbance"
@@ -68,7 +69,7 @@ def run(args) -> int:
           f'{result.t[0]:g} .. {result.t[-1]:g} s ({result.t.size} steps)\n')
     print('Whole run:\n')
     print(tables.metrics_table(evaluation.full.metrics, joints))
-    print('\nThe paper\'s numbers side by side (without disturbance: before the onset; '
+    print("\nThe paper's numbers side by side (without disturbance: before the onset; "
           'with: the full run):\n')
     print(tables.comparison_table(evaluation.rows(), joints))
     print('\nWhere we differ:')
