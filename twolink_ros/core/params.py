@@ -223,9 +223,13 @@ def _in_range(spec: ParamSpec, name: str, value: float) -> None:
         raise ConfigError(f'{name}: must be <= {spec.maximum}, got {value}')
 
 
-def _arm(p: Dict[str, Any], prefix: str) -> ArmParameters:
-    return ArmParameters(**{k: p[f'{prefix}.{k}'] for k in
-                            ('m1', 'm2', 'l1', 'l2', 'p1', 'p2', 'I1', 'I2', 'g')})
+def _arm(p: Dict[str, Any], section: str, prefix: str, scale: float = 1.0) -> ArmParameters:
+    try:
+        arm = ArmParameters(**{k: p[f'{prefix}.{k}'] for k in
+                               ('m1', 'm2', 'l1', 'l2', 'p1', 'p2', 'I1', 'I2', 'g')})
+        return arm.with_mass_scale(scale) if scale != 1.0 else arm
+    except ConfigError as err:
+        raise ConfigError(f'{section}.{prefix}.{err}') from None
 
 
 def joints_from_params(p: Dict[str, Any]) -> tuple:
@@ -239,7 +243,7 @@ def joints_from_params(p: Dict[str, Any]) -> tuple:
 def plant_from_params(p: Dict[str, Any]) -> PlantConfig:
     """PlantConfig from a flat parameter dict (``with_defaults`` applied)."""
     choice('plant.mode', p['mode'], ('lockstep', 'realtime'))
-    return PlantConfig(arm=_arm(p, 'arm'),
+    return PlantConfig(arm=_arm(p, 'plant', 'arm'),
                        friction=Friction(p['friction.viscous'], p['friction.coulomb']),
                        tip_force=p['tip_force'], initial_position=p['initial_position'],
                        initial_velocity=p['initial_velocity'], rate=p['rate'],
@@ -303,7 +307,7 @@ def controller_from_params(p: Dict[str, Any]) -> ControllerConfig:
     """ControllerConfig from a flat parameter dict."""
     kind = choice('controller.type', p['type'], ('absmc', 'computed_torque', 'smc',
                                                  'pd_gravity'))
-    model = _arm(p, 'model').with_mass_scale(p['model.mass_scale'])
+    model = _arm(p, 'controller', 'model', p['model.mass_scale'])
     defaults = ControllerConfig()
     sections = {name: getattr(defaults, name) for name in
                 ('absmc', 'computed_torque', 'smc', 'pd_gravity')}
