@@ -1,4 +1,5 @@
-"""What a controller sends when it cannot compute a command it trusts, and input checks.
+"""
+What a controller sends when it cannot compute a command it trusts, and input checks.
 
 Used by the controller node's watchdog (stale joint states or reference) and after a
 rejected input; kept here so it is tested without a graph.
@@ -15,16 +16,25 @@ from twolink_ros.core.validate import choice, non_negative, positive
 
 SAFE_MODES = ('zero', 'gravity', 'damping')
 
+# Largest |value| accepted in a joint state or reference [rad, rad/s, rad/s^2]: beyond
+# any joint, and far enough from overflow that the law's products (C(q, dq) dq ~ dq^2,
+# gains times errors, B^-1 s) stay finite, so no finite input makes a NaN torque or a
+# NaN estimate (1.7e308 did: phi_hat became NaN for good).
+MAX_INPUT_MAGNITUDE = 1e6
+
 
 @dataclass(frozen=True)
 class SafetyConfig:
-    """Watchdog timeouts [s], the safe command, and input plausibility bounds.
+    """
+    Watchdog timeouts [s], the safe command, and input plausibility bounds.
 
     ``safe_mode``: 'zero' torque (default); 'gravity' holds g(q) of the last state
     (for an arm whose driver does not compensate gravity); 'damping' adds
-    -``safe_damping`` dq to that. ``max_reference_jump`` [rad] bounds the change of the
-    reference between consecutive messages; ``max_future_stamp`` [s] bounds how far
-    ahead of the controller's clock a stamp may be.
+    -``safe_damping`` dq to that (the controller passes dq = 0 while joint_states is
+    stale: a stale velocity held as a torque would drive the arm, not brake it).
+    ``max_reference_jump`` [rad] bounds the change of the reference between consecutive
+    messages; ``max_future_stamp`` [s] bounds how far ahead of the controller's clock a
+    stamp may be.
     """
 
     state_timeout: float = 0.02
@@ -45,7 +55,8 @@ class SafetyConfig:
 def safe_torque(config: SafetyConfig, model: TwoLinkModel, q: Optional[np.ndarray],
                 v: Optional[np.ndarray], torque_limit: np.ndarray,
                 gravity_compensation: bool = True) -> np.ndarray:
-    """The safe command [N m], (2,), always finite and within ``torque_limit``.
+    """
+    Return the safe command [N m], (2,), always finite and within ``torque_limit``.
 
     Without a trusted last state (q or v None) it is zero torque whatever the mode.
     """
@@ -66,6 +77,13 @@ def check_reference_jump(previous: Optional[np.ndarray], q_d: np.ndarray,
     if previous is None:
         return
     jump = float(np.max(np.abs(q_d - previous)))
-    if jump > bound:
+    if not jump <= bound:  # NaN is a jump too
         raise InputError(f'reference jumps by {jump:.3g} rad (> max_reference_jump '
                          f'{bound:g})')
+
+
+def check_magnitude(what: str, x: np.ndarray, bound: float = MAX_INPUT_MAGNITUDE) -> None:
+    """Raise InputError unless every |x| <= ``bound`` (NaN and inf fail too)."""
+    x = np.asarray(x, dtype=float)
+    if not np.all(np.abs(x) <= bound):
+        raise InputError(f'{what}: value beyond +-{bound:g} {x.tolist()}')

@@ -1,4 +1,5 @@
-"""ABSMC controller node (or a baseline, by ``type``), publishing effort commands.
+"""
+ABSMC controller node (or a baseline, by ``type``), publishing effort commands.
 
 Subscribes ``joint_states`` and ``reference``; publishes the torque on ``~/commands``,
 as std_msgs/Float64MultiArray in the order of ``joints`` (ros2_control's
@@ -34,7 +35,7 @@ from twolink_ros.core.controllers import make_controller
 from twolink_ros.core.errors import ConfigError, InputError
 from twolink_ros.core.params import (CONTROLLER, controller_from_params, gains_from_params,
                                      joints_from_params, safety_from_params)
-from twolink_ros.core.safety import check_reference_jump, safe_torque
+from twolink_ros.core.safety import check_magnitude, check_reference_jump, safe_torque
 from twolink_ros.ros import conversions as conv
 from twolink_ros.ros import topics
 from twolink_ros.ros.node_main import run
@@ -96,6 +97,8 @@ class ControllerNode(Node):
         """Check and cache the measured state; compute when its reference is here."""
         try:
             js = conv.read_joint_state(msg, self.joints)
+            for field in ('position', 'velocity'):
+                check_magnitude(f'joint_states.{field}', js[field])
             stamp = conv.from_time(msg.header.stamp)
             if self.mode == 'realtime':
                 self._check_realtime_stamp(stamp)
@@ -116,6 +119,9 @@ class ControllerNode(Node):
         """Check and cache the reference by stamp (lockstep) or as the latest (realtime)."""
         try:
             ref = conv.read_reference(msg, self.joints)
+            for field, x in (('positions', ref.q), ('velocities', ref.v),
+                             ('accelerations', ref.a)):
+                check_magnitude(f'reference.{field}', x)
             check_reference_jump(self.last_reference_q, ref.q,
                                  self.safety.max_reference_jump)
         except InputError as err:
@@ -156,6 +162,11 @@ class ControllerNode(Node):
             out = self.controller.update(stamp * 1e-9, q, v, ref)
         except InputError as err:
             self._reject(err)
+            return
+        if not all(np.all(np.isfinite(x)) for x in (out.tau, out.s, out.phi_hat)):
+            # Never keep a state that made a non-finite signal: restart the estimate.
+            self.controller.reset()
+            self._reject(InputError('non-finite control signal: controller state reset'))
             return
         self.last_stamp = stamp
         self.counters['steps'] += 1
@@ -200,6 +211,8 @@ class ControllerNode(Node):
                                    f'({self.safety.safe_mode})')
             self.stale = stale
         q, v = self.last_state if self.last_state is not None else (None, None)
+        if stale == 'joint_states' and v is not None:
+            v = np.zeros_like(v)  # dq is no longer measured: no damping from a stale one
         tau = safe_torque(self.safety, self.controller.model, q, v,
                           self.controller.torque_limit, self.config.gravity_compensation)
         self.counters['safe_commands'] += 1

@@ -1,0 +1,136 @@
+"""
+A stand-in for a real arm's driver, for tests: the paper's arm, simulated in real time.
+
+Run as ``python test/driver_standin.py --ros-args [-p name:=value ...]``. It behaves as
+a torque-controlled arm driver does, with names of its own, so that the controller
+reaches it by configuration and remapping only:
+
+- node ``arm_driver`` in namespace ``/standin_arm`` (``-r __ns:=...`` moves it);
+- publishes ``measured/joint_states`` (sensor_msgs/JointState) at ``rate`` Hz with its
+  joints in reverse order plus a gripper joint: names ``[arm_joint2, arm_joint1,
+  gripper_finger_joint]``, position, velocity and effort (the applied command);
+- takes effort commands on ``effort_command`` as sensor_msgs/JointState (names and
+  efforts, matched by name), holds the latest one (zero-order hold) and applies zero
+  torque when it is older than ``command_timeout``; malformed commands are counted and
+  dropped; with ``gravity_compensation`` it adds g(q) to the command, as Franka and UR
+  drivers do;
+- pauses its joint_states stream while the last std_msgs/Bool on ``pause_state`` is
+  true (the arm keeps moving under the held command), for watchdog tests.
+
+The arm is the core's ``PlantSimulator`` (Table 1 with friction), advanced on every
+timer tick by the wall time that really passed (at most 5 periods, so a stalled
+process is not a jump).
+"""
+
+import sys
+import time
+
+import numpy as np
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Bool
+
+from twolink_ros.core.errors import InputError
+from twolink_ros.core.model import Friction
+from twolink_ros.core.plant import PlantConfig, PlantSimulator
+from twolink_ros.ros import conversions as conv
+from twolink_ros.ros import topics
+from twolink_ros.ros.node_main import run
+
+NAMESPACE = '/standin_arm'
+JOINTS = ('arm_joint1', 'arm_joint2')
+GRIPPER = 'gripper_finger_joint'
+STATE_TOPIC = 'measured/joint_states'
+COMMAND_TOPIC = 'effort_command'
+PAUSE_TOPIC = 'pause_state'
+PAUSE_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+
+
+class StandinDriver(Node):
+    """Real-time simulated arm behind driver-style topics (see the module docstring)."""
+
+    def __init__(self):
+        super().__init__('arm_driver', namespace=NAMESPACE)
+        rate = float(self.declare_parameter('rate', 200.0).value)
+        self.command_timeout = float(self.declare_parameter('command_timeout', 0.1).value)
+        self.gravity_compensation = bool(
+            self.declare_parameter('gravity_compensation', True).value)
+        initial = list(self.declare_parameter('initial_position', [0.0, 0.0]).value)
+        config = PlantConfig(friction=Friction((0.02, 0.02), (0.01, 0.01)), rate=rate,
+                             substeps=4, initial_position=initial)
+        self.sim = PlantSimulator(config)
+        self.period = 1.0 / rate
+        self.command = np.zeros(2)
+        self.command_rx = None      # monotonic receive time of the held command
+        self.applied = np.zeros(2)  # command torque applied over the last period
+        self.paused = False
+        self.last_tick = None
+        self.counters = {'ticks': 0, 'published': 0, 'commands': 0, 'rejected': 0,
+                         'stale_ticks': 0, 'overruns': 0}
+        self.pub = self.create_publisher(JointState, STATE_TOPIC, topics.REALTIME_QOS)
+        self.create_subscription(JointState, COMMAND_TOPIC, self.on_command,
+                                 topics.REALTIME_QOS)
+        self.create_subscription(Bool, PAUSE_TOPIC, self.on_pause, PAUSE_QOS)
+        self.create_timer(self.period, self.tick)
+        self.create_timer(2.0, self.report)
+        self.get_logger().info(
+            f'stand-in arm at {rate:g} Hz: state on {self.pub.topic_name}, commands '
+            f'(JointState) on {self.resolve_topic_name(COMMAND_TOPIC)}')
+
+    def on_command(self, msg: JointState):
+        """Hold the latest effort command, read by joint name."""
+        try:
+            self.command = conv.read_joint_state(msg, JOINTS, ('effort',), 'command')['effort']
+        except InputError as err:
+            self.counters['rejected'] += 1
+            self.get_logger().warn(f'rejected command: {err}', throttle_duration_sec=1.0)
+            return
+        self.command_rx = time.monotonic()
+        self.counters['commands'] += 1
+
+    def on_pause(self, msg: Bool):
+        """Pause (true) or resume (false) the joint_states stream."""
+        self.paused = bool(msg.data)
+        self.get_logger().info('joint_states paused' if self.paused else 'joint_states resumed')
+
+    def tick(self):
+        """Advance the arm by the elapsed wall time under the held command; publish."""
+        now = time.monotonic()
+        if self.last_tick is not None:
+            dt = now - self.last_tick
+            if dt > 2.0 * self.period:
+                self.counters['overruns'] += 1
+            fresh = (self.command_rx is not None
+                     and now - self.command_rx <= self.command_timeout)
+            if not fresh:
+                self.counters['stale_ticks'] += 1
+            tau = self.command if fresh else np.zeros(2)
+            applied = tau + self.sim.model.gravity(self.sim.q) if self.gravity_compensation \
+                else tau
+            self.sim.step(0.0, min(dt, 5.0 * self.period), applied)
+            self.applied = tau
+        self.last_tick = now
+        self.counters['ticks'] += 1
+        if self.paused:
+            return
+        q, v, tau = self.sim.q, self.sim.v, self.applied
+        msg = conv.joint_state(self.get_clock().now().nanoseconds,
+                               (JOINTS[1], JOINTS[0], GRIPPER),
+                               (q[1], q[0], 0.01), (v[1], v[0], 0.0), (tau[1], tau[0], 0.0))
+        self.pub.publish(msg)
+        self.counters['published'] += 1
+
+    def report(self):
+        """Log the counters (ticks, overruns, stale-command ticks, rejected commands)."""
+        self.get_logger().info('counters: ' + ', '.join(f'{k} {v}'
+                                                        for k, v in self.counters.items()))
+
+
+def main(args=None):
+    """Entry point: ``python test/driver_standin.py --ros-args ...``."""
+    return run(StandinDriver, args)
+
+
+if __name__ == '__main__':
+    sys.exit(main())
