@@ -1,4 +1,5 @@
-"""Start the paper scenario's node graph with one params file (needs a ROS 2 install).
+"""
+Start the paper scenario's node graph with one params file (needs a ROS 2 install).
 
     ros2 launch twolink_ros paper.launch.py
     ros2 launch twolink_ros paper.launch.py params_file:=/path/to/my.yaml record:=false

@@ -1,4 +1,5 @@
-"""Test-session isolation for DDS: a private domain, localhost-only discovery.
+"""
+Test-session isolation for DDS: a private domain, localhost-only discovery.
 
 Set at import, before any rclpy.init, so in-process nodes and every child process
 started by the tests inherit it.
@@ -31,7 +32,7 @@ def processes():
 
 @pytest.fixture
 def rclpy_context():
-    """An initialised rclpy context for in-process test nodes, shut down afterwards."""
+    """Give an initialised rclpy context for in-process test nodes, shut down afterwards."""
     import rclpy
     context = rclpy.Context()
     rclpy.init(context=context)

@@ -8,20 +8,19 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
-import yaml
-
 from support import ROOT, spin_until
 from twolink_ros.core.config import load_scenario
 from twolink_ros.core.simulation import simulate
 from twolink_ros.ros import conversions as conv
 from twolink_ros.ros import topics
+import yaml
 
 PAPER = ROOT / 'config' / 'paper.yaml'
 NODES = ('controller', 'disturbance', 'trajectory', 'plant')
 
 
 def overrides(tmp_path: Path, name='overrides.yaml', **sections) -> Path:
-    """A second params file with node-specific overrides (they beat `-p` for node keys)."""
+    """Write node-specific overrides as a second params file (they beat `-p` there)."""
     body = {node: {'ros__parameters': values} for node, values in sections.items()}
     path = tmp_path / name
     path.write_text(yaml.safe_dump(body))
@@ -70,6 +69,6 @@ class Collector(Node):
 
 
 def offline(duration, path=PAPER, **changes):
-    """The offline scenario and run, shortened to ``duration`` s."""
+    """Run the offline scenario, shortened to ``duration`` s."""
     scenario = dataclasses.replace(load_scenario(path), duration=duration, **changes)
     return scenario, simulate(scenario)

@@ -1,11 +1,11 @@
 """Helpers for tests that start real node processes and talk to them over DDS."""
 
 import os
+from pathlib import Path
 import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent

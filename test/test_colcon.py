@@ -1,10 +1,10 @@
 """`colcon build` installs the package as `ros2 run` and `ros2 launch` expect."""
 
 import ast
+from pathlib import Path
 import shutil
 import subprocess
 import sys
-from pathlib import Path
 
 from support import ROOT
 

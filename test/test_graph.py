@@ -1,8 +1,7 @@
 """The four-node graph over DDS in lockstep reproduces the offline simulation."""
 
-import numpy as np
-
 from graph_support import Collector, offline, overrides, PAPER, start_graph
+import numpy as np
 
 DURATION = 0.4
 
@@ -32,8 +31,8 @@ def test_lockstep_graph_with_disturbances_and_tip_wrench(tmp_path, processes, rc
     disturbance = {'publish_tip': True, 'torque': {'pulse': {'start': 0.05, 'width': 0.05},
                                                    'noise': {'std': [0.05, 0.02], 'seed': 7}},
                    'tip': {'step': {'start': 0.1, 'amplitude': [0.3, -0.2]}}}
-    extra = overrides(tmp_path, plant={'duration': DURATION, 'tip_wrench_input': True,
-                                             'wait_for_subscribers': 2},
+    plant = {'duration': DURATION, 'tip_wrench_input': True, 'wait_for_subscribers': 2}
+    extra = overrides(tmp_path, plant=plant,
                       disturbance=disturbance)
     scenario, expected = _offline_from(PAPER, extra)
     steps = scenario.steps + 1

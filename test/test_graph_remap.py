@@ -1,8 +1,7 @@
 """The controller works through remapped topics and a namespace, configuration only."""
 
-import numpy as np
-
 from graph_support import Collector, offline, overrides, PAPER, start_graph
+import numpy as np
 
 DURATION = 0.3
 

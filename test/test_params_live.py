@@ -2,11 +2,10 @@
 
 import time
 
+from graph_support import Collector, overrides, PAPER, start_graph
 from rcl_interfaces.msg import ParameterType
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
-
-from graph_support import Collector, overrides, PAPER, start_graph
 
 DURATION = 3.0
 

@@ -1,4 +1,5 @@
-"""Run the node graph: one OS process per node, a bag of the run, and its report.
+"""
+Run the node graph: one OS process per node, a bag of the run, and its report.
 
 Starts the recorder first (unless --no-bag) and waits until it subscribes, then the
 controller, disturbance injector, trajectory generator and plant, each as its own
@@ -9,17 +10,16 @@ all cleanly. Exit code is non-zero, naming the node, if any node failed.
 
 import datetime
 import os
+from pathlib import Path
 import signal
 import subprocess
 import sys
 
 import time
-from pathlib import Path
-
-import yaml
 
 from twolink_ros.core.config import load_scenario
 from twolink_ros.core.errors import TwolinkError
+import yaml
 
 BIN = Path(sys.executable).parent
 NODES = ('controller', 'disturbance', 'trajectory', 'plant')
@@ -113,7 +113,7 @@ def _wait_for_recorder(graph: Graph, timeout: float = 30.0):
 def run_graph(config, duration=None, bag=None, controller=None, timeout=600.0,
               record=True, out_dir=None):
     """Run the graph for ``config``; return (exit code, bag path or None, log folder)."""
-    args = type('Args', (), dict(duration=duration, controller=controller, record=record))
+    args = type('Args', (), {'duration': duration, 'controller': controller, 'record': record})
     scenario = load_scenario(config)
     stamp = datetime.datetime.now().strftime('%Y%m%d-%H%M%S')
     out = Path(out_dir) if out_dir else (Path(bag).parent if bag else Path('runs') / stamp)
@@ -230,6 +230,3 @@ def run(args) -> int:
         write_report(bag, report_dir)
         print(f'report: {report_dir}')
     return code
-
-
-

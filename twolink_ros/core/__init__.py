@@ -1,4 +1,5 @@
-"""Numerical core: model, controllers, references, disturbances, simulation, metrics.
+"""
+Numerical core: model, controllers, references, disturbances, simulation, metrics.
 
 Nothing in this package imports rclpy; it is plain NumPy, deterministic given its
 inputs and a seed, and time always arrives as an argument.

@@ -1,4 +1,5 @@
-"""Read a ROS 2 params file (``node: ros__parameters: ...``) into a Scenario.
+"""
+Read a ROS 2 params file (``node: ros__parameters: ...``) into a Scenario.
 
 The same file is passed to the nodes with ``--ros-args --params-file``; here it is
 read without ROS so the offline simulation runs the identical configuration.
@@ -8,14 +9,13 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Dict
 
-import yaml
-
 from twolink_ros.core import params as schema
 from twolink_ros.core.controllers import ControllerConfig
 from twolink_ros.core.disturbances import DisturbanceConfig
 from twolink_ros.core.errors import ConfigError
 from twolink_ros.core.plant import PlantConfig
 from twolink_ros.core.validate import non_negative
+import yaml
 
 
 def flatten(tree: Dict[str, Any], prefix: str = '') -> Dict[str, Any]:
@@ -87,7 +87,7 @@ class Scenario:
 
     @property
     def steps(self) -> int:
-        """Number of control periods in the run."""
+        """Count the control periods of the run."""
         return int(round(self.duration * self.plant.rate))
 
 

@@ -1,4 +1,5 @@
-"""ABSMC, eq. (44)-(56), and baseline controllers on one interface.
+"""
+ABSMC, eq. (44)-(56), and baseline controllers on one interface.
 
 Every controller is a sampled-data law: ``update(t, q, v, ref)`` is called once per
 control instant with the measured state and the reference, returns the torque to hold
@@ -31,7 +32,8 @@ def _positive_vector(name, value):
 
 @dataclass(frozen=True)
 class AbsmcGains:
-    """Gains of eq. (46), (47), (50), (54): diagonal lambda, k1, h and scalar k2 > 0.
+    """
+    Gains of eq. (46), (47), (50), (54): diagonal lambda, k1, h and scalar k2 > 0.
 
     ``phi_hat_limit`` [N m] bounds each component of the estimate by projection, so it
     cannot wind up while the torque saturates or a joint stalls.
@@ -76,7 +78,11 @@ class ComputedTorqueGains:
 
 @dataclass(frozen=True)
 class SmcGains:
-    """Boundary-layer SMC: s = de + lam e, tau = B (ddq_d - lam de - k sat(s / width)) + C dq + g."""
+    """
+    Boundary-layer SMC gains.
+
+    s = de + lam e, tau = B (ddq_d - lam de - k sat(s / boundary_layer)) + C dq + g.
+    """
 
     lam: tuple = (5.0, 5.0)
     k: tuple = (15.0, 15.0)
@@ -133,7 +139,8 @@ class ControllerConfig:
 
 @dataclass(frozen=True)
 class ControlOutput:
-    """One control step: torque and the internal signals plotted by the paper, each (2,).
+    """
+    One control step: torque and the internal signals plotted by the paper, each (2,).
 
     ``tau`` is already saturated; ``saturated`` flags the joints where the law asked for
     more than the limit.
@@ -184,7 +191,8 @@ class Controller:
         return self.model.gravity(q) if self.gravity_compensation else np.zeros(2)
 
     def update(self, t: float, q, v, ref: ReferenceSample) -> ControlOutput:
-        """Control torque at time ``t`` [s] from state (q, v) and reference ``ref``.
+        """
+        Control torque at time ``t`` [s] from state (q, v) and reference ``ref``.
 
         Raises InputError on malformed or non-finite inputs or time going backwards;
         the controller's state is then unchanged.
@@ -204,11 +212,12 @@ class Controller:
         raise NotImplementedError
 
     def _after_saturation(self, saturated: np.ndarray) -> None:
-        """Hook for laws with state that must not wind up while saturated."""
+        """Let laws with state keep it from winding up while saturated."""
 
 
 class Absmc(Controller):
-    """Adaptive backstepping sliding-mode control, eq. (44)-(54).
+    """
+    Adaptive backstepping sliding-mode control, eq. (44)-(54).
 
     e1 = q - q_d, e2 = de1 + k1 e1, s = lam e1 + e2. The torque makes ds/dt = -h s for
     the controller's model with phi replaced by phi_hat:

@@ -1,4 +1,5 @@
-"""External disturbances as functions of time, for the joints and for the tip.
+"""
+External disturbances as functions of time, for the joints and for the tip.
 
 Each profile is sampled at the control instants and held (zero-order hold) by the
 plant, so a feature shorter than one control period is not seen: widths are checked
@@ -90,7 +91,8 @@ class Sine:
 
 @dataclass(frozen=True)
 class Noise:
-    """Zero-mean Gaussian noise with standard deviation ``std`` per axis.
+    """
+    Zero-mean Gaussian noise with standard deviation ``std`` per axis.
 
     The draw at time t depends only on (seed, t in ns), so a replay or a second node
     computing the same instant gets the same value; no generator state is shared.

@@ -9,7 +9,8 @@ Dynamics = Callable[[float, np.ndarray, np.ndarray], np.ndarray]
 
 def rk4(f: Dynamics, t: float, x: np.ndarray, u: np.ndarray, dt: float,
         substeps: int = 1) -> np.ndarray:
-    """Advance ``x`` from ``t`` to ``t + dt`` with ``substeps`` RK4 steps, ``u`` held.
+    """
+    Advance ``x`` from ``t`` to ``t + dt`` with ``substeps`` RK4 steps, ``u`` held.
 
     ``u`` is held constant over the interval (zero-order hold), as a sampled command is.
     """

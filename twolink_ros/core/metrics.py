@@ -48,7 +48,8 @@ def convergence_time(t, e, tolerance: float) -> float:
 
 def compute_metrics(t, e1, tau, phi, phi_hat, amplitude=(0.5, 0.5), window=(0.0, None),
                     tolerance: float = 0.005) -> RunMetrics:
-    """Metrics over the time window [window[0], window[1]] (None = to the end).
+    """
+    Metrics over the time window [window[0], window[1]] (None = to the end).
 
     ``amplitude`` [rad] turns max error into the paper's percentage; the convergence
     tolerance is absolute [rad]. ``torque_variation`` is sum |tau_k+1 - tau_k| per

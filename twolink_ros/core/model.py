@@ -1,4 +1,5 @@
-"""Lagrange model of the paper's planar two-link arm, eq. (27)-(37).
+"""
+Lagrange model of the paper's planar two-link arm, eq. (27)-(37).
 
 Frame (DESIGN.md): the base x axis points along gravity and joint angles are measured
 from it, so q = 0 hangs straight down. With that frame the printed potential (29),
@@ -19,7 +20,8 @@ from twolink_ros.core.validate import non_negative, positive, vector
 
 @dataclass(frozen=True)
 class ArmParameters:
-    """Inertial and geometric parameters of the arm; defaults are the paper's Table 1.
+    """
+    Inertial and geometric parameters of the arm; defaults are the paper's Table 1.
 
     Masses in kg, lengths in m, centroidal inertias in kg m^2, gravity in m/s^2.
     ``p1``/``p2`` are the distances from each joint to its link's centre of mass.
@@ -50,7 +52,7 @@ class ArmParameters:
 
 @dataclass(frozen=True)
 class Friction:
-    """Joint friction of eq. (27): viscous ``F_v dq`` [N m s/rad] plus Coulomb ``F_s sgn(dq)`` [N m]."""
+    """Joint friction of eq. (27): viscous F_v dq [N m s/rad] + Coulomb F_s sgn(dq) [N m]."""
 
     viscous: tuple = (0.0, 0.0)
     coulomb: tuple = (0.0, 0.0)
@@ -67,7 +69,8 @@ class Friction:
 
 
 class TwoLinkModel:
-    """Rigid-body terms of the arm: B(q), C(q, v), g(q), J(q) and tip kinematics.
+    """
+    Rigid-body terms of the arm: B(q), C(q, v), g(q), J(q) and tip kinematics.
 
     Constant groups of Table 1 parameters are computed once; each method is a pure
     function of its arguments.

@@ -1,4 +1,5 @@
-"""Declarative parameter schema of every node, and builders from flat parameter dicts.
+"""
+Declarative parameter schema of every node, and builders from flat parameter dicts.
 
 One table per node section of the params file (ROS 2 ``--params-file`` format); nested
 YAML keys become dotted names (``absmc.k2``). The offline simulation and the nodes read
@@ -187,7 +188,8 @@ def with_defaults(schema: List[ParamSpec], values: Dict[str, Any], section: str,
 
 
 def check(spec: ParamSpec, value: Any, section: str) -> Any:
-    """``value`` if it has the type of the spec's default and lies in its range.
+    """
+    ``value`` if it has the type of the spec's default and lies in its range.
 
     The same checks the nodes' parameter descriptors make, so a file the offline
     simulation accepts is accepted by the graph too.
@@ -233,7 +235,7 @@ def _arm(p: Dict[str, Any], section: str, prefix: str, scale: float = 1.0) -> Ar
 
 
 def joints_from_params(p: Dict[str, Any]) -> tuple:
-    """The joint names; exactly two, unique, non-empty."""
+    """Return the joint names: exactly two, unique, non-empty."""
     joints = tuple(p['joints'])
     if len(joints) != 2 or len(set(joints)) != 2 or not all(joints):
         raise ConfigError(f'joints: expected two distinct names, got {list(joints)}')
@@ -241,7 +243,7 @@ def joints_from_params(p: Dict[str, Any]) -> tuple:
 
 
 def plant_from_params(p: Dict[str, Any]) -> PlantConfig:
-    """PlantConfig from a flat parameter dict (``with_defaults`` applied)."""
+    """Build the PlantConfig from a flat parameter dict (``with_defaults`` applied)."""
     choice('plant.mode', p['mode'], ('lockstep', 'realtime'))
     return PlantConfig(arm=_arm(p, 'plant', 'arm'),
                        friction=Friction(p['friction.viscous'], p['friction.coulomb']),
@@ -251,7 +253,7 @@ def plant_from_params(p: Dict[str, Any]) -> PlantConfig:
 
 
 def reference_from_params(p: Dict[str, Any]):
-    """The reference object selected by ``type``."""
+    """Build the reference object selected by ``type``."""
     kind = choice('trajectory.type', p['type'], ('sine', 'quintic', 'waypoints'))
     if kind == 'sine':
         return SineReference(p['sine.amplitude'], p['sine.frequency'], p['sine.phase'],
@@ -284,13 +286,13 @@ def _disturbance_set(p: Dict[str, Any], prefix: str) -> DisturbanceSet:
 
 
 def disturbance_from_params(p: Dict[str, Any]) -> DisturbanceConfig:
-    """DisturbanceConfig from a flat parameter dict."""
+    """Build the DisturbanceConfig from a flat parameter dict."""
     return DisturbanceConfig(torque=_disturbance_set(p, 'torque'),
                              tip=_disturbance_set(p, 'tip'))
 
 
 def gains_from_params(p: Dict[str, Any], kind: str):
-    """Validated gains of law ``kind``; raises ConfigError naming the bad gain."""
+    """Build the validated gains of law ``kind``; raises ConfigError naming the bad gain."""
     if kind == 'absmc':
         return AbsmcGains(p['absmc.lam'], p['absmc.k1'], p['absmc.h'], p['absmc.k2'],
                           p['absmc.phi_hat_limit'])
@@ -304,7 +306,7 @@ def gains_from_params(p: Dict[str, Any], kind: str):
 
 
 def controller_from_params(p: Dict[str, Any]) -> ControllerConfig:
-    """ControllerConfig from a flat parameter dict."""
+    """Build the ControllerConfig from a flat parameter dict."""
     kind = choice('controller.type', p['type'], ('absmc', 'computed_torque', 'smc',
                                                  'pd_gravity'))
     model = _arm(p, 'controller', 'model', p['model.mass_scale'])
@@ -318,7 +320,7 @@ def controller_from_params(p: Dict[str, Any]) -> ControllerConfig:
 
 
 def safety_from_params(p: Dict[str, Any]) -> SafetyConfig:
-    """SafetyConfig from the controller's flat parameter dict."""
+    """Build the SafetyConfig from the controller's flat parameter dict."""
     choice('controller.command_format', p['command_format'],
            ('float64_multi_array', 'joint_state'))
     return SafetyConfig(**{k: p[f'safety.{k}'] for k in

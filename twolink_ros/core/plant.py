@@ -1,4 +1,5 @@
-"""The simulated arm, eq. (27)/(36).
+"""
+The simulated arm, eq. (27)/(36).
 
     B ddq + C dq + F_v dq + F_s sgn(dq) + g = tau - J^T h_e - tau_d
 
@@ -64,7 +65,7 @@ class PlantSimulator:
         return self.x[2:].copy()
 
     def lumped_disturbance(self, q, v, tau_d, tip_force) -> np.ndarray:
-        """True phi = F_v dq + F_s sgn(dq) + J^T(q) h_e + tau_d, eq. (27), (36), (43)."""
+        """Return the true phi = F_v dq + F_s sgn(dq) + J^T h_e + tau_d, eq. (27), (36), (43)."""
         h_e = np.asarray(self.config.tip_force) + tip_force
         return self.friction.torque(v) + self.model.jacobian(q).T @ h_e + tau_d
 

@@ -1,4 +1,5 @@
-"""Desired joint trajectories q_d(t), dq_d(t), ddq_d(t).
+"""
+Desired joint trajectories q_d(t), dq_d(t), ddq_d(t).
 
 The paper's reference is q_d = 0.5 sin t on both joints (section 4). A quintic
 point-to-point move and a sampled list of waypoints (as in a trajectory_msgs
@@ -36,7 +37,7 @@ class SineReference:
             object.__setattr__(self, name, vector(f'reference.{name}', getattr(self, name)))
 
     def sample(self, t: float) -> ReferenceSample:
-        """Reference at time ``t`` [s]."""
+        """Sample the reference at time ``t`` [s]."""
         amp, w = np.asarray(self.amplitude), np.asarray(self.frequency)
         arg = w * t + np.asarray(self.phase)
         return ReferenceSample(q=np.asarray(self.offset) + amp * np.sin(arg),
@@ -69,7 +70,7 @@ class QuinticReference:
             raise ConfigError(f'reference.duration: must be > 0, got {self.duration}')
 
     def sample(self, t: float) -> ReferenceSample:
-        """Reference at time ``t`` [s]; holds ``start`` before and ``goal`` after the move."""
+        """Sample at ``t`` [s]; holds ``start`` before the move and ``goal`` after it."""
         p, dp, ddp = _quintic((t - self.t0) / self.duration)
         if not 0.0 < (t - self.t0) < self.duration:
             dp = ddp = 0.0
@@ -80,7 +81,8 @@ class QuinticReference:
 
 
 class WaypointReference:
-    """Piecewise quintic through waypoints with times, positions and optional velocities.
+    """
+    Piecewise quintic through waypoints with times, positions and optional velocities.
 
     Each segment matches position and velocity at both ends and has zero acceleration
     there, as a trajectory_msgs JointTrajectory with positions and velocities asks.
@@ -108,7 +110,7 @@ class WaypointReference:
         self.times, self.positions, self.velocities = times, positions, velocities
 
     def sample(self, t: float) -> ReferenceSample:
-        """Reference at ``t`` [s]; holds the first/last waypoint outside the time span."""
+        """Sample at ``t`` [s]; holds the first/last waypoint outside the time span."""
         if t <= self.times[0]:
             return ReferenceSample(self.positions[0].copy(), np.zeros(2), np.zeros(2))
         if t >= self.times[-1]:

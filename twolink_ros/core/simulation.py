@@ -1,4 +1,5 @@
-"""Offline closed loop: the same objects the nodes run, stepped in one process.
+"""
+Offline closed loop: the same objects the nodes run, stepped in one process.
 
 Step k at t_k = k * period (integer nanoseconds, as the graph stamps it):
 reference and disturbance are sampled at t_k, the controller computes tau_k from the
@@ -49,7 +50,8 @@ def stamp_ns(k: int, period_ns: int) -> int:
 
 def simulate(scenario: Scenario, controller: Optional[str] = None,
              progress: Optional[Callable[[int, int], None]] = None) -> SimResult:
-    """Run ``scenario`` (optionally with another controller kind) and return its series.
+    """
+    Run ``scenario`` (optionally with another controller kind) and return its series.
 
     ``progress(k, n)`` is called every 1000 steps for long runs.
     The derived series ``phi``, ``tip`` and ``tip_d`` are functions of the recorded

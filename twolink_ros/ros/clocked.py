@@ -1,4 +1,5 @@
-"""Base for nodes that publish a function of time: the trajectory and disturbance nodes.
+"""
+Base for nodes that publish a function of time: the trajectory and disturbance nodes.
 
 lockstep: driven by the plant's /clock. Their output depends on time only, so on the
 tick of step k they publish the value for step k+1 (and, on the first tick, for step 0
@@ -18,7 +19,8 @@ from twolink_ros.ros.parameters import declare
 
 
 class ClockedSource(Node):
-    """Declares ``schema``, then calls ``publish_at(stamp_ns)`` once per control instant.
+    """
+    Declares ``schema``, then calls ``publish_at(stamp_ns)`` once per control instant.
 
     Subclasses build their core object from ``self.params`` and create publishers with
     ``self.qos`` in their ``__init__`` after calling this one; the trigger only fires

@@ -1,4 +1,5 @@
-"""Message <-> core conversions, matched by joint name, validated at the boundary.
+"""
+Message <-> core conversions, matched by joint name, validated at the boundary.
 
 Every reader raises ``InputError`` naming the problem (missing or duplicate joint,
 wrong length, non-finite value); callers log it and keep their safe output.
@@ -65,7 +66,7 @@ def joint_state(stamp_ns: int, joints: Sequence[str], position=(), velocity=(),
 def read_joint_state(msg: JointState, joints: Sequence[str],
                      fields: Tuple[str, ...] = ('position', 'velocity'),
                      what: str = 'joint_states') -> Dict[str, np.ndarray]:
-    """The requested fields of ``msg`` in the order of ``joints``; extra joints ignored."""
+    """Read the requested fields of ``msg`` in the order of ``joints``; extra joints ignored."""
     index = _index(msg.name, joints, what)
     return {f: _pick(getattr(msg, f), index, len(msg.name), f'{what}.{f}') for f in fields}
 
@@ -84,7 +85,7 @@ def reference(stamp_ns: int, joints: Sequence[str], ref: ReferenceSample) -> Joi
 
 
 def read_reference(msg: JointTrajectory, joints: Sequence[str]) -> ReferenceSample:
-    """The first point of ``msg`` as a ReferenceSample; velocity/acceleration default 0."""
+    """Read the first point of ``msg`` as a ReferenceSample; velocity/acceleration default 0."""
     if not msg.points:
         raise InputError('reference: trajectory has no points')
     index = _index(msg.joint_names, joints, 'reference')
@@ -116,7 +117,7 @@ def read_command(msg: Float64MultiArray, size: int) -> np.ndarray:
 
 
 def controller_state(stamp_ns: int, joints: Sequence[str], **values) -> JointState:
-    """Controller internals as a JointState named '<joint>/<quantity>' (plots by name)."""
+    """Pack the controller internals as a JointState named '<joint>/<quantity>' (plots by name)."""
     names, data = [], []
     for field in STATE_FIELDS:
         for j, joint in enumerate(joints):

@@ -1,4 +1,5 @@
-"""Disturbance injector node: joint torque disturbance and optional tip wrench.
+"""
+Disturbance injector node: joint torque disturbance and optional tip wrench.
 
 The joint disturbance tau_d (a load torque, eq. (1)) is a sensor_msgs/JointState with
 ``effort`` per named joint; the extra tip force is a geometry_msgs/WrenchStamped that

@@ -9,7 +9,8 @@ from twolink_ros.core.errors import ConfigError
 
 
 def run(node_factory, args=None) -> int:
-    """Init rclpy, build the node, spin until Ctrl-C / SIGTERM / shutdown, clean up.
+    """
+    Init rclpy, build the node, spin until Ctrl-C / SIGTERM / shutdown, clean up.
 
     A ConfigError at start-up (bad parameter) is printed on one line and gives exit
     code 2, as the CLI does. ``node_factory`` may define ``finish()``, called once after

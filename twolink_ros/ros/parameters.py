@@ -36,12 +36,12 @@ def declare(node: Node, schema: List[ParamSpec], section: str) -> Dict[str, Any]
 
 
 def current(node: Node, schema: List[ParamSpec]) -> Dict[str, Any]:
-    """Current values of the schema's parameters."""
+    """Read the current values of the schema's parameters."""
     return {spec.name: plain(node.get_parameter(spec.name).value) for spec in schema}
 
 
 def plain(value):
-    """A parameter value as plain Python (lists, not arrays)."""
+    """Return a parameter value as plain Python (lists, not arrays)."""
     # Array parameters come back as array.array or numpy; the core wants lists.
     if hasattr(value, 'tolist'):
         return value.tolist()

@@ -1,4 +1,5 @@
-"""Every topic name and QoS profile of the graph, in one place.
+"""
+Every topic name and QoS profile of the graph, in one place.
 
 Names are relative (no leading slash, except /clock and /diagnostics, which are global
 by ROS convention), so ``--ros-args -r`` remapping and namespaces work. Private names
@@ -40,10 +41,10 @@ MONITOR_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
 
 
 def monitor_qos(mode: str) -> QoSProfile:
-    """QoS of the monitoring topics: in lockstep a bag must hold every step, so as control."""
+    """Return the QoS of the monitoring topics (lockstep: as control, a bag needs every step)."""
     return LOCKSTEP_QOS if mode == 'lockstep' else MONITOR_QOS
 
 
 def control_qos(mode: str) -> QoSProfile:
-    """QoS of the control-loop topics for ``mode`` ('lockstep' or 'realtime')."""
+    """Return the QoS of the control-loop topics for ``mode`` ('lockstep' or 'realtime')."""
     return LOCKSTEP_QOS if mode == 'lockstep' else REALTIME_QOS

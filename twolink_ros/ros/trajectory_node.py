@@ -1,4 +1,5 @@
-"""Trajectory generator node: the reference q_d, dq_d, ddq_d as a JointTrajectory.
+"""
+Trajectory generator node: the reference q_d, dq_d, ddq_d as a JointTrajectory.
 
 Publishes one stamped point per control instant (positions, velocities,
 accelerations), from the core reference selected by ``type`` (the paper's 0.5 sin t by
@@ -7,7 +8,7 @@ default).
 
 from trajectory_msgs.msg import JointTrajectory
 
-from twolink_ros.core.params import TRAJECTORY, reference_from_params
+from twolink_ros.core.params import reference_from_params, TRAJECTORY
 from twolink_ros.ros import conversions as conv
 from twolink_ros.ros import topics
 from twolink_ros.ros.clocked import ClockedSource
