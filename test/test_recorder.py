@@ -201,7 +201,7 @@ def test_adapts_to_volatile_publishers_and_unknown_types(tmp_path, processes,
     executor = SingleThreadedExecutor(context=rclpy_context)
     executor.add_node(probe)
     assert spin_until(executor, lambda: probe.get_subscriptions_info_by_topic(
-        '/disturbance/torque'), MATCH_TIMEOUT)
+        '/disturbance/torque'), MATCH_TIMEOUT), processes.stop(rec)
     pub = Publisher(rclpy_context, {
         topics.DISTURBANCE_TORQUE: (JointState, topics.REALTIME_QOS),
         '/extra': (String, topics.MONITOR_QOS)})

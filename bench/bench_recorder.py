@@ -1,0 +1,183 @@
+#!/usr/bin/env python3
+"""
+Recorder throughput, and what recording costs a lockstep run of the graph.
+
+(a) A publisher process sends ``--count`` JointState messages shaped like the plant's
+on each of three topics (KEEP_ALL, reliable, transient-local, as fast as rclpy
+publishes); the recorder (``.venv/bin/recorder``, a child process) writes them. Once
+every message is acknowledged, SIGINT stops the recorder; its summary line (printed once the
+bag is closed) marks the moment everything is on disk. Throughput = messages / (that
+moment - first publish), per storage (mcap, sqlite3), ``--repeats`` times each.
+
+(b) ``twolink run config/paper.yaml --duration D`` with ``--no-bag`` and with a bag,
+interleaved ``--repeats`` times: steps/s of the plant's loop (between its 'lockstep
+start' and 'run complete' log lines) and whether the bag holds every step.
+
+Usage::
+
+    .venv/bin/python bench/bench_recorder.py [--part a|b] [--count N] [--duration D]
+        [--repeats R] [--json bench/results/recorder.json]
+"""
+
+import argparse
+import json
+import os
+from pathlib import Path
+import re
+import secrets
+import signal
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+
+ROOT = Path(__file__).resolve().parents[1]
+BIN = Path(sys.executable).parent
+TOPICS = ('joint_states', 'controller/state', 'plant/lumped_disturbance')
+
+
+def environment() -> dict:
+    """Return a private DDS domain (1-100: apart from the tests' 102-231), localhost only."""
+    env = dict(os.environ)
+    env['ROS_DOMAIN_ID'] = env.get('TWOLINK_BENCH_DOMAIN_ID') or str(1 + secrets.randbelow(100))
+    env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    return env
+
+
+PUBLISHER = r'''
+import sys, time
+import rclpy
+from rclpy.duration import Duration
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+count, topics = int(sys.argv[1]), sys.argv[2:]
+rclpy.init()
+node = Node('bench_publisher')
+qos = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
+                 durability=DurabilityPolicy.TRANSIENT_LOCAL)
+pubs = [node.create_publisher(JointState, t, qos) for t in topics]
+deadline = time.monotonic() + 60
+while any(p.get_subscription_count() < 1 for p in pubs) and time.monotonic() < deadline:
+    rclpy.spin_once(node, timeout_sec=0.05)
+msg = JointState(name=['joint1', 'joint2'], position=[0.1, 0.2], velocity=[0.3, 0.4],
+                 effort=[0.5, 0.6])
+print('start', time.monotonic(), flush=True)
+for i in range(count):
+    msg.header.stamp.nanosec = i
+    for p in pubs:
+        p.publish(msg)
+print('published', time.monotonic(), flush=True)
+for p in pubs:
+    p.wait_for_all_acked(Duration(seconds=60))
+print('acked', time.monotonic(), flush=True)
+'''
+
+
+def throughput(storage: str, count: int, env: dict) -> dict:
+    """Return one measurement of part (a)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        bag = Path(tmp) / 'bag'
+        topics = "[" + ', '.join(f"'{t}'" for t in TOPICS) + "]"
+        rec = subprocess.Popen([str(BIN / 'recorder'), '--ros-args', '-p', f'bag:={bag}',
+                                '-p', f'storage:={storage}', '-p', f'topics:={topics}'],
+                               env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                               text=True)
+        pub = subprocess.run([sys.executable, '-c', PUBLISHER, str(count), *TOPICS], env=env,
+                             capture_output=True, text=True, timeout=600)
+        marks = dict(line.split() for line in pub.stdout.split('\n') if line)
+        os.kill(rec.pid, signal.SIGINT)
+        # The summary line is printed once the bag is closed: that moment, not the
+        # process exit (DDS teardown), ends the measurement.
+        stopped = recorded = None
+        for line in rec.stdout:
+            if 'recorded' in line and stopped is None:
+                stopped = time.monotonic()
+                recorded = int(re.search(r'recorded (\d+) messages', line).group(1))
+        rec.wait(timeout=600)
+        start = float(marks['start'])
+        total = count * len(TOPICS)
+        size = sum(p.stat().st_size for p in bag.iterdir())
+        return {'storage': storage, 'messages': total, 'recorded': recorded,
+                'publish_s': float(marks['published']) - start,
+                'acked_s': float(marks['acked']) - start,
+                'to_disk_s': stopped - start, 'msgs_per_s': total / (stopped - start),
+                'bytes': size}
+
+
+def _log_time(line: str) -> float:
+    return float(re.search(r'\[(\d+\.\d+)\]', line).group(1))
+
+
+def graph_run(duration: float, record: bool, env: dict) -> dict:
+    """Return one measurement of part (b)."""
+    from twolink_ros.bag.reader import bag_info
+    with tempfile.TemporaryDirectory() as tmp:
+        bag = Path(tmp) / 'bag'
+        args = [str(BIN / 'twolink'), 'run', str(ROOT / 'config' / 'paper.yaml'),
+                '--duration', str(duration), '--no-report', '--bag', str(bag)]
+        if not record:
+            args.append('--no-bag')
+        proc = subprocess.run(args, cwd=tmp, env=env, capture_output=True, text=True,
+                              timeout=1200)
+        if proc.returncode != 0:
+            raise RuntimeError(proc.stdout + proc.stderr)
+        plant = (Path(tmp) / 'bag-logs' / 'plant.log').read_text().splitlines()
+        start = _log_time(next(x for x in plant if 'lockstep start' in x))
+        end = _log_time(next(x for x in plant if 'run complete' in x))
+        steps = int(round(duration * 1000))
+        result = {'record': record, 'steps': steps, 'steps_per_s': steps / (end - start)}
+        if record:
+            counts = {t: v.count for t, v in bag_info(bag).topics.items()}
+            result['complete'] = counts['/joint_states'] == steps + 1 and \
+                counts['/controller/commands'] == steps + 1
+            result['counts'] = counts
+        return result
+
+
+def main(argv=None) -> int:
+    """Run the parts, print a summary, write JSON."""
+    p = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    p.add_argument('--part', choices=['a', 'b'], help='only this part')
+    p.add_argument('--count', type=int, default=20000, help='messages per topic in (a)')
+    p.add_argument('--duration', type=float, default=2.0, help='sim seconds in (b)')
+    p.add_argument('--repeats', type=int, default=3)
+    p.add_argument('--json', default=str(ROOT / 'bench' / 'results' / 'recorder.json'))
+    args = p.parse_args(argv)
+    env = environment()
+    report = {'command': ' '.join(sys.argv), 'loadavg_before': os.getloadavg(),
+              'cpus': os.cpu_count()}
+    if args.part in (None, 'a'):
+        runs = [throughput(s, args.count, env) for _ in range(args.repeats)
+                for s in ('mcap', 'sqlite3')]
+        report['throughput'] = runs
+        for storage in ('mcap', 'sqlite3'):
+            rates = [r['msgs_per_s'] for r in runs if r['storage'] == storage]
+            lost = sum(r['messages'] - r['recorded'] for r in runs if r['storage'] == storage)
+            print(f'(a) {storage}: median {statistics.median(rates):.0f} msg/s to disk '
+                  f'(runs {", ".join(f"{x:.0f}" for x in rates)}), lost {lost}')
+    if args.part in (None, 'b'):
+        runs = []
+        for _ in range(args.repeats):
+            runs += [graph_run(args.duration, False, env), graph_run(args.duration, True, env)]
+        report['graph'] = runs
+        for record in (False, True):
+            rates = [r['steps_per_s'] for r in runs if r['record'] == record]
+            extra = ''
+            if record:
+                extra = f', complete bags {sum(r["complete"] for r in runs if r["record"])}' \
+                        f'/{len(rates)}'
+            print(f'(b) {"with" if record else "without"} recorder: median '
+                  f'{statistics.median(rates):.0f} steps/s '
+                  f'(runs {", ".join(f"{x:.0f}" for x in rates)}){extra}')
+    report['loadavg_after'] = os.getloadavg()
+    Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+    Path(args.json).write_text(json.dumps(report, indent=2))
+    print(f'load average {report["loadavg_before"]} -> {report["loadavg_after"]}; '
+          f'JSON: {args.json}')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
