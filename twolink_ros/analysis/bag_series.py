@@ -45,28 +45,11 @@ import numpy as np
 from twolink_ros.core.errors import TwolinkError
 from twolink_ros.core.model import ArmParameters, TwoLinkModel
 from twolink_ros.core.simulation import SimResult
+from twolink_ros.names import (CLOCK, COMMANDS, CONTROLLER_STATE, DIAGNOSTICS,
+                               DISTURBANCE_TIP, DISTURBANCE_TORQUE, JOINT_STATE_TYPE,
+                               JOINT_STATES, LUMPED_DISTURBANCE, REFERENCE, STATE_FIELDS,
+                               TYPES)
 
-# Topic names of the graph relative to its namespace (twolink_ros/ros/topics.py holds
-# the same names but imports rclpy, which this package must not).
-JOINT_STATES = 'joint_states'
-REFERENCE = 'reference'
-DISTURBANCE_TORQUE = 'disturbance/torque'
-DISTURBANCE_TIP = 'disturbance/tip_wrench'
-CONTROLLER_STATE = 'controller/state'
-COMMANDS = 'controller/commands'
-LUMPED_DISTURBANCE = 'plant/lumped_disturbance'
-CLOCK = '/clock'
-DIAGNOSTICS = '/diagnostics'
-# Quantities of the controller state message (twolink_ros/ros/conversions.py).
-STATE_FIELDS = ('e1', 'e2', 's', 'phi_hat', 'tau')
-
-JOINT_STATE_TYPE = 'sensor_msgs/msg/JointState'
-TYPES = {JOINT_STATES: JOINT_STATE_TYPE, REFERENCE: 'trajectory_msgs/msg/JointTrajectory',
-         DISTURBANCE_TORQUE: JOINT_STATE_TYPE,
-         DISTURBANCE_TIP: 'geometry_msgs/msg/WrenchStamped',
-         CONTROLLER_STATE: JOINT_STATE_TYPE, LUMPED_DISTURBANCE: JOINT_STATE_TYPE,
-         COMMANDS: 'std_msgs/msg/Float64MultiArray', CLOCK: 'rosgraph_msgs/msg/Clock',
-         DIAGNOSTICS: 'diagnostic_msgs/msg/DiagnosticArray'}
 REQUIRED = (JOINT_STATES, REFERENCE, CONTROLLER_STATE)
 # Needed at every kept step when present in the bag; filled in when absent.
 OPTIONAL = (DISTURBANCE_TORQUE, LUMPED_DISTURBANCE)

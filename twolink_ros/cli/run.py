@@ -227,6 +227,7 @@ def run(args) -> int:
         except ImportError:
             return code
         report_dir = bag.parent / 'report'
-        write_report(bag, report_dir)
+        write_report(bag, report_dir, label=args.controller or load_scenario(
+            args.config).controller.kind, config=args.config)
         print(f'report: {report_dir}')
     return code

@@ -16,9 +16,7 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from twolink_ros.core.errors import InputError
 from twolink_ros.core.references import ReferenceSample
-
-# Quantities of the controller state message, one entry per joint each.
-STATE_FIELDS = ('e1', 'e2', 's', 'phi_hat', 'tau')
+from twolink_ros.names import STATE_FIELDS
 
 
 def to_time(stamp_ns: int) -> Time:

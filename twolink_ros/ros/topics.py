@@ -8,20 +8,10 @@ by ROS convention), so ``--ros-args -r`` remapping and namespaces work. Private 
 
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy)
 
-CLOCK = '/clock'
-DIAGNOSTICS = '/diagnostics'
-JOINT_STATES = 'joint_states'
-REFERENCE = 'reference'
-DISTURBANCE_TORQUE = 'disturbance/torque'
-DISTURBANCE_TIP = 'disturbance/tip_wrench'
-# Published by the controller as ~/commands and ~/state; the plant subscribes to the
-# expanded name of the default controller node.
-COMMANDS_PRIVATE = '~/commands'
-CONTROLLER_STATE_PRIVATE = '~/state'
-COMMANDS = 'controller/commands'
-CONTROLLER_STATE = 'controller/state'
-LUMPED_DISTURBANCE_PRIVATE = '~/lumped_disturbance'
-LUMPED_DISTURBANCE = 'plant/lumped_disturbance'
+from twolink_ros.names import (  # noqa: F401  (re-exported for the nodes)
+    CLOCK, COMMANDS, COMMANDS_PRIVATE, CONTROLLER_STATE, CONTROLLER_STATE_PRIVATE,
+    DIAGNOSTICS, DISTURBANCE_TIP, DISTURBANCE_TORQUE, JOINT_STATES, LUMPED_DISTURBANCE,
+    LUMPED_DISTURBANCE_PRIVATE, REFERENCE)
 
 # Lockstep exchange: nothing may be lost, order kept; transient-local with a deep
 # history so a reader that matches up to a second late still receives every step.
