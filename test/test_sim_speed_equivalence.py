@@ -28,7 +28,7 @@ class ArrayPlant(PlantSimulator):
     """Overrides ``dynamics`` (unchanged), which makes ``step`` take the array path."""
 
     def dynamics(self, t, x, u):
-        """Same dx/dt as the base class."""
+        """Return the base class dx/dt."""
         return super().dynamics(t, x, u)
 
 

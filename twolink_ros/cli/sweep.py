@@ -171,7 +171,7 @@ def _rows(axes, shape, result, threshold):
 
 
 def _json_safe(value):
-    """NaN and inf (a diverged lane) become null: JSON has no non-finite numbers."""
+    """Replace NaN and inf (a diverged lane) by null: JSON has no non-finite numbers."""
     if isinstance(value, dict):
         return {k: _json_safe(v) for k, v in value.items()}
     if isinstance(value, list):
@@ -202,8 +202,8 @@ def _print_table(report):
     print(' '.join(header))
     for row in report['points']:
         cells = [f'{row[n]:14.4g}' for n in names]
-        cells += [f'{row[k]:9.4g}' for k in ('max_err_1', 'max_err_2', 'rms_err_1',
-                                              'rms_err_2', 'peak_tau_1', 'peak_tau_2')]
+        keys = ('max_err_1', 'max_err_2', 'rms_err_1', 'rms_err_2', 'peak_tau_1', 'peak_tau_2')
+        cells += [f'{row[k]:9.4g}' for k in keys]
         cells.append(f"{100 * max(row['saturated_1'], row['saturated_2']):6.2f}")
         cells.append('  yes' if row['ok'] else '   no')
         print(' '.join(cells))

@@ -583,4 +583,3 @@ class _Loop:
         E, dE = self._errors(k, X, shared)
         _, _, _, grav = self._model_terms(S, C, X[2:])
         return E, -kp * E - kd * dE + grav, st['phi_hat']
-
