@@ -45,7 +45,7 @@ def environment() -> dict:
     return env
 
 
-PUBLISHER = r'''
+PUBLISHER = r"""
 import sys, time
 import rclpy
 from rclpy.duration import Duration
@@ -72,14 +72,14 @@ print('published', time.monotonic(), flush=True)
 for p in pubs:
     p.wait_for_all_acked(Duration(seconds=60))
 print('acked', time.monotonic(), flush=True)
-'''
+"""
 
 
 def throughput(storage: str, count: int, env: dict) -> dict:
     """Return one measurement of part (a)."""
     with tempfile.TemporaryDirectory() as tmp:
         bag = Path(tmp) / 'bag'
-        topics = "[" + ', '.join(f"'{t}'" for t in TOPICS) + "]"
+        topics = str(list(TOPICS))  # a YAML list of quoted strings
         rec = subprocess.Popen([str(BIN / 'recorder'), '--ros-args', '-p', f'bag:={bag}',
                                 '-p', f'storage:={storage}', '-p', f'topics:={topics}'],
                                env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,

@@ -113,12 +113,12 @@ def test_rate_order_bytes_and_clock(tmp_path, processes, rclpy_context):
     assert done, {t: len(v) for t, v in listener.got.items()}
     assert fast.returncode == 0 and slow.returncode == 0, outputs  # exits at the end
     for prefix in ('/fast', '/slow'):
-        for name, messages in recorded.items():
+        for name, in_bag in recorded.items():
             # The bag's bytes as they are, in order, every message once (DDS may pad the
             # end of a payload to 4 bytes).
             got = listener.payloads(prefix + name)
-            assert len(got) == len(messages), name
-            for sent, (_, data) in zip(got, messages):
+            assert len(got) == len(in_bag), name
+            for sent, (_, data) in zip(got, in_bag):
                 assert sent[:len(data)] == data and not any(sent[len(data):]), name
         assert f'played {total} messages in 1 pass(es)' in outputs[prefix[1:]]
     clock = [deserialize_message(d, Clock).clock for d in listener.payloads('/fast/clock')]

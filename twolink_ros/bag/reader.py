@@ -105,7 +105,7 @@ def messages(path, topics: Optional[Iterable[str]] = None) -> Iterator[Tuple[str
 
 def counts(path) -> Dict[str, int]:
     """Count the messages per topic in the storage file (not taken from metadata)."""
-    out: Dict[str, int] = {name: 0 for name in bag_info(path).topics}
+    out: Dict[str, int] = dict.fromkeys(bag_info(path).topics, 0)
     for topic, _, _, _ in raw_messages(path):
         out[topic] += 1
     return out

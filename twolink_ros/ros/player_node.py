@@ -22,6 +22,7 @@ bag (offered_qos_profiles), so transient-local reliable subscribers match. Remap
 with ``--ros-args -r /old:=/new``. The node exits when done, unless ``loop``.
 """
 
+from contextlib import closing
 import math
 import sys
 import threading
@@ -111,7 +112,7 @@ class PlayerNode(Node):
             pub = self.create_publisher(message_class(topic.msgtype), name,
                                         playback_qos(topic.qos))
             self.publishers_by_topic[name] = (topic.msgtype, pub)
-        self.played = {name: 0 for name in self.selected}
+        self.played = dict.fromkeys(self.selected, 0)
         self.passes = 0
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._play, name='playback', daemon=True)
@@ -157,22 +158,20 @@ class PlayerNode(Node):
         start_ns = self.info.start_ns + int(round(self.start_offset * 1e9))
         played = 0
         stamp0 = wall0 = None
-        for topic, msgtype, stamp, data in raw_messages(self.info.path, self.selected,
-                                                        start_ns):
-            expected_type, pub = self.publishers_by_topic[topic]
-            if msgtype != expected_type:  # a second type on one topic cannot be played
-                continue
-            if stamp0 is None:
-                stamp0, wall0 = stamp, time.monotonic()
-            due = wall0 + (stamp - stamp0) / 1e9 / self.rate
-            wait = due - time.monotonic()
-            if wait > 0 and self._stop.wait(wait):
-                break
-            if self._stop.is_set():
-                break
-            pub.publish(data)
-            self.played[topic] += 1
-            played += 1
+        with closing(raw_messages(self.info.path, self.selected, start_ns)) as stream:
+            for topic, msgtype, stamp, data in stream:
+                expected_type, pub = self.publishers_by_topic[topic]
+                if msgtype != expected_type:  # a second type on a topic cannot be played
+                    continue
+                if stamp0 is None:
+                    stamp0, wall0 = stamp, time.monotonic()
+                due = wall0 + (stamp - stamp0) / 1e9 / self.rate
+                wait = due - time.monotonic()
+                if (wait > 0 and self._stop.wait(wait)) or self._stop.is_set():
+                    break
+                pub.publish(data)
+                self.played[topic] += 1
+                played += 1
         return played
 
     def _play(self) -> None:

@@ -37,25 +37,13 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from twolink_ros.bag.qos import to_bag
 from twolink_ros.bag.writer import BagWriter, prepare_output, STORAGES
 from twolink_ros.core.errors import ConfigError
+from twolink_ros.names import TYPES
 from twolink_ros.ros import topics as t
 from twolink_ros.ros.node_main import run
 
-DEFAULT_TOPICS = (t.CLOCK, t.JOINT_STATES, t.REFERENCE, t.DISTURBANCE_TORQUE,
-                  t.DISTURBANCE_TIP, t.COMMANDS, t.CONTROLLER_STATE, t.LUMPED_DISTURBANCE,
-                  t.DIAGNOSTICS)
-# Types of the graph's topics, so the recorder can subscribe before any publisher exists
-# (a volatile sample published before the subscription exists is lost).
-KNOWN_TYPES = {
-    t.CLOCK: 'rosgraph_msgs/msg/Clock',
-    t.JOINT_STATES: 'sensor_msgs/msg/JointState',
-    t.REFERENCE: 'trajectory_msgs/msg/JointTrajectory',
-    t.DISTURBANCE_TORQUE: 'sensor_msgs/msg/JointState',
-    t.DISTURBANCE_TIP: 'geometry_msgs/msg/WrenchStamped',
-    t.COMMANDS: 'std_msgs/msg/Float64MultiArray',
-    t.CONTROLLER_STATE: 'sensor_msgs/msg/JointState',
-    t.LUMPED_DISTURBANCE: 'sensor_msgs/msg/JointState',
-    t.DIAGNOSTICS: 'diagnostic_msgs/msg/DiagnosticArray',
-}
+# Every topic of the graph. Their known types (names.TYPES) let the recorder subscribe
+# before any publisher exists: a volatile sample published before that is lost.
+DEFAULT_TOPICS = tuple(TYPES)
 # How the graph publishes them (transient-local in lockstep); any other topic is
 # assumed volatile until its publishers are seen.
 PUBLISHED_QOS = {
@@ -127,7 +115,7 @@ class RecorderNode(Node):
             raise ConfigError('topics: no topic to record')
         bag = bag or time.strftime('rosbag2_%Y_%m_%d-%H_%M_%S')
         # Resolve names here: the bag holds absolute names, as rosbag2 records them.
-        self._known = {self.resolve_topic_name(k): v for k, v in KNOWN_TYPES.items()}
+        self._known = {self.resolve_topic_name(k): v for k, v in TYPES.items()}
         self._durability = {self.resolve_topic_name(k): v(self.mode).durability
                             for k, v in PUBLISHED_QOS.items()}
         self.requested = list(dict.fromkeys(self.resolve_topic_name(n) for n in names))
