@@ -27,6 +27,8 @@ class ClockedSource(Node):
     once spinning starts.
     """
 
+    executor_kind = 'events'  # node_main: the C++ EventsExecutor (no Python wait set)
+
     def __init__(self, name: str, schema):
         super().__init__(name)
         self.params = declare(self, schema, name)

@@ -1,4 +1,19 @@
-"""The one start/shutdown helper every node's ``main`` calls (Jazzy pattern)."""
+"""
+The one start/shutdown helper every node's ``main`` calls (Jazzy pattern).
+
+Executors: ``'single'`` is rclpy's SingleThreadedExecutor; ``'events'`` is the C++
+``rclpy.experimental.EventsExecutor`` (backported to Jazzy in rclpy 7.1.4). The
+SingleThreadedExecutor rebuilds its wait set in Python from every entity of the node
+(parameter services, the /clock subscription of use_sim_time, timers, guard
+conditions) on each ``spin_once``: several hundred microseconds of CPU per callback on
+this project's nodes, more than the callbacks themselves. The EventsExecutor queues
+ready entities in C++ and calls the callback directly (its timers follow sim time
+too). In rclpy 7.1.6 its ``spin()`` without a timeout takes no work and ignores SIGINT,
+so it is only ever driven by ``spin_once(timeout_sec)`` here. It is opt-in per node
+class (attribute ``executor_kind = 'events'``; ``Node.executor`` is rclpy's): the
+control-loop nodes use it; the others keep the SingleThreadedExecutor until they are
+tested with it.
+"""
 
 import sys
 
@@ -7,27 +22,41 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 
 from twolink_ros.core.errors import ConfigError
 
+EXECUTORS = ('single', 'events')
 
-def run(node_factory, args=None) -> int:
+
+def make_executor(kind: str = 'single', context=None):
+    """Return a new executor of ``kind`` ('single' or 'events') for ``context``."""
+    if kind == 'events':
+        from rclpy.experimental import EventsExecutor
+        return EventsExecutor(context=context)
+    if kind != 'single':
+        raise ValueError(f'executor: {kind!r} is not one of {EXECUTORS}')
+    return SingleThreadedExecutor(context=context)
+
+
+def run(node_factory, args=None, executor=None) -> int:
     """
     Init rclpy, build the node, spin until Ctrl-C / SIGTERM / shutdown, clean up.
 
     A ConfigError at start-up (bad parameter) is printed on one line and gives exit
     code 2, as the CLI does. ``node_factory`` may define ``finish()``, called once after
     spinning stops (for example to close a bag), and may set ``done`` to stop spinning
-    and ``exit_code`` to report failure.
+    and ``exit_code`` to report failure. ``executor`` ('single' or 'events') defaults
+    to the factory's ``executor_kind`` attribute, else 'single'.
     """
+    kind = executor or getattr(node_factory, 'executor_kind', 'single')
     rclpy.init(args=args)
     node = None
     code = 0
     try:
         node = node_factory()
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
+        spinner = make_executor(kind)
+        spinner.add_node(node)
         # A node sets `done` when its work is over (the plant at the end of a run).
         while rclpy.ok() and not getattr(node, 'done', False):
             try:
-                executor.spin_once(timeout_sec=0.2)
+                spinner.spin_once(timeout_sec=0.2)
             except Exception:
                 # A signal shut the context down mid-callback; that is a normal stop.
                 if rclpy.ok():

@@ -32,6 +32,8 @@ from twolink_ros.ros.parameters import declare
 class PlantNode(Node):
     """Thin shell over ``PlantSimulator``: inputs cached by callbacks, one step function."""
 
+    executor_kind = 'events'  # node_main: the C++ EventsExecutor (no Python wait set)
+
     def __init__(self):
         super().__init__('plant')
         p = declare(self, PLANT, 'plant')
