@@ -4,7 +4,8 @@ Recorder throughput, and what recording costs a lockstep run of the graph.
 
 (a) A publisher process sends ``--count`` JointState messages shaped like the plant's
 on each of three topics (KEEP_ALL, reliable, transient-local, as fast as rclpy
-publishes); the recorder (``.venv/bin/recorder``, a child process) writes them. Once
+publishes; when the writer's history is full of unacknowledged samples, the recorder
+sets the pace); the recorder (``.venv/bin/recorder``, a child process) writes them. Once
 every message is acknowledged, SIGINT stops the recorder; its summary line (printed once the
 bag is closed) marks the moment everything is on disk. Throughput = messages / (that
 moment - first publish), per storage (mcap, sqlite3), ``--repeats`` times each.
@@ -67,7 +68,12 @@ print('start', time.monotonic(), flush=True)
 for i in range(count):
     msg.header.stamp.nanosec = i
     for p in pubs:
-        p.publish(msg)
+        while True:
+            try:
+                p.publish(msg)
+                break
+            except Exception:  # KEEP_ALL history full: the recorder sets the pace
+                time.sleep(0.001)
 print('published', time.monotonic(), flush=True)
 for p in pubs:
     p.wait_for_all_acked(Duration(seconds=60))

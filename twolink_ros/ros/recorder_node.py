@@ -89,6 +89,11 @@ class _Stream:
 class RecorderNode(Node):
     """Subscribes to the requested topics (raw) and writes every message to a bag."""
 
+    # node_main: keep rclpy's SingleThreadedExecutor. With the EventsExecutor of rclpy
+    # 7.1.6 the recorder lost messages under a backlog (60000 messages as in
+    # bench_recorder.py: 44848 and 59354 written in 2 of 8 runs); with this one, none.
+    executor_kind = 'single'
+
     def __init__(self, **kwargs):
         super().__init__('recorder', **kwargs)
         self.done = False
@@ -241,8 +246,9 @@ class RecorderNode(Node):
 
     def _on_message(self, stream: _Stream, data: bytes) -> None:
         self._write(stream, data)
-        # Take what else is queued without an executor round trip per message (about
-        # ten times faster), bounded so one busy topic cannot starve the others.
+        # Take what else is queued without an executor round trip per message (2.5 to 4
+        # times the throughput, bench_recorder.py), bounded so that one busy topic
+        # cannot starve the others.
         for _ in range(BURST):
             data = self._take(stream)
             if data is None:
