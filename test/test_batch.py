@@ -13,7 +13,7 @@ from twolink_ros.cli.main import main
 from twolink_ros.core.batch import Lanes, simulate_batch
 from twolink_ros.core.config import load_scenario
 from twolink_ros.core.errors import ConfigError
-from twolink_ros.core.metrics import convergence_time
+from twolink_ros.core.metrics import compute_metrics, convergence_time
 from twolink_ros.core.simulation import simulate
 
 PAPER = Path(__file__).resolve().parents[1] / 'config' / 'paper.yaml'
@@ -80,6 +80,9 @@ def test_running_metrics_equal_metrics_of_the_series(absmc_runs):
         assert_allclose(batch.rms_error_after_settle[i],
                         np.sqrt(np.mean(r.e1[after] ** 2, axis=0)), atol=1e-9)
         assert_allclose(batch.peak_torque[i], np.abs(r.tau).max(axis=0), atol=1e-9)
+        metrics = compute_metrics(r.t, r.e1, r.tau, r.phi, r.phi_hat)
+        assert_allclose(batch.torque_variation[i],
+                        [j.torque_variation for j in metrics.joints], rtol=1e-9)
         assert_allclose(batch.phi_hat_final[i], r.phi_hat[-1], atol=1e-9)
         expected = [convergence_time(r.t, r.e1[:, j], tol) for j in range(2)]
         assert_array_equal(batch.convergence_time[i], expected)

@@ -7,9 +7,11 @@ points run together (twolink_ros.core.batch). Each range is ``START STOP N`` (li
 With no range given, the sweep is mass scale 0.5..2 (7) x pulse amplitude 0..2 N m (9).
 
 Per point: max |e1| and RMS e1 after the settle time (default 3 s; the paper converges
-by 2.8 s), peak |tau| over the run, and "ok" when both joints' max |e1| after the settle
-time is at most --threshold (default 0.05 rad = 10 % of the paper's 0.5 rad amplitude)
-and the state stayed finite. RK4 uses --substeps per control period (default 1: on the
+by 2.8 s), peak |tau| over the run, the share of periods at the torque limit, the torque
+variation (chattering: a too small k2 shows as phi_hat and tau chattering while the error
+stays small), and "ok" when both joints' max |e1| after the settle time is at most
+--threshold (default 0.05 rad = 10 % of the paper's 0.5 rad amplitude) and the state
+stayed finite. RK4 uses --substeps per control period (default 1: on the
 paper scenario it changes q by < 1e-5 rad against 10 substeps, see BENCHMARKS.md).
 """
 
@@ -164,6 +166,8 @@ def _rows(axes, shape, result, threshold):
             row[f'peak_tau_{j + 1}'] = float(result.peak_torque[i, j])
         for j in range(2):
             row[f'saturated_{j + 1}'] = float(result.saturated_fraction[i, j])
+        for j in range(2):
+            row[f'torque_variation_{j + 1}'] = float(result.torque_variation[i, j])
         row['finite'] = bool(result.finite[i])
         row['ok'] = bool(ok[i])
         rows.append(row)
@@ -194,17 +198,19 @@ def _print_table(report):
           f"points, {report['duration']:g} s at {report['rate']:g} Hz, RK4 substeps "
           f"{report['substeps']}")
     print(f"errors [rad] after t >= {report['settle']:g} s (joint 1, 2); peak |tau| [N m] "
-          'over the run; sat = % of periods at the torque limit (worst joint); '
+          'over the run; sat = % of periods at the torque limit, tvar = sum |d tau| per s '
+          '[N m/s] (chattering), both worst joint; '
           f"ok = both max |e1| <= {report['threshold']:g} rad and finite")
     header = [f'{n:>14s}' for n in names] + [
         f'{h:>9s}' for h in ('max_e1', 'max_e2', 'rms_e1', 'rms_e2', 'tau1', 'tau2')] + [
-        '  sat%', '  ok']
+        '  sat%', '    tvar', '  ok']
     print(' '.join(header))
     for row in report['points']:
         cells = [f'{row[n]:14.4g}' for n in names]
         keys = ('max_err_1', 'max_err_2', 'rms_err_1', 'rms_err_2', 'peak_tau_1', 'peak_tau_2')
         cells += [f'{row[k]:9.4g}' for k in keys]
         cells.append(f"{100 * max(row['saturated_1'], row['saturated_2']):6.2f}")
+        cells.append(f"{max(row['torque_variation_1'], row['torque_variation_2']):8.3g}")
         cells.append('  yes' if row['ok'] else '   no')
         print(' '.join(cells))
     n_ok = sum(r['ok'] for r in report['points'])

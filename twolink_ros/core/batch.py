@@ -160,6 +160,8 @@ class BatchResult:
     time after which |e1| < ``tolerance`` (inf if never), as ``metrics.convergence_time``;
     ``peak_torque``: max |tau| over the run (after saturation);
     ``saturated_fraction``: share of control periods with the torque at its limit;
+    ``torque_variation`` [N m/s]: sum |tau_k+1 - tau_k| over the run per second
+    (chattering), as ``metrics.compute_metrics``;
     ``phi_hat_final``: last estimate; ``finite`` (B,): the state stayed finite.
     With ``record``: ``t`` (n,) and ``q``, ``v``, ``tau``, ``phi_hat``, ``e1`` of shape
     (n, B, 2).
@@ -176,6 +178,7 @@ class BatchResult:
     convergence_time: np.ndarray
     peak_torque: np.ndarray
     saturated_fraction: np.ndarray
+    torque_variation: np.ndarray
     phi_hat_final: np.ndarray
     finite: np.ndarray
     steps: int
@@ -309,8 +312,8 @@ def _run_parallel(scenario, lanes, kind, substeps, settle, tolerance, workers, p
         parts = [first] + rest.get()
     join = {name: np.concatenate([getattr(p, name) for p in parts]) for name in (
         'max_abs_error', 'max_error_after_settle', 'rms_error_after_settle',
-        'convergence_time', 'peak_torque', 'saturated_fraction', 'phi_hat_final',
-        'finite')}
+        'convergence_time', 'peak_torque', 'saturated_fraction', 'torque_variation',
+        'phi_hat_final', 'finite')}
     return BatchResult(lanes=lanes, controller=kind, substeps=substeps, settle=settle,
                        tolerance=tolerance, steps=parts[0].steps, **join)
 
@@ -372,6 +375,8 @@ class _Loop:
         settle_n = 0
         peak = np.zeros((2, B))
         sat_count = np.zeros((2, B))
+        variation = np.zeros((2, B))
+        prev_tau = None
         last_out = np.full((2, B), -1, dtype=np.int64)
         series = ({name: np.empty((n, 2, B)) for name in ('q', 'v', 'tau', 'phi_hat', 'e1')}
                   if self.record else {})
@@ -394,6 +399,9 @@ class _Loop:
                 settle_sq += E1 * E1
                 settle_n += 1
             np.maximum(peak, np.abs(tau), out=peak)
+            if prev_tau is not None:
+                variation += np.abs(tau - prev_tau)
+            prev_tau = tau
             last_out[abs_e >= tol] = k
             last_out[np.isnan(abs_e)] = k
             if self.record:
@@ -423,6 +431,7 @@ class _Loop:
             max_error_after_settle=settle_max.T.copy(), rms_error_after_settle=rms.T.copy(),
             convergence_time=conv.T.copy(), peak_torque=peak.T.copy(),
             saturated_fraction=(sat_count / n).T.copy(),
+            torque_variation=(variation / max(shared.t[-1] - shared.t[0], 1e-12)).T.copy(),
             phi_hat_final=ctrl_state['phi_hat'].T.copy(),
             finite=np.all(np.isfinite(X), axis=0), steps=sc.steps)
         if self.record:
