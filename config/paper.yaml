@@ -12,7 +12,8 @@
 
 plant:
   ros__parameters:
-    substeps: 10              # RK4 at 10 kHz inside each held period; error << 1e-9 rad
+    substeps: 10              # RK4 at 10 kHz inside each held period: ~1e-6 rad from a fine-step
+                              # solution (Coulomb friction reversals limit the order)
     duration: 20.0            # the paper's plots span 20 s
     initial_position: [0.0, 0.0]   # q(0) = q_d(0) = 0; the transient comes from dq_d(0) = 0.5
     initial_velocity: [0.0, 0.0]   # at rest
