@@ -50,6 +50,8 @@ PAUSE_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 class StandinDriver(Node):
     """Real-time simulated arm behind driver-style topics (see the module docstring)."""
 
+    executor_kind = 'events'  # node_main.run: the C++ EventsExecutor, less CPU per tick
+
     def __init__(self):
         super().__init__('arm_driver', namespace=NAMESPACE)
         rate = float(self.declare_parameter('rate', 200.0).value)

@@ -237,7 +237,8 @@ class ControllerNode(Node):
         else:
             status.level, status.message = DiagnosticStatus.OK, 'tracking'
         values = {**self.counters,
-                  **{f'{j} |e1| [rad]': f'{e:.6g}' for j, e in zip(self.joints, self.last_e1)},
+                  **{f'{j} |e1| [rad]': f'{abs(e):.6g}'
+                     for j, e in zip(self.joints, self.last_e1)},
                   **{f'{j} max |e1| last 1 s [rad]': f'{e:.6g}'
                      for j, e in zip(self.joints, w['max_e1'])},
                   'last rejected input': self.last_error or ''}
