@@ -11,7 +11,8 @@ ROS parameters:
     graph's topics until their publishers are seen.
 
 Every message is written as the serialized CDR bytes it arrived as, stamped with its
-receive time on the node clock (sim time with ``use_sim_time``). Subscriptions are
+receive time on the node clock (sim time with ``use_sim_time``); takes are batched, so
+that is the time it was taken, at most ``BATCH`` (5 ms) late. Subscriptions are
 reliable and KEEP_ALL, so nothing is dropped on this side; transient-local where the
 publishers are, so samples published just before the match still arrive.
 
@@ -31,6 +32,7 @@ import time
 from typing import Dict, List, Optional
 
 from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
@@ -54,7 +56,8 @@ PUBLISHED_QOS = {
     t.LUMPED_DISTURBANCE: t.monitor_qos,
 }
 GRAPH_PERIOD = 0.2  # [s] how often publishers are looked up (types, QoS)
-BURST = 200  # messages taken per callback before yielding to the other subscriptions
+BATCH = 0.005  # [s] shortest time between two batches of takes
+BURST = 1000  # messages taken per topic and batch at most
 
 
 def message_class(msgtype: str):
@@ -84,6 +87,7 @@ class _Stream:
     qos: QoSProfile
     sub: object = None
     type_hash: Optional[str] = None
+    conn: object = None  # the bag connection, once a message came
 
 
 class RecorderNode(Node):
@@ -128,6 +132,7 @@ class RecorderNode(Node):
         self.ready = False
         self._finished = False
         self._bad_types = set()
+        self._last_batch = 0.0
         self.writer = BagWriter(prepare_output(bag, overwrite), storage)
         try:
             self._refresh_graph()
@@ -169,8 +174,11 @@ class RecorderNode(Node):
 
     def _subscribe(self, stream: _Stream) -> None:
         cls = message_class(stream.msgtype)
+        # No QoS event handlers: _refresh_graph reports and fixes what they would warn
+        # about, and each handler costs the executor a wait-set entry on every wake.
         stream.sub = self.create_subscription(
             cls, stream.topic, lambda data, s=stream: self._on_message(s, data), stream.qos,
+            event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False),
             raw=True)
 
     def _refresh_graph(self) -> None:
@@ -234,10 +242,15 @@ class RecorderNode(Node):
 
     # -- writing ------------------------------------------------------------------------
 
+    def _connect(self, stream: _Stream):
+        # The QoS of the subscription that receives the first message is recorded.
+        stream.conn = self.writer.connection(stream.topic, stream.msgtype,
+                                             [to_bag(stream.qos)], stream.type_hash)
+        return stream.conn
+
     def _write(self, stream: _Stream, data: bytes) -> None:
-        conn = self.writer.connection(stream.topic, stream.msgtype, [to_bag(stream.qos)],
-                                      stream.type_hash)
-        self.writer.write(conn, self.get_clock().now().nanoseconds, data)
+        self.writer.write(stream.conn or self._connect(stream),
+                          self.get_clock().now().nanoseconds, data)
 
     def _take(self, stream: _Stream) -> Optional[bytes]:
         with stream.sub.handle:
@@ -246,14 +259,22 @@ class RecorderNode(Node):
 
     def _on_message(self, stream: _Stream, data: bytes) -> None:
         self._write(stream, data)
-        # Take what else is queued without an executor round trip per message (2.5 to 4
-        # times the throughput, bench_recorder.py), bounded so that one busy topic
-        # cannot starve the others.
-        for _ in range(BURST):
-            data = self._take(stream)
-            if data is None:
-                break
-            self._write(stream, data)
+        # Coalesce wakes: each executor wake costs about 0.6 ms of CPU (its wait set is
+        # rebuilt in Python), far more than writing a message. So pause until BATCH s
+        # after the last batch, then take what every subscription holds, bounded
+        # (BURST per topic) so that a flood cannot hold off shutdown. Receive times
+        # are then take times, at most BATCH late.
+        pause = self._last_batch + BATCH - time.monotonic()
+        if pause > 0:
+            time.sleep(pause)
+        for streams in self.streams.values():
+            for other in streams:
+                for _ in range(BURST):
+                    data = self._take(other)
+                    if data is None:
+                        break
+                    self._write(other, data)
+        self._last_batch = time.monotonic()
 
     def _drain(self, stream: _Stream) -> None:
         data = self._take(stream)
@@ -273,8 +294,8 @@ class RecorderNode(Node):
         # A topic with no message is still listed (count 0), as rosbag2 does.
         for streams in self.streams.values():
             for stream in streams:
-                self.writer.connection(stream.topic, stream.msgtype, [to_bag(stream.qos)],
-                                       stream.type_hash)
+                if stream.conn is None:
+                    self._connect(stream)
         self.writer.close()
         counts = ', '.join(f'{k}: {v}' for k, v in sorted(self.writer.counts.items()))
         # On stdout/stderr even if rosout is gone (the context may be shut down).
