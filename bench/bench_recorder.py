@@ -8,11 +8,13 @@ publishes; when the writer's history is full of unacknowledged samples, the reco
 sets the pace); the recorder (``.venv/bin/recorder``, a child process) writes them. Once
 every message is acknowledged, SIGINT stops the recorder; its summary line (printed once the
 bag is closed) marks the moment everything is on disk. Throughput = messages / (that
-moment - first publish), per storage (mcap, sqlite3), ``--repeats`` times each.
+moment - first publish), per storage (mcap, sqlite3), ``--repeats`` times each, and
+the recorder's CPU time per message over the same span (from /proc: load-independent).
 
 (b) ``twolink run config/paper.yaml --duration D`` with ``--no-bag`` and with a bag,
 interleaved ``--repeats`` times: steps/s of the plant's loop (between its 'lockstep
-start' and 'run complete' log lines) and whether the bag holds every step.
+start' and 'run complete' log lines), whether the bag holds every step, and the
+recorder's CPU time per step while the plant steps (sampled from /proc).
 
 Usage::
 
@@ -90,6 +92,10 @@ def throughput(storage: str, count: int, env: dict) -> dict:
                                 '-p', f'storage:={storage}', '-p', f'topics:={topics}'],
                                env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                                text=True)
+        for line in rec.stdout:  # wait until it is subscribed
+            if 'recording' in line:
+                break
+        cpu0 = cpu_seconds(rec.pid)
         pub = subprocess.run([sys.executable, '-c', PUBLISHER, str(count), *TOPICS], env=env,
                              capture_output=True, text=True, timeout=600)
         marks = dict(line.split() for line in pub.stdout.split('\n') if line)
@@ -100,6 +106,7 @@ def throughput(storage: str, count: int, env: dict) -> dict:
         for line in rec.stdout:
             if 'recorded' in line and stopped is None:
                 stopped = time.monotonic()
+                cpu = cpu_seconds(rec.pid) - cpu0
                 recorded = int(re.search(r'recorded (\d+) messages', line).group(1))
         rec.wait(timeout=600)
         start = float(marks['start'])
@@ -109,11 +116,30 @@ def throughput(storage: str, count: int, env: dict) -> dict:
                 'publish_s': float(marks['published']) - start,
                 'acked_s': float(marks['acked']) - start,
                 'to_disk_s': stopped - start, 'msgs_per_s': total / (stopped - start),
-                'bytes': size}
+                'cpu_us_per_msg': 1e6 * cpu / total, 'bytes': size}
+
+
+def cpu_seconds(pid: int) -> float:
+    """Return the user + system CPU time of process ``pid`` so far (Linux /proc)."""
+    fields = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
 
 
 def _log_time(line: str) -> float:
     return float(re.search(r'\[(\d+\.\d+)\]', line).group(1))
+
+
+def _child(ppid: int, name: str):
+    """Return the PID of the child of ``ppid`` whose command name is ``name``, or None."""
+    for stat in Path('/proc').glob('[0-9]*/stat'):
+        try:
+            text = stat.read_text()
+        except OSError:
+            continue
+        comm = text[text.index('(') + 1:text.rindex(')')]
+        if comm == name and int(text.rsplit(')', 1)[1].split()[1]) == ppid:
+            return int(stat.parent.name)
+    return None
 
 
 def graph_run(duration: float, record: bool, env: dict) -> dict:
@@ -121,15 +147,32 @@ def graph_run(duration: float, record: bool, env: dict) -> dict:
     from twolink_ros.bag.reader import bag_info
     with tempfile.TemporaryDirectory() as tmp:
         bag = Path(tmp) / 'bag'
+        plant_log = Path(tmp) / 'bag-logs' / 'plant.log'
         args = [str(BIN / 'twolink'), 'run', str(ROOT / 'config' / 'paper.yaml'),
                 '--duration', str(duration), '--no-report', '--bag', str(bag)]
         if not record:
             args.append('--no-bag')
-        proc = subprocess.run(args, cwd=tmp, env=env, capture_output=True, text=True,
-                              timeout=1200)
+        proc = subprocess.Popen(args, cwd=tmp, env=env, stdout=subprocess.PIPE,
+                                stderr=subprocess.STDOUT, text=True)
+        # Sample the recorder's CPU time while the plant steps (it is twolink's child).
+        rec = cpu_start = cpu_end = None
+        while proc.poll() is None:
+            rec = rec or (_child(proc.pid, 'recorder') if record else None)
+            try:
+                stepping = 'lockstep start' in plant_log.read_text()
+                done = 'run complete' in plant_log.read_text()
+                cpu = cpu_seconds(rec) if rec else None
+            except (OSError, IndexError):
+                stepping = done = False
+            if stepping and cpu_start is None:
+                cpu_start = cpu
+            if stepping and not done:
+                cpu_end = cpu
+            time.sleep(0.05)
+        out = proc.stdout.read()
         if proc.returncode != 0:
-            raise RuntimeError(proc.stdout + proc.stderr)
-        plant = (Path(tmp) / 'bag-logs' / 'plant.log').read_text().splitlines()
+            raise RuntimeError(out)
+        plant = plant_log.read_text().splitlines()
         start = _log_time(next(x for x in plant if 'lockstep start' in x))
         end = _log_time(next(x for x in plant if 'run complete' in x))
         steps = int(round(duration * 1000))
@@ -139,6 +182,8 @@ def graph_run(duration: float, record: bool, env: dict) -> dict:
             result['complete'] = counts['/joint_states'] == steps + 1 and \
                 counts['/controller/commands'] == steps + 1
             result['counts'] = counts
+            if cpu_start is not None and cpu_end is not None:
+                result['recorder_cpu_us_per_step'] = 1e6 * (cpu_end - cpu_start) / steps
         return result
 
 
@@ -161,8 +206,10 @@ def main(argv=None) -> int:
         for storage in ('mcap', 'sqlite3'):
             rates = [r['msgs_per_s'] for r in runs if r['storage'] == storage]
             lost = sum(r['messages'] - r['recorded'] for r in runs if r['storage'] == storage)
+            cpu = [r['cpu_us_per_msg'] for r in runs if r['storage'] == storage]
             print(f'(a) {storage}: median {statistics.median(rates):.0f} msg/s to disk '
-                  f'(runs {", ".join(f"{x:.0f}" for x in rates)}), lost {lost}')
+                  f'(runs {", ".join(f"{x:.0f}" for x in rates)}), recorder CPU '
+                  f'{statistics.median(cpu):.0f} us/msg, lost {lost}')
     if args.part in (None, 'b'):
         runs = []
         for _ in range(args.repeats):
@@ -172,8 +219,12 @@ def main(argv=None) -> int:
             rates = [r['steps_per_s'] for r in runs if r['record'] == record]
             extra = ''
             if record:
+                cpu = [r['recorder_cpu_us_per_step'] for r in runs
+                       if 'recorder_cpu_us_per_step' in r]
                 extra = f', complete bags {sum(r["complete"] for r in runs if r["record"])}' \
                         f'/{len(rates)}'
+                if cpu:
+                    extra += f', recorder CPU {statistics.median(cpu):.0f} us/step'
             print(f'(b) {"with" if record else "without"} recorder: median '
                   f'{statistics.median(rates):.0f} steps/s '
                   f'(runs {", ".join(f"{x:.0f}" for x in rates)}){extra}')
