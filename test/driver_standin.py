@@ -114,7 +114,7 @@ class StandinDriver(Node):
             self.applied = tau
         self.last_tick = now
         self.counters['ticks'] += 1
-        if self.paused:
+        if self.paused or not self.context.ok():  # not ok: shutting down
             return
         q, v, tau = self.sim.q, self.sim.v, self.applied
         msg = conv.joint_state(self.get_clock().now().nanoseconds,
