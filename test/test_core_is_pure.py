@@ -88,14 +88,14 @@ def test_no_wall_clock_or_global_random(path):
     assert not bad, bad
 
 
-IMPORT_ALL = '''
+IMPORT_ALL = """
 import importlib, json, pkgutil, sys
 import twolink_ros.core as core
 names = [m.name for m in pkgutil.walk_packages(core.__path__, 'twolink_ros.core.')]
 for name in names:
     importlib.import_module(name)
 print(json.dumps({'imported': names, 'modules': sorted(sys.modules)}))
-'''
+"""
 
 
 def test_importing_the_core_loads_no_ros():
