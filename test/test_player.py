@@ -215,7 +215,8 @@ def test_lockstep_run_is_recorded_completely(lockstep_run):
                  '/controller/commands': steps, '/controller/state': steps,
                  '/reference': steps + 1, '/disturbance/torque': steps + 1,
                  '/disturbance/tip_wrench': 0}
-    assert {t: info.topics[t].count for t in published} == published
+    logs = {p.name: p.read_text()[-2000:] for p in (bag.parent / 'bag-logs').glob('*.log')}
+    assert {t: info.topics[t].count for t in published} == published, logs
     for topic, n in published.items():
         if n and topic != '/controller/commands':
             assert [_stamp(m) for m in by_topic[topic]] == [k * period for k in range(n)], \
