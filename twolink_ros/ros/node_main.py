@@ -15,6 +15,7 @@ control-loop nodes use it; the others keep the SingleThreadedExecutor until they
 tested with it.
 """
 
+import gc
 import sys
 
 import rclpy
@@ -53,6 +54,12 @@ def run(node_factory, args=None, executor=None) -> int:
         node = node_factory()
         spinner = make_executor(kind)
         spinner.add_node(node)
+        # Everything built so far (modules, the node, its messages) lives as long as the
+        # process: keep it out of the collector's generations, so that the collections
+        # the loop triggers only walk what the loop allocates (a full collection over
+        # the start-up objects of rclpy + numpy takes milliseconds).
+        gc.collect()
+        gc.freeze()
         # A node sets `done` when its work is over (the plant at the end of a run).
         while rclpy.ok() and not getattr(node, 'done', False):
             try:
