@@ -6,13 +6,14 @@ The joint disturbance tau_d (a load torque, eq. (1)) is a sensor_msgs/JointState
 the plant maps through J^T(q). Both are stamped with the control instant.
 """
 
+import array
+
 from geometry_msgs.msg import WrenchStamped
 from sensor_msgs.msg import JointState
 
 from twolink_ros.core.params import DISTURBANCE, disturbance_from_params
-from twolink_ros.ros import conversions as conv
 from twolink_ros.ros import topics
-from twolink_ros.ros.clocked import ClockedSource
+from twolink_ros.ros.clocked import ClockedSource, NS
 from twolink_ros.ros.node_main import run
 
 
@@ -26,15 +27,22 @@ class DisturbanceNode(ClockedSource):
                                                 self.qos)
         self.pub_tip = (self.create_publisher(WrenchStamped, topics.DISTURBANCE_TIP, self.qos)
                         if self.params['publish_tip'] else None)
+        # Built once, refilled per sample (cheaper than building new ones).
+        self._torque_msg = JointState(name=list(self.joints))
+        self._tip_msg = WrenchStamped()
+        self._tip_msg.header.frame_id = 'base'
 
     def publish_at(self, stamp_ns: int) -> None:
         """Publish the disturbance at ``stamp_ns``."""
         tau_d, tip = self.disturbance.sample(stamp_ns * 1e-9)
-        self.pub_torque.publish(conv.joint_state(stamp_ns, self.joints, effort=tau_d))
+        sec, nanosec = divmod(stamp_ns, NS)
+        msg = self._torque_msg
+        msg.header.stamp.sec, msg.header.stamp.nanosec = sec, nanosec
+        msg.effort = array.array('d', tau_d.tolist())
+        self.pub_torque.publish(msg)
         if self.pub_tip is not None:
-            msg = WrenchStamped()
-            msg.header.stamp = conv.to_time(stamp_ns)
-            msg.header.frame_id = 'base'
+            msg = self._tip_msg
+            msg.header.stamp.sec, msg.header.stamp.nanosec = sec, nanosec
             msg.wrench.force.x, msg.wrench.force.y = float(tip[0]), float(tip[1])
             self.pub_tip.publish(msg)
 
