@@ -1,32 +1,147 @@
-"""Plant simulator node: the paper's arm, publishing sensor_msgs/JointState.
+"""
+Plant simulator node: the paper's arm, publishing sensor_msgs/JointState.
 
-lockstep (default): the plant owns time. It publishes /clock and joint_states for step
-k, waits until the command and the disturbance for step k have arrived, integrates one
-period and publishes step k+1. A silent input is reported by the name of the node that
-should send it. Stops after ``duration`` s of sim time.
+lockstep (default): the plant owns time. It publishes joint_states and /clock for
+step k, waits until the command and the disturbance for step k have arrived,
+integrates one period and publishes step k+1. A silent input is reported by the name
+of the node that should send it. Stops after ``duration`` s of sim time.
 
-realtime: a wall-clock timer at ``rate`` integrates the real elapsed time holding the
-latest command (zero-order hold), as a real arm does; a command older than
-``command_timeout`` is replaced by zero torque. Late/missing commands are counted.
+realtime: a steady-clock timer at ``rate`` integrates the real elapsed time holding
+the latest command (zero-order hold), as a real arm does; a command older than
+``command_timeout`` is replaced by zero torque. Stops after ``duration`` s of wall
+time (0 = forever). The plant measures its loop as the arm sees it (``LoopStats``): the
+state-to-command latency (from publishing a joint state to the arrival of the next
+command) and the deadline misses (a tick that finds no command newer than the last
+joint state), with the longest run of consecutive misses. It logs them every 5 s and
+at the end, and publishes them once a second on /diagnostics (DiagnosticStatus
+``plant``).
+
+Per step the critical path is: command in, one RK4 period, joint_states out. /clock,
+the ground truth and the statistics are published after joint_states, and every
+outgoing message is built once and refilled (building a message in rclpy costs more
+than publishing it). In lockstep the plant's node clock is set from the /clock it
+publishes (``clocked.own_clock_topic``), not by a subscription to itself.
 """
 
+import array
 import time
 
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import WrenchStamped
 import numpy as np
 from rclpy.clock import Clock, ClockType
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from twolink_ros.core.errors import InputError
-from twolink_ros.core.params import PLANT, joints_from_params, plant_from_params
+from twolink_ros.core.params import joints_from_params, PLANT, plant_from_params
 from twolink_ros.core.plant import PlantSimulator
 from twolink_ros.ros import conversions as conv
 from twolink_ros.ros import topics
+from twolink_ros.ros.clocked import own_clock_topic
 from twolink_ros.ros.node_main import run
 from twolink_ros.ros.parameters import declare
+
+NS = 1_000_000_000
+# A Franka arm stops after this many consecutive late commands; the diagnostics turn
+# ERROR on such a run.
+MISS_RUN_LIMIT = 20
+# At the end of a run, wait at most this long [s] for readers to acknowledge.
+ACK_TIMEOUT = 10.0
+
+
+class LoopStats:
+    """
+    State-to-command latency and deadline misses of a real-time loop, seen by the plant.
+
+    ``state_sent(t)`` when a joint state goes out, ``command_in(t)`` when a command
+    arrives, ``deadline()`` at every tick before the held command is used (all times
+    integer ns of one steady clock). A latency sample runs from the oldest joint state
+    not yet answered to the next command, so a late reply is measured late, never
+    attributed to the state after it. A miss is a tick without a command since the
+    last joint state. Latencies go into a histogram of 10 us bins (percentiles to
+    10 us, O(1) per sample, cheap to summarize inside the loop); the maximum is exact.
+    """
+
+    BIN_NS = 10_000
+    BINS = 5_000  # 50 ms; slower samples land in the last bin (the maximum stays exact)
+
+    def __init__(self):
+        self.hist = np.zeros(self.BINS + 1, dtype=np.int64)
+        self.samples = 0
+        self.max_ns = 0
+        self.ticks = 0
+        self.misses = 0
+        self.miss_run = 0
+        self.longest_miss_run = 0
+        self._unanswered_since = None
+        self._answered = True
+        self._sent_any = False
+
+    def state_sent(self, t_ns: int) -> None:
+        """Note that a joint state went out at ``t_ns``."""
+        if self._unanswered_since is None:
+            self._unanswered_since = t_ns
+        self._answered = False
+        self._sent_any = True
+
+    def command_in(self, t_ns: int) -> None:
+        """Note that a command arrived at ``t_ns``."""
+        self._answered = True
+        if self._unanswered_since is None:
+            return  # a second command for one state, or one before any state
+        latency = t_ns - self._unanswered_since
+        self._unanswered_since = None
+        self.hist[min(latency // self.BIN_NS, self.BINS)] += 1
+        self.samples += 1
+        if latency > self.max_ns:
+            self.max_ns = latency
+
+    def deadline(self) -> bool:
+        """Close the tick's window: True if it was a miss."""
+        if not self._sent_any:
+            return False
+        self.ticks += 1
+        if self._answered:
+            self.miss_run = 0
+            return False
+        self.misses += 1
+        self.miss_run += 1
+        self.longest_miss_run = max(self.longest_miss_run, self.miss_run)
+        return True
+
+    def percentile_us(self, q: float) -> float:
+        """Latency below which a fraction ``q`` of the samples lie [us] (bin upper edge)."""
+        if not self.samples:
+            return float('nan')
+        index = int(np.searchsorted(np.cumsum(self.hist), q * self.samples))
+        if index >= self.BINS:
+            return self.max_ns / 1e3
+        return min((index + 1) * self.BIN_NS, self.max_ns) / 1e3
+
+    def values(self) -> dict:
+        """Every figure, for the log and /diagnostics."""
+        return {'ticks': self.ticks, 'deadline_misses': self.misses,
+                'deadline_miss_percent': 100.0 * self.misses / self.ticks
+                if self.ticks else 0.0,
+                'longest_miss_run': self.longest_miss_run,
+                'current_miss_run': self.miss_run,
+                'latency_samples': self.samples,
+                'latency_p50_us': self.percentile_us(0.5),
+                'latency_p99_us': self.percentile_us(0.99),
+                'latency_p99.9_us': self.percentile_us(0.999),
+                'latency_max_us': self.max_ns / 1e3}
+
+    def summary(self) -> str:
+        """One log line."""
+        v = self.values()
+        return (f'{v["ticks"]} ticks, latency p50 {v["latency_p50_us"]:.0f} us, '
+                f'p99 {v["latency_p99_us"]:.0f} us, p99.9 {v["latency_p99.9_us"]:.0f} us, '
+                f'max {v["latency_max_us"]:.0f} us; deadline misses {v["deadline_misses"]} '
+                f'({v["deadline_miss_percent"]:.3f} %), longest run {v["longest_miss_run"]}')
 
 
 class PlantNode(Node):
@@ -63,6 +178,10 @@ class PlantNode(Node):
             JointState, topics.DISTURBANCE_TORQUE, self.on_disturbance, qos)
         self.sub_tip = self.create_subscription(WrenchStamped, topics.DISTURBANCE_TIP,
                                                 self.on_tip, qos)
+        # Outgoing messages, built once and refilled each step.
+        self._state_msg = JointState(name=list(self.joints))
+        self._truth_msg = JointState(name=list(self.joints))
+        self._clock_msg = ClockMsg()
 
         self.k = 0
         self.command = None          # lockstep: command for step k; realtime: latest
@@ -75,24 +194,38 @@ class PlantNode(Node):
         self.counters = {'rejected_inputs': 0, 'late_commands': 0, 'stale_commands': 0}
         self._waiting_since = None
         self._last_warn = 0.0
+        self._wall_start = None      # (time.monotonic(), time.process_time()) at start
 
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
         if self.mode == 'lockstep':
+            # The plant publishes /clock: its node clock is set from what it publishes,
+            # not from a subscription to itself.
+            self._clock_feed = own_clock_topic(self)
             self.get_logger().info('lockstep: waiting for the controller and disturbance '
                                    'injector to connect')
             # Wall-clock timers: sim time stands still until the plant starts it.
-            steady = Clock(clock_type=ClockType.STEADY_TIME)
             self._start_timer = self.create_timer(0.05, self._try_start, clock=steady)
             self._watch_timer = self.create_timer(1.0, self._report_silent_inputs,
                                                   clock=steady)
         else:
-            self._last_tick_ns = None
+            self.stats = LoopStats()
+            self._window = LoopStats()   # the last diagnostics period only
+            self.pub_diagnostics = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS,
+                                                         topics.MONITOR_QOS)
+            self._last_tick_ns = None    # steady clock
+            self._ticks = 0
+            self._last_step_t = None     # node clock [s] at the last tick
             self._new_command = False
-            self.create_timer(1.0 / self.config.rate, self._realtime_tick)
-            self.create_timer(5.0, self._report_counters)
+            self._diagnostics_due = False
+            self.create_timer(1.0 / self.config.rate, self._realtime_tick, clock=steady)
+            self.create_timer(5.0, self._report_counters, clock=steady)
+            self.create_timer(1.0, self._request_diagnostics, clock=steady)
 
     # --- callbacks store ---------------------------------------------------------------
     def on_command(self, msg: Float64MultiArray):
         """Cache the effort command; malformed ones are rejected and counted."""
+        if self.mode == 'realtime':
+            arrived = time.monotonic_ns()
         try:
             tau = conv.read_command(msg, len(self.joints))
         except InputError as err:
@@ -105,9 +238,14 @@ class PlantNode(Node):
             self.command = tau
             self._maybe_advance()
         else:
+            self.stats.command_in(arrived)
+            self._window.command_in(arrived)
             self.command = tau
-            self.command_stamp_ns = self.get_clock().now().nanoseconds
+            self.command_stamp_ns = arrived
             self._new_command = True
+            if self._diagnostics_due:
+                # Here the next tick is furthest away: the loop has just been answered.
+                self._publish_diagnostics()
 
     def on_disturbance(self, msg: JointState):
         """Cache the joint disturbance torque by stamp."""
@@ -134,6 +272,33 @@ class PlantNode(Node):
         else:
             self.latest_tip = force
 
+    # --- outgoing messages -------------------------------------------------------------
+    def _publish_state(self, stamp_ns: int):
+        msg = self._state_msg
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp_ns, NS)
+        x = self.sim.x.tolist()
+        msg.position = array.array('d', x[:2])
+        msg.velocity = array.array('d', x[2:])
+        msg.effort = array.array('d', self.tau_applied.tolist())
+        self.pub_state.publish(msg)
+
+    def _publish_clock(self, stamp_ns: int):
+        msg = self._clock_msg
+        msg.clock.sec, msg.clock.nanosec = divmod(stamp_ns, NS)
+        self.pub_clock.publish(msg)
+        if self._clock_feed is not None:
+            self._clock_feed.clock_callback(msg)
+
+    def _publish_truth(self, stamp_ns: int, phi: np.ndarray):
+        msg = self._truth_msg
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp_ns, NS)
+        msg.effort = array.array('d', phi.tolist())
+        self.pub_truth.publish(msg)
+
+    def _truth(self, tau_d, tip) -> np.ndarray:
+        """Lumped disturbance phi at the current state (before the step, as offline)."""
+        return self.sim.lumped_disturbance(self.sim.q, self.sim.v, tau_d, tip)
+
     # --- lockstep ----------------------------------------------------------------------
     def _missing_connections(self):
         missing = []
@@ -141,9 +306,9 @@ class PlantNode(Node):
         if have < self.wait_subscribers:
             missing.append(f'{self.wait_subscribers - have} more subscriber(s) on '
                            f'{self.pub_state.topic_name}')
-        for sub, needed in ((self.sub_command, True), (self.sub_disturbance,
-                                                        self.wait_disturbance),
-                            (self.sub_tip, self.wait_tip)):
+        inputs = ((self.sub_command, True), (self.sub_disturbance, self.wait_disturbance),
+                  (self.sub_tip, self.wait_tip))
+        for sub, needed in inputs:
             if needed and self.count_publishers(sub.topic_name) < 1:
                 missing.append(f'a publisher on {sub.topic_name}')
         if self.pub_clock.get_subscription_count() < 1:
@@ -161,50 +326,47 @@ class PlantNode(Node):
         self._start_timer.cancel()
         self.get_logger().info(f'lockstep start: {self.config.rate:g} Hz, '
                                f'{self.last_step or "unbounded"} steps')
+        self._wall_start = (time.monotonic(), time.process_time())
         self._publish_step()
 
     def _stamp(self) -> int:
         return self.k * self.period_ns
 
     def _publish_step(self):
+        # joint_states first: it is the only message on the critical path (the
+        # trajectory and disturbance nodes answer /clock one step ahead).
         stamp = self._stamp()
         self._waiting_since = time.monotonic()
-        self.pub_clock.publish(ClockMsg(clock=conv.to_time(stamp)))
         self._publish_state(stamp)
-
-    def _publish_state(self, stamp):
-        self.pub_state.publish(conv.joint_state(stamp, self.joints, self.sim.q, self.sim.v,
-                                                self.tau_applied))
-
-    def _publish_truth(self, stamp, tau_d, tip):
-        phi = self.sim.lumped_disturbance(self.sim.q, self.sim.v, tau_d, tip)
-        self.pub_truth.publish(conv.joint_state(stamp, self.joints, effort=phi))
+        self._publish_clock(stamp)
 
     def _maybe_advance(self):
         """Advance one period once every input of step k is here (the one compute site)."""
-        stamp = self._stamp()
         if self.command is None or self.done or self._waiting_since is None:
             return
+        stamp = self._stamp()
         if self.wait_disturbance and stamp not in self.tau_d:
             return
         if self.wait_tip and stamp not in self.tip:
             return
-        tau_d = self.tau_d.pop(stamp, np.zeros(2))
-        tip = self.tip.pop(stamp, np.zeros(2))
+        tau_d = self.tau_d.pop(stamp) if stamp in self.tau_d else np.zeros(2)
+        tip = self.tip.pop(stamp) if stamp in self.tip else np.zeros(2)
         tau, self.command = self.command, None
         # Ground truth of step k needs the disturbance of step k, as the offline run has it.
-        self._publish_truth(stamp, tau_d, tip)
+        phi = self._truth(tau_d, tip)
         if self.last_step is not None and self.k >= self.last_step:
+            self._publish_truth(stamp, phi)
             self._finish()
             return
-        dt = self.period_ns * 1e-9
-        self.sim.step(stamp * 1e-9, dt, tau, tau_d, tip)
+        self.sim.step(stamp * 1e-9, self.period_ns * 1e-9, tau, tau_d, tip)
         self.tau_applied = tau
         self.k += 1
+        if self.tau_d or self.tip:
+            self._drop_older_than(self._stamp())
+        self._publish_step()
+        self._publish_truth(stamp, phi)
         if self.k % int(self.config.rate) == 0:
             self._log_progress()
-        self._drop_older_than(self._stamp())
-        self._publish_step()
 
     def _drop_older_than(self, stamp):
         for cache in (self.tau_d, self.tip):
@@ -219,8 +381,14 @@ class PlantNode(Node):
         self.get_logger().info(f't = {self._stamp() * 1e-9:.1f} s{speed}')
 
     def _finish(self):
-        self.get_logger().info(f'run complete: {self.k} steps, t = {self._stamp() * 1e-9:g} s, '
-                               f'rejected inputs: {self.counters["rejected_inputs"]}')
+        took = ''
+        if self._wall_start is not None:
+            wall = time.monotonic() - self._wall_start[0]
+            cpu = time.process_time() - self._wall_start[1]
+            took = (f' in {wall:.3f} s wall ({self.k / wall:.0f} steps/s, plant CPU '
+                    f'{cpu * 1e6 / max(self.k, 1):.0f} us/step)')
+        self.get_logger().info(f'run complete: {self.k} steps, t = {self._stamp() * 1e-9:g} s'
+                               f'{took}, rejected inputs: {self.counters["rejected_inputs"]}')
         self.done = True
 
     def _report_silent_inputs(self):
@@ -245,32 +413,111 @@ class PlantNode(Node):
 
     # --- realtime ----------------------------------------------------------------------
     def _realtime_tick(self):
-        now = self.get_clock().now().nanoseconds
+        if self.done:
+            return
+        now = time.monotonic_ns()
+        t = self.get_clock().now().nanoseconds
         if self._last_tick_ns is not None:
+            if self.stats.deadline():
+                self.counters['late_commands'] += 1
+            self._window.deadline()
             # Integrate the time that really passed, bounded so a stall is not a jump.
             dt = min(now - self._last_tick_ns, 5 * self.period_ns) * 1e-9
-            if not self._new_command:
-                self.counters['late_commands'] += 1
             fresh = (self.command is not None and
                      now - self.command_stamp_ns <= self.command_timeout_ns)
             if self.command is not None and not fresh:
                 self.counters['stale_commands'] += 1
             tau = self.command if fresh else np.zeros(2)
-            self.sim.step(self._last_tick_ns * 1e-9, dt, tau, self.latest_tau_d,
-                          self.latest_tip)
+            phi = self._truth(self.latest_tau_d, self.latest_tip)
+            self.sim.step(self._last_step_t, dt, tau, self.latest_tau_d, self.latest_tip)
             self.tau_applied = tau
+        else:
+            phi = self._truth(self.latest_tau_d, self.latest_tip)
+            self._wall_start = (time.monotonic(), time.process_time())
+            self.get_logger().info(f'realtime start: {self.config.rate:g} Hz, '
+                                   f'{self.last_step or "unbounded"} ticks')
         self._last_tick_ns = now
+        self._last_step_t = t * 1e-9
         self._new_command = False
-        self._publish_state(now)
-        self._publish_truth(now, self.latest_tau_d, self.latest_tip)
+        sent = time.monotonic_ns()
+        self.stats.state_sent(sent)
+        self._window.state_sent(sent)
+        self._publish_state(t)
+        # Ground truth at the published state, after it: off the latency path.
+        self._publish_truth(t, phi)
+        self._ticks += 1
+        if self.last_step is not None and self._ticks > self.last_step:
+            self._finish_realtime()
+
+    def _request_diagnostics(self):
+        if self._diagnostics_due:
+            self._publish_diagnostics()  # no command for a whole period: report anyway
+        else:
+            self._diagnostics_due = True
+
+    def _publish_diagnostics(self):
+        stats, window = self.stats.values(), self._window.values()
+        status = DiagnosticStatus(name='plant', hardware_id='twolink',
+                                  message=f'{window["deadline_misses"]} deadline misses in '
+                                          f'{window["ticks"]} ticks')
+        if window['longest_miss_run'] >= MISS_RUN_LIMIT:
+            status.level = DiagnosticStatus.ERROR
+            status.message += f', {window["longest_miss_run"]} in a row'
+        elif window['deadline_misses']:
+            status.level = DiagnosticStatus.WARN
+        else:
+            status.level = DiagnosticStatus.OK
+        values = {**self.counters, **stats,
+                  **{f'window {k}': v for k, v in window.items()},
+                  'rate_hz': self.config.rate}
+        status.values = [KeyValue(key=k, value=_text(v)) for k, v in values.items()]
+        msg = DiagnosticArray(status=[status])
+        msg.header.stamp = self.get_clock().now().to_msg()
+        self.pub_diagnostics.publish(msg)
+        self._window = LoopStats()
+        self._diagnostics_due = False
 
     def _report_counters(self):
-        self.get_logger().info('realtime: ' + ', '.join(f'{k} {v}'
-                                                         for k, v in self.counters.items()))
+        self.get_logger().info('realtime: ' + self.stats.summary() + '; ' +
+                               ', '.join(f'{k} {v}' for k, v in self.counters.items()))
+
+    def _finish_realtime(self):
+        wall = time.monotonic() - self._wall_start[0]
+        cpu = time.process_time() - self._wall_start[1]
+        self._publish_diagnostics()
+        self.get_logger().info(f'run complete (realtime, {self.config.rate:g} Hz, {wall:.1f} s '
+                               f'wall, plant CPU {cpu * 1e6 / max(self._ticks, 1):.0f} '
+                               f'us/tick): ' + self.stats.summary() + '; ' +
+                               ', '.join(f'{k} {v}' for k, v in self.counters.items()))
+        self.done = True
+
+    def finish(self):
+        """
+        After a completed run, wait (bounded) until every reader has what was published.
+
+        Called by node_main once spinning stops. A reliable sample that a slow reader
+        (a recorder, a test) has not acknowledged yet is lost when the writer goes away
+        with the process.
+        """
+        if not self.done or not self.context.ok():
+            return
+        deadline = time.monotonic() + ACK_TIMEOUT
+        for pub in (self.pub_state, self.pub_clock, self.pub_truth,
+                    getattr(self, 'pub_diagnostics', None)):
+            left = deadline - time.monotonic()
+            if pub is not None and left > 0 and not pub.wait_for_all_acked(
+                    Duration(nanoseconds=int(left * NS))):
+                self.get_logger().warn(f'{pub.topic_name}: not every reader acknowledged '
+                                       f'the last samples within {ACK_TIMEOUT:g} s')
 
     def _reject(self, err):
         self.counters['rejected_inputs'] += 1
         self.get_logger().warn(f'rejected input: {err}', throttle_duration_sec=1.0)
+
+
+def _text(value) -> str:
+    """Diagnostics value text: floats to 4 significant digits."""
+    return f'{value:.4g}' if isinstance(value, float) else str(value)
 
 
 def main(args=None):
