@@ -6,7 +6,8 @@ tick of step k they publish the value for step k+1 (and, on the first tick, for 
 too): it is waiting at the controller and the plant before they need it, and the
 critical path of a step is one round trip plant -> controller -> plant. The step grid
 is ``rate`` (the plant's control rate, shared through the params file).
-realtime: a steady-clock timer at ``rate``, stamped with the node clock.
+realtime: a fixed-rate loop at ``rate`` on the steady clock (node_main.tick_loop),
+stamped with the node clock.
 
 The /clock subscription here is reliable and transient-local: the one of the node's
 TimeSource (``use_sim_time``) is best-effort with depth 1, and a lost last tick would
@@ -14,13 +15,13 @@ stall the lockstep run. That second subscription is dropped (``own_clock_topic``
 this one feeds the node clock, so every /clock is taken once per node.
 """
 
-from rclpy.clock import Clock as RosClock, ClockType
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
 from twolink_ros.core.params import joints_from_params
 from twolink_ros.ros import conversions as conv
 from twolink_ros.ros import topics
+from twolink_ros.ros.node_main import spin_until_done, tick_loop
 from twolink_ros.ros.parameters import declare
 
 NS = 1_000_000_000  # nanoseconds per second, for stamps
@@ -70,9 +71,13 @@ class ClockedSource(Node):
         if self.mode == 'lockstep':
             self._clock_feed = own_clock_topic(self)
             self.create_subscription(Clock, topics.CLOCK, self._on_clock, self.qos)
+
+    def spin_loop(self, executor):
+        """Spin (node_main): realtime ticks at ``rate`` on this thread, else until done."""
+        if self.mode == 'realtime':
+            tick_loop(self, executor, self.period_ns, self._on_timer)
         else:
-            self.create_timer(1.0 / self.params['rate'], self._on_timer,
-                              clock=RosClock(clock_type=ClockType.STEADY_TIME))
+            spin_until_done(self, executor)
 
     def _on_clock(self, msg: Clock):
         if self._clock_feed is not None:

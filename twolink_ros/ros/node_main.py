@@ -15,8 +15,10 @@ control-loop nodes use it; the others keep the SingleThreadedExecutor until they
 tested with it.
 """
 
+import ctypes
 import gc
 import sys
+import time
 
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
@@ -36,6 +38,39 @@ def make_executor(kind: str = 'single', context=None):
     return SingleThreadedExecutor(context=context)
 
 
+def spin_until_done(node, executor, period: float = 0.2) -> None:
+    """Spin until shutdown or until ``node.done`` (the default loop of ``run``)."""
+    while rclpy.ok() and not getattr(node, 'done', False):
+        executor.spin_once(timeout_sec=period)
+
+
+def tick_loop(node, executor, period_ns: int, tick) -> None:
+    """
+    Call ``tick()`` every ``period_ns`` on this thread; spin ``executor`` in between.
+
+    For fixed-rate loops instead of an executor timer: a timer of the EventsExecutor
+    fires on its own thread, which then wakes the spinning thread (two wake-ups per
+    tick, measured here: 99 us of CPU per tick of an empty 1 kHz timer); here the wait
+    for the next message simply times out at the tick (57-62 us). Missed ticks are
+    skipped, keeping the phase, not run back to back. The thread's timer slack is set
+    to 1 us (Linux, PR_SET_TIMERSLACK; the default 50 us adds to the tick jitter).
+    """
+    try:
+        ctypes.CDLL(None).prctl(29, 1000, 0, 0, 0)  # PR_SET_TIMERSLACK, in ns
+    except (AttributeError, OSError):
+        pass
+    next_tick = time.monotonic_ns()
+    while rclpy.ok() and not getattr(node, 'done', False):
+        now = time.monotonic_ns()
+        if now < next_tick:
+            executor.spin_once(timeout_sec=(next_tick - now) * 1e-9)
+            continue
+        tick()
+        next_tick += period_ns
+        if next_tick <= now:
+            next_tick += ((now - next_tick) // period_ns + 1) * period_ns
+
+
 def run(node_factory, args=None, executor=None) -> int:
     """
     Init rclpy, build the node, spin until Ctrl-C / SIGTERM / shutdown, clean up.
@@ -44,7 +79,9 @@ def run(node_factory, args=None, executor=None) -> int:
     code 2, as the CLI does. ``node_factory`` may define ``finish()``, called once after
     spinning stops (for example to close a bag), and may set ``done`` to stop spinning
     and ``exit_code`` to report failure. ``executor`` ('single' or 'events') defaults
-    to the factory's ``executor_kind`` attribute, else 'single'.
+    to the factory's ``executor_kind`` attribute, else 'single'. A node with a
+    ``spin_loop(executor)`` method spins itself (e.g. with ``tick_loop``); otherwise
+    ``spin_until_done``.
     """
     kind = executor or getattr(node_factory, 'executor_kind', 'single')
     rclpy.init(args=args)
@@ -61,14 +98,16 @@ def run(node_factory, args=None, executor=None) -> int:
         gc.collect()
         gc.freeze()
         # A node sets `done` when its work is over (the plant at the end of a run).
-        while rclpy.ok() and not getattr(node, 'done', False):
-            try:
-                spinner.spin_once(timeout_sec=0.2)
-            except Exception:
-                # A signal shut the context down mid-callback; that is a normal stop.
-                if rclpy.ok():
-                    raise
-                break
+        loop = getattr(node, 'spin_loop', None)
+        try:
+            if loop is not None:
+                loop(spinner)
+            else:
+                spin_until_done(node, spinner)
+        except Exception:
+            # A signal shut the context down mid-callback; that is a normal stop.
+            if rclpy.ok():
+                raise
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except ConfigError as err:

@@ -42,7 +42,7 @@ from twolink_ros.core.plant import PlantSimulator
 from twolink_ros.ros import conversions as conv
 from twolink_ros.ros import topics
 from twolink_ros.ros.clocked import own_clock_topic
-from twolink_ros.ros.node_main import run
+from twolink_ros.ros.node_main import run, spin_until_done, tick_loop
 from twolink_ros.ros.parameters import declare
 
 NS = 1_000_000_000
@@ -217,7 +217,7 @@ class PlantNode(Node):
             self._last_step_t = None     # node clock [s] at the last tick
             self._new_command = False
             self._diagnostics_due = False
-            self.create_timer(1.0 / self.config.rate, self._realtime_tick, clock=steady)
+            # The tick itself runs in spin_loop (node_main.tick_loop), not on a timer.
             self.create_timer(5.0, self._report_counters, clock=steady)
             self.create_timer(1.0, self._request_diagnostics, clock=steady)
 
@@ -412,6 +412,13 @@ class PlantNode(Node):
                                     f'{topic} for {waited:.1f} s (from: {who})')
 
     # --- realtime ----------------------------------------------------------------------
+    def spin_loop(self, executor):
+        """Spin (node_main): realtime ticks at ``rate`` on this thread, else until done."""
+        if self.mode == 'realtime':
+            tick_loop(self, executor, self.period_ns, self._realtime_tick)
+        else:
+            spin_until_done(self, executor)
+
     def _realtime_tick(self):
         if self.done:
             return
@@ -428,11 +435,11 @@ class PlantNode(Node):
             if self.command is not None and not fresh:
                 self.counters['stale_commands'] += 1
             tau = self.command if fresh else np.zeros(2)
-            phi = self._truth(self.latest_tau_d, self.latest_tip)
+            phi = self._realtime_truth()
             self.sim.step(self._last_step_t, dt, tau, self.latest_tau_d, self.latest_tip)
             self.tau_applied = tau
         else:
-            phi = self._truth(self.latest_tau_d, self.latest_tip)
+            phi = self._realtime_truth()
             self._wall_start = (time.monotonic(), time.process_time())
             self.get_logger().info(f'realtime start: {self.config.rate:g} Hz, '
                                    f'{self.last_step or "unbounded"} ticks')
@@ -444,10 +451,23 @@ class PlantNode(Node):
         self._window.state_sent(sent)
         self._publish_state(t)
         # Ground truth at the published state, after it: off the latency path.
-        self._publish_truth(t, phi)
+        if phi is not None:
+            self._publish_truth(t, phi)
         self._ticks += 1
         if self.last_step is not None and self._ticks > self.last_step:
             self._finish_realtime()
+
+    def _realtime_truth(self):
+        """
+        Return the ground truth of this tick, or None when nobody listens.
+
+        In realtime the topic is volatile: a sample published before a reader matched
+        is dropped by DDS anyway, so skipping it when there is no reader loses nothing
+        and saves the publish (about 60 us of CPU per tick here).
+        """
+        if self.pub_truth.get_subscription_count() == 0:
+            return None
+        return self._truth(self.latest_tau_d, self.latest_tip)
 
     def _request_diagnostics(self):
         if self._diagnostics_due:
