@@ -62,14 +62,18 @@ class LoopStats:
     integer ns of one steady clock). A latency sample runs from the oldest joint state
     not yet answered to the next command, so a late reply is measured late, never
     attributed to the state after it. A miss is a tick without a command since the
-    last joint state. Latencies go into a histogram of 10 us bins (percentiles to
-    10 us, O(1) per sample, cheap to summarize inside the loop); the maximum is exact.
+    last joint state. Counting starts with the first command (``closed``): until the
+    controller has answered once, the loop is not closed and nothing is late (at
+    start-up the controller may still be waiting for its first reference). Latencies
+    go into a histogram of 10 us bins (percentiles to 10 us, O(1) per sample, cheap to
+    summarize inside the loop); the maximum is exact.
     """
 
     BIN_NS = 10_000
     BINS = 5_000  # 50 ms; slower samples land in the last bin (the maximum stays exact)
 
-    def __init__(self):
+    def __init__(self, closed: bool = False):
+        self.closed = closed
         self.hist = np.zeros(self.BINS + 1, dtype=np.int64)
         self.samples = 0
         self.max_ns = 0
@@ -91,6 +95,10 @@ class LoopStats:
     def command_in(self, t_ns: int) -> None:
         """Note that a command arrived at ``t_ns``."""
         self._answered = True
+        if not self.closed:
+            self.closed = True  # the first answer closes the loop; not a latency sample
+            self._unanswered_since = None
+            return
         if self._unanswered_since is None:
             return  # a second command for one state, or one before any state
         latency = t_ns - self._unanswered_since
@@ -102,7 +110,7 @@ class LoopStats:
 
     def deadline(self) -> bool:
         """Close the tick's window: True if it was a miss."""
-        if not self._sent_any:
+        if not self._sent_any or not self.closed:
             return False
         self.ticks += 1
         if self._answered:
@@ -494,7 +502,7 @@ class PlantNode(Node):
         msg = DiagnosticArray(status=[status])
         msg.header.stamp = self.get_clock().now().to_msg()
         self.pub_diagnostics.publish(msg)
-        self._window = LoopStats()
+        self._window = LoopStats(closed=self.stats.closed)
         self._diagnostics_due = False
 
     def _report_counters(self):
