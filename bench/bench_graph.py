@@ -285,6 +285,34 @@ def run_graph(duration: float, env: dict, folder: Path, params=(PAPER,), extra=N
     return out
 
 
+def plant_core_cost(config: Path = PAPER, steps: int = 2000) -> dict:
+    """
+    Time the plant's core work per step in this process, without ROS [us].
+
+    ``PlantSimulator.step`` (RK4, ``substeps`` per period) and ``lumped_disturbance``
+    (the ground truth), as the plant node calls them in lockstep. Another engineer
+    speeds up the core; this is what one graph step spends in it.
+    """
+    import numpy as np
+    from twolink_ros.core.config import load_scenario
+    from twolink_ros.core.plant import PlantSimulator
+    scenario = load_scenario(config)
+    sim = PlantSimulator(scenario.plant)
+    dt = scenario.plant.period_ns * 1e-9
+    tau, zero = np.array([0.1, -0.05]), np.zeros(2)
+    for k in range(200):
+        sim.step(k * dt, dt, tau, zero, zero)
+    t0 = time.perf_counter()
+    for k in range(steps):
+        sim.step(k * dt, dt, tau, zero, zero)
+    t1 = time.perf_counter()
+    for k in range(steps):
+        sim.lumped_disturbance(sim.q, sim.v, zero, zero)
+    t2 = time.perf_counter()
+    return {'step_us': (t1 - t0) * 1e6 / steps, 'truth_us': (t2 - t1) * 1e6 / steps,
+            'substeps': scenario.plant.substeps}
+
+
 def steps_per_second(plant_log: str) -> dict:
     """
     Throughput from the plant's wall-stamped log lines.
@@ -412,13 +440,17 @@ def main() -> int:
                                            tag=f'-{r}', variant=v)
             after = pp.measure(args.pingpong_count)
             trip_us = 0.5 * (before['mean_us'] + after['mean_us'])
-            print(f'repeat {r}: ping-pong {1e6 / trip_us:6.0f} trips/s ({trip_us:6.1f} us)',
+            core = plant_core_cost()
+            print(f'repeat {r}: ping-pong {1e6 / trip_us:6.0f} trips/s ({trip_us:6.1f} us); '
+                  f'plant core per step: RK4 ({core["substeps"]} substeps) '
+                  f'{core["step_us"]:.1f} us, ground truth {core["truth_us"]:.1f} us',
                   flush=True)
             for name in [v.name for v in variants]:
                 graph = graphs[name]
                 step_us = 1e6 / graph['steps_per_s']
                 row = {'repeat': r, 'variant': name, 'pingpong_before': before,
-                       'pingpong_after': after, 'trip_us': trip_us, 'graph': graph,
+                       'pingpong_after': after, 'trip_us': trip_us, 'core': core,
+                       'graph': graph,
                        'step_us': step_us, 'ratio': step_us / trip_us}
                 rows.append(row)
                 cpu = ', '.join(f'{n} {v:.0f}' for n, v in
@@ -436,6 +468,10 @@ def main() -> int:
         'duration_s': args.duration,
         'pingpong_us': spread(trips),
         'pingpong_trips_per_s': spread([1e6 / t for t in trips]),
+        'plant_core_step_us': spread([r['core']['step_us'] for r in rows
+                                      if r['variant'] == names[0]]),
+        'plant_core_truth_us': spread([r['core']['truth_us'] for r in rows
+                                       if r['variant'] == names[0]]),
         'variants': {name: summarize_variant([r for r in rows if r['variant'] == name])
                      for name in names},
     }
@@ -447,7 +483,9 @@ def main() -> int:
                          [r for r in rows if r['variant'] == name])]
             summary['variants'][name][f'speedup_vs_{base}'] = _ratio_spread(gains)
     print(f'\nmedian (min-max) over {args.repeats} repeats; ping-pong '
-          f'{summary["pingpong_trips_per_s"]} trips/s = {summary["pingpong_us"]} us')
+          f'{summary["pingpong_trips_per_s"]} trips/s = {summary["pingpong_us"]} us; '
+          f'plant core {summary["plant_core_step_us"]} us RK4 + '
+          f'{summary["plant_core_truth_us"]} us ground truth per step')
     for name, v in summary['variants'].items():
         print(f'  {name}: {v["steps_per_s"]} steps/s, {v["step_us"]} us/step, '
               f'{v["ratio_step_to_round_trip"]} round trips/step' +

@@ -160,6 +160,7 @@ class PingPong:
         self.executor = make_executor(kind, self.context)
         self.executor.add_node(self.node)
         self.rtt_ns = []
+        self.gap = 0.0
         self._left = 0
         self._sent_ns = 0
         self._future = None
@@ -191,13 +192,23 @@ class PingPong:
         self.rtt_ns.append(time.perf_counter_ns() - self._sent_ns)
         self._left -= 1
         if self._left > 0:
+            if self.gap:
+                # Idle between trips, as a fixed-rate loop is: both sides go to sleep.
+                time.sleep(self.gap)
             self._send()
         else:
             self._future.set_result(True)
 
-    def measure(self, n: int, timeout: float = 120.0) -> dict:
-        """Time ``n`` round trips back to back; per-trip and total figures."""
+    def measure(self, n: int, timeout: float = 120.0, gap: float = 0.0) -> dict:
+        """
+        Time ``n`` round trips; per-trip and total figures.
+
+        ``gap`` [s]: sleep that long between an answer and the next ping (both
+        processes idle, as in a fixed-rate loop); 0 sends back to back. ``wall_s`` and
+        ``trips_per_s`` include the gaps.
+        """
         from rclpy.task import Future
+        self.gap = gap
         self.rtt_ns = []
         self._left = n
         self._future = Future()
@@ -276,6 +287,8 @@ def main() -> int:
     p.add_argument('--qos', choices=QOS_NAMES, default='lockstep')
     p.add_argument('--count', type=int, default=5000, help='round trips per repeat')
     p.add_argument('--repeats', type=int, default=5)
+    p.add_argument('--gap', type=float, default=0.0,
+                   help='idle time between trips [s] (e.g. 0.001: one trip per 1 kHz tick)')
     p.add_argument('--json', help='write the results here')
     args = p.parse_args()
     if args.role == 'pong':
@@ -286,7 +299,7 @@ def main() -> int:
         pp = PingPong(kind, qos_name=args.qos)
         try:
             for r in range(args.repeats):
-                res = pp.measure(args.count)
+                res = pp.measure(args.count, gap=args.gap)
                 res['executor'] = kind
                 results.append(res)
                 print(f'{kind:12s} repeat {r}: {res["trips_per_s"]:7.0f} trips/s, '

@@ -10,7 +10,10 @@ latency from publishing a joint state to the arrival of the next command, a miss
 every tick that finds no command newer than its last joint state, the longest run of
 misses) and publishes it on /diagnostics (DiagnosticStatus ``plant``); this script
 keeps the last such status, falls back to the plant's final log line, and adds the CPU
-per tick of every node from /proc.
+per tick of every node from /proc. For reference, in the same run, the bare rclpy
+ping-pong of bench_pingpong.py idles one period between trips (``gap``), as the loop
+does: its round trip from idle is the floor under the state-to-command latency (on a
+VM a sleeping process wakes far more slowly than one that is busy).
 
 Variants run back to back at each rate, in alternating order over ``--repeats``:
 ``as-is`` (the nodes as they are) and, by default, ``controller-events`` (the
@@ -39,7 +42,7 @@ sys.path.insert(0, str(HERE))
 sys.path.insert(0, str(HERE.parent))
 
 from bench_graph import NODES, run_graph, Variant  # noqa: E402
-from bench_pingpong import bench_environment, machine  # noqa: E402
+from bench_pingpong import bench_environment, machine, PingPong  # noqa: E402
 
 KEYS = ('ticks', 'deadline_misses', 'deadline_miss_percent', 'longest_miss_run',
         'latency_p50_us', 'latency_p99_us', 'latency_p99.9_us', 'latency_max_us',
@@ -168,6 +171,8 @@ def main() -> int:
                    help="'NAME[:node=executor,...]', repeatable; default: 'as-is' and "
                         "'controller-events:controller=events'")
     p.add_argument('--fifo', type=int, help='also run every variant under chrt -f PRIO')
+    p.add_argument('--pingpong-count', type=int, default=5000,
+                   help='idle-gap ping-pong trips per rate and repeat (0: none)')
     p.add_argument('--json', help='write every figure here')
     p.add_argument('--keep-logs', help='folder for the node logs (default: a temp dir)')
     args = p.parse_args()
@@ -183,10 +188,18 @@ def main() -> int:
     logs = Path(args.keep_logs) if args.keep_logs else Path(tempfile.mkdtemp(prefix='rt_'))
     started = time.strftime('%Y-%m-%d %H:%M:%S')
     listener = DiagnosticsListener(env)
-    rows = []
+    pp = PingPong('events', env) if args.pingpong_count else None
+    rows, pings = [], []
     try:
         for r in range(args.repeats):
             for rate in args.rates:
+                if pp is not None:
+                    ping = pp.measure(args.pingpong_count, gap=1.0 / rate)
+                    ping.update(rate=rate, repeat=r)
+                    pings.append(ping)
+                    print(f'{rate:6.0f} Hz bare ping-pong, {1e6 / rate:.0f} us idle between '
+                          f'trips: round trip p50 {ping["p50_us"]:.0f} p99 '
+                          f'{ping["p99_us"]:.0f} max {ping["max_us"]:.0f} us', flush=True)
                 order = variants if r % 2 == 0 else variants[::-1]
                 for v in order:
                     v.prepare(logs)
@@ -207,8 +220,16 @@ def main() -> int:
                           f'CPU us/tick: {cpu}', flush=True)
     finally:
         listener.close()
+        if pp is not None:
+            pp.close()
     summary = {'command': ' '.join(['.venv/bin/python', *sys.argv]), 'started': started,
-               'machine': machine(), 'duration_s': args.duration, 'results': {}}
+               'machine': machine(), 'duration_s': args.duration, 'results': {},
+               'pingpong_idle_gap': {}}
+    for rate in args.rates:
+        at = [x for x in pings if x['rate'] == rate]
+        if at:
+            summary['pingpong_idle_gap'][f'{int(rate)}Hz'] = {
+                k: statistics.median(x[k] for x in at) for k in ('p50_us', 'p99_us', 'max_us')}
     for rate in args.rates:
         for name in [v.name for v in variants]:
             runs = [x for x in rows if x['rate'] == rate and x['variant'] == name]
@@ -223,6 +244,9 @@ def main() -> int:
                 'median': med, 'worst': worst, 'cpu_us_per_tick': cpu,
                 'verdict_1kHz_targets': verdict(med) if rate == 1000 else None}
     print('\nmachine:', summary['machine'])
+    for key, ping in summary['pingpong_idle_gap'].items():
+        print(f'{key} bare ping-pong from idle: round trip p50/p99/max {ping["p50_us"]:.0f}/'
+              f'{ping["p99_us"]:.0f}/{ping["max_us"]:.0f} us')
     for key, res in summary['results'].items():
         m = res['median']
         print(f'{key}: p50/p99/p99.9/max {m["latency_p50_us"]:.0f}/{m["latency_p99_us"]:.0f}/'
@@ -231,7 +255,8 @@ def main() -> int:
               + (f' -> {res["verdict_1kHz_targets"]}' if res['verdict_1kHz_targets'] else ''))
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.json).write_text(json.dumps({'summary': summary, 'runs': rows}, indent=2))
+        Path(args.json).write_text(json.dumps({'summary': summary, 'runs': rows,
+                                               'pingpong': pings}, indent=2))
     return 0
 
 
