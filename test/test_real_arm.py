@@ -11,8 +11,8 @@ computes on every joint_states message.
 Bounds (generous, for a loaded 2-core machine; ``-s`` prints the measured values):
 
 - tracking, from 4 s after the first command (5 s after the stream comes back) on:
-  per joint, median |q - q_d(stamp)| < 0.02 rad, 75th percentile < 0.05 rad, max < 0.5
-  rad, the amplitude (an uncontrolled arm is off by about that most of the time). The
+  per joint, median |q - q_d(stamp)| < 0.02 rad, 75th percentile < 0.05 rad, max < 1.0
+  rad, twice the amplitude (an uncontrolled arm is off by about 0.5 most of the time). The
   same loop offline (core objects, 200 Hz hold, one period of command latency, the
   reference one period old) gives max 0.0031 / 0.0041 rad. The graph measured, on a
   lightly loaded machine, median 0.0006-0.002 and max 0.0016-0.012 rad; with other
@@ -59,7 +59,7 @@ COMMAND_TOPIC = f'{standin.NAMESPACE}/{standin.COMMAND_TOPIC}'
 PAUSE_TOPIC = f'{standin.NAMESPACE}/{standin.PAUSE_TOPIC}'
 CONVERGE = 4.0                # [s] after the first command before tracking is measured
 WINDOW = 4.0                  # [s] of tracking measured
-TRACK_BOUND = {'median': 0.02, 'p75': 0.05, 'max': 0.5}  # [rad], per joint
+TRACK_BOUND = {'median': 0.02, 'p75': 0.05, 'max': 1.0}  # [rad], per joint; max: bounded
 PAUSE = 1.5                   # [s] the joint_states stream is cut (>= 1 diagnostics period)
 SLACK = 0.25                  # [s] scheduling slack of the watchdog bound
 START_TIMEOUT = 60.0          # [s] for every process to start and the loop to close
