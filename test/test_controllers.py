@@ -342,11 +342,149 @@ def test_absmc_adaptation_frozen_while_saturated():
     assert np.all(free.update(0.01, q, v, ref).phi_hat != 0.0)
 
 
+# --- the float path against the laws in numpy form -------------------------------------
+
+def numpy_law(kind, gains, arm, gravity_compensation, limit, steps):
+    """
+    Yield the outputs of law ``kind`` over ``steps`` of (t, q, v, ref), evaluated in numpy.
+
+    Written from the class docstrings (eq. (44)-(54) for ABSMC) with the model's array
+    forms B(q), C(q, dq) dq, g(q), independently of ``Controller.update``.
+    """
+    model, limit = TwoLinkModel(arm), np.asarray(limit)
+    phi_hat, rate, last = np.zeros(2), np.zeros(2), None
+    for t, q, v, ref in steps:
+        q, v, q_d, v_d, a_d = (np.asarray(x, float) for x in (q, v, ref.q, ref.v, ref.a))
+        dt = 0.0 if last is None else t - last
+        last = t
+        B, cv = model.inertia(q), model.coriolis_torque(q, v)
+        g = model.gravity(q) if gravity_compensation else np.zeros(2)
+        e, de = q - q_d, v - v_d
+        if kind == 'absmc':
+            lam, k1, h = (np.asarray(x) for x in (gains.lam, gains.k1, gains.h))
+            phi_hat = np.clip(phi_hat + dt * rate, -gains.phi_hat_limit, gains.phi_hat_limit)
+            e2 = de + k1 * e
+            s = lam * e + e2
+            tau = B @ (a_d - (k1 + lam) * de - h * s) + cv + g + phi_hat
+            rate = -np.linalg.solve(B.T, s) / gains.k2
+        elif kind == 'smc':
+            lam, k, w = (np.asarray(x) for x in (gains.lam, gains.k, gains.boundary_layer))
+            e2, s = de, de + lam * e
+            tau = B @ (a_d - lam * de - k * np.clip(s / w, -1.0, 1.0)) + cv + g
+        else:
+            kp, kd = np.asarray(gains.kp), np.asarray(gains.kd)
+            e2, s = de, de + (kp / kd) * e
+            if kind == 'computed_torque':
+                tau = B @ (a_d - kd * de - kp * e) + cv + g
+            else:
+                tau = -kp * e - kd * de + g
+        saturated = np.abs(tau) > limit
+        if saturated.any():
+            rate = np.zeros(2)  # conditional integration (only ABSMC has a rate)
+        yield np.clip(tau, -limit, limit), e, e2, s, phi_hat.copy(), saturated
+
+
+FLOAT_PATH_GAINS = {
+    'absmc': AbsmcGains(lam=(5.0, 2.0), k1=(50.0, 30.0), h=(3.0, 7.0), k2=0.5,
+                        phi_hat_limit=0.3),
+    'computed_torque': ComputedTorqueGains(kp=(100.0, 60.0), kd=(20.0, 12.0)),
+    'smc': SmcGains(lam=(5.0, 3.0), k=(15.0, 9.0), boundary_layer=(0.05, 0.5)),
+    'pd_gravity': PdGravityGains(kp=(30.0, 10.0), kd=(3.0, 1.0))}
+# Torque limits near the median |tau| of the random steps below, per law.
+FLOAT_PATH_LIMITS = {'absmc': (30.0, 8.0), 'computed_torque': (20.0, 3.0), 'smc': (2.0, 0.3),
+                     'pd_gravity': (40.0, 12.0)}
+# (mass scale of the controller's model, gravity compensation, saturating)
+FLOAT_PATH_SETUPS = [(1.0, True, False), (1.3, False, True), (0.7, True, True)]
+
+
+def random_steps(seed, n=300):
+    """Seeded (t, q, v, ref) with random elapsed times; inputs as arrays, lists or tuples."""
+    rng = np.random.default_rng(seed)
+    t = 0.0
+    for k, (q, v, ref) in enumerate(random_cases(seed, n)):
+        t += rng.choice([0.0, 1e-3, rng.uniform(0.0, 0.05)])
+        if k % 3 == 1:
+            q, v = q.tolist(), tuple(v)
+        elif k % 3 == 2:
+            ref = ReferenceSample(ref.q.tolist(), tuple(ref.v), ref.a.tolist())
+        yield t, q, v, ref
+
+
+@pytest.mark.parametrize('kind', KINDS)
+@pytest.mark.parametrize('mass_scale, gravity_compensation, saturating', FLOAT_PATH_SETUPS)
+def test_update_equals_numpy_form_of_each_law(kind, mass_scale, gravity_compensation,
+                                              saturating):
+    """
+    ``update`` (Python floats) equals the numpy evaluation of the law to 1e-12.
+
+    Over 300 seeded random states, references and elapsed times per setup, with a
+    mass-scaled controller model, without gravity compensation, and with a torque limit
+    that clips about half of the torques; ABSMC's estimate also reaches its bound.
+    """
+    gains, arm = FLOAT_PATH_GAINS[kind], ArmParameters().with_mass_scale(mass_scale)
+    limit = FLOAT_PATH_LIMITS[kind] if saturating else NO_LIMIT
+    ctrl = make_controller(ControllerConfig(kind=kind, **{kind: gains}, model=arm,
+                                            gravity_compensation=gravity_compensation,
+                                            torque_limit=limit))
+    steps = list(random_steps(40))
+    expected = numpy_law(kind, gains, arm, gravity_compensation, limit, steps)
+    clipped = projected = 0
+    for (t, q, v, ref), want in zip(steps, expected):
+        out = ctrl.update(t, q, v, ref)
+        got = (out.tau, out.e1, out.e2, out.s, out.phi_hat)
+        for name, a, b in zip(('tau', 'e1', 'e2', 's', 'phi_hat'), got, want):
+            assert isinstance(a, np.ndarray) and a.shape == (2,) and a.dtype == float, name
+            np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12, err_msg=name)
+        assert out.saturated.dtype == bool
+        np.testing.assert_array_equal(out.saturated, want[5])
+        clipped += int(out.saturated.sum())
+        projected += int(np.any(np.abs(out.phi_hat) == gains.phi_hat_limit)
+                         if kind == 'absmc' else 0)
+    assert 60 < clipped < 540 if saturating else clipped == 0  # of 600 joint torques
+    if kind == 'absmc':
+        assert projected > 0 and np.abs(ctrl.phi_hat).max() <= gains.phi_hat_limit
+
+
+@pytest.mark.parametrize('kind', KINDS)
+def test_replaced_gains_model_and_limit_take_effect(kind):
+    """
+    The float constants are cached per object; each replacement is used at once.
+
+    Gains (set_gains), model, gravity compensation and torque limit are swapped one at a
+    time, each followed by two steps compared with the numpy form of the law.
+    """
+    ctrl = unlimited(kind)
+    steps = list(random_steps(41, n=3))
+    setup = {'gains': ctrl.gains, 'arm': ArmParameters(), 'gravity_compensation': True,
+             'limit': NO_LIMIT}
+    changes = [('gains', FLOAT_PATH_GAINS[kind]), ('arm', ArmParameters(m2=0.3, I2=0.03)),
+               ('gravity_compensation', False), ('limit', FLOAT_PATH_LIMITS[kind])]
+    for key, value in changes:
+        ctrl.update(*steps[0])  # fills the cache before the change
+        setup[key] = value
+        if key == 'gains':
+            ctrl.set_gains(value)
+        elif key == 'arm':
+            ctrl.model = TwoLinkModel(value)
+        elif key == 'gravity_compensation':
+            ctrl.gravity_compensation = value
+        else:
+            ctrl.torque_limit = np.asarray(value)
+        ctrl.reset()
+        want = numpy_law(kind, setup['gains'], setup['arm'], setup['gravity_compensation'],
+                         setup['limit'], steps[1:])
+        for step, (tau, *_, saturated) in zip(steps[1:], want):
+            out = ctrl.update(*step)
+            np.testing.assert_allclose(out.tau, tau, rtol=1e-12, atol=1e-12, err_msg=key)
+            np.testing.assert_array_equal(out.saturated, saturated, err_msg=key)
+        ctrl.reset()
+
+
 # --- bad inputs -----------------------------------------------------------------------------
 
 def _state(ctrl):
-    return (ctrl._last_t, getattr(ctrl, 'phi_hat', np.zeros(2)).copy(),
-            getattr(ctrl, '_phi_rate', np.zeros(2)).copy())
+    return (ctrl._last_t, np.array(getattr(ctrl, 'phi_hat', np.zeros(2))),
+            np.array(getattr(ctrl, '_phi_rate', np.zeros(2))))
 
 
 BAD_INPUTS = {
@@ -398,5 +536,31 @@ def test_time_going_backwards_rejected_state_unchanged(kind):
         ctrl.update(1.005, *cases[2])
     after = _state(ctrl)
     assert before[0] == after[0] == 1.01
+    np.testing.assert_array_equal(before[1], after[1])
+    np.testing.assert_array_equal(before[2], after[2])
+
+
+BAD_VALUES = {'nan list': [NAN, 0.1], 'inf array': np.array([0.1, -INF]),
+              'three': (0.1, 0.2, 0.3), 'matrix': np.zeros((2, 2)), 'scalar': 0.1}
+
+
+@pytest.mark.parametrize('kind', KINDS)
+@pytest.mark.parametrize('name', ['q', 'dq', 'q_d', 'dq_d', 'ddq_d'])
+@pytest.mark.parametrize('bad', sorted(BAD_VALUES))
+def test_bad_input_named_and_state_unchanged(kind, name, bad):
+    """Each input field: a non-finite or misshapen value raises InputError naming it."""
+    ctrl = make_controller(ControllerConfig(kind=kind))
+    (t0, *good0), (t1, *good1), (_, q, v, ref) = random_steps(42, n=3)
+    ctrl.update(t0, *good0)
+    ctrl.update(t1 + 0.01, *good1)
+    before = _state(ctrl)
+    value = BAD_VALUES[bad]
+    args = {'q': (value, v, ref), 'dq': (q, value, ref),
+            'q_d': (q, v, replace(ref, q=value)), 'dq_d': (q, v, replace(ref, v=value)),
+            'ddq_d': (q, v, replace(ref, a=value))}[name]
+    with pytest.raises(InputError, match=rf'^{name}: '):
+        ctrl.update(t1 + 0.02, *args)
+    after = _state(ctrl)
+    assert before[0] == after[0] == t1 + 0.01
     np.testing.assert_array_equal(before[1], after[1])
     np.testing.assert_array_equal(before[2], after[2])

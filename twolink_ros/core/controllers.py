@@ -13,7 +13,8 @@ leaves the controller; ABSMC then freezes its adaptation (conditional integratio
 phi_hat cannot wind up while the actuator is saturated.
 """
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
+import math
 
 import numpy as np
 
@@ -154,17 +155,36 @@ class ControlOutput:
     saturated: np.ndarray = field(default_factory=lambda: np.zeros(2, dtype=bool))
 
 
-def _check_inputs(q, v, ref: ReferenceSample):
-    for name, x in (('q', q), ('dq', v), ('q_d', ref.q), ('dq_d', ref.v), ('ddq_d', ref.a)):
-        x = np.asarray(x)
-        if x.shape != (2,):
-            raise InputError(f'{name}: expected 2 values, got shape {x.shape}')
-        if not np.all(np.isfinite(x)):
-            raise InputError(f'{name}: non-finite value {x.tolist()}')
+def _pair(name: str, x) -> tuple:
+    """Return input ``name`` as two Python floats; InputError unless shape (2,) and finite."""
+    if type(x) is np.ndarray and x.shape == (2,) and x.dtype.char == 'd':
+        a, b = x.tolist()
+        if math.isfinite(a) and math.isfinite(b):
+            return a, b
+    x = np.asarray(x)
+    if x.shape != (2,):
+        raise InputError(f'{name}: expected 2 values, got shape {x.shape}')
+    if not np.all(np.isfinite(x)):
+        raise InputError(f'{name}: non-finite value {x.tolist()}')
+    a, b = x.astype(float).tolist()
+    return a, b
+
+
+def _without_gravity(terms):
+    """Wrap ``TwoLinkModel.terms_floats`` so that g(q) reads zero."""
+    def terms_without_gravity(q1, q2, v1, v2):
+        return terms(q1, q2, v1, v2)[:5] + (0.0, 0.0)
+    return terms_without_gravity
 
 
 class Controller:
-    """Common shape of every law; subclasses implement ``_law``."""
+    """
+    Common shape of every law; subclasses implement ``_law`` and ``_gain_constants``.
+
+    The laws run on Python floats (2-vectors written out per joint), which is several
+    times cheaper per call than numpy on arrays of two; each class docstring gives the
+    law in vector form.
+    """
 
     name = 'controller'
 
@@ -186,10 +206,6 @@ class Controller:
             raise ConfigError(f'{self.name}: expected {type(self.gains).__name__}')
         self.gains = gains
 
-    def gravity(self, q) -> np.ndarray:
-        """Model gravity, or zero when the driver compensates gravity itself."""
-        return self.model.gravity(q) if self.gravity_compensation else np.zeros(2)
-
     def update(self, t: float, q, v, ref: ReferenceSample) -> ControlOutput:
         """
         Control torque at time ``t`` [s] from state (q, v) and reference ``ref``.
@@ -197,22 +213,63 @@ class Controller:
         Raises InputError on malformed or non-finite inputs or time going backwards;
         the controller's state is then unchanged.
         """
-        _check_inputs(q, v, ref)
-        if self._last_t is not None and t < self._last_t:
-            raise InputError(f'time went backwards: {t} < {self._last_t}')
-        dt = 0.0 if self._last_t is None else t - self._last_t
-        out = self._law(dt, np.asarray(q, float), np.asarray(v, float), ref)
+        q1, q2 = _pair('q', q)
+        v1, v2 = _pair('dq', v)
+        qd1, qd2 = _pair('q_d', ref.q)
+        vd1, vd2 = _pair('dq_d', ref.v)
+        ad1, ad2 = _pair('ddq_d', ref.a)
+        last = self._last_t
+        if last is not None and t < last:
+            raise InputError(f'time went backwards: {t} < {last}')
+        dt = 0.0 if last is None else t - last
+        terms, lim1, lim2, gains = self._constants()
+        e1, e2 = q1 - qd1, q2 - qd2
+        tau1, tau2, x1, x2, s1, s2, p1, p2 = self._law(
+            gains, terms, dt, q1, q2, v1, v2, e1, e2, v1 - vd1, v2 - vd2, ad1, ad2)
         self._last_t = t
-        saturated = np.abs(out.tau) > self.torque_limit
-        self._after_saturation(saturated)
-        return replace(out, tau=np.clip(out.tau, -self.torque_limit, self.torque_limit),
-                       saturated=saturated)
+        sat1, sat2 = abs(tau1) > lim1, abs(tau2) > lim2
+        self._after_saturation(sat1 or sat2)
+        # min(max(x, -lim), lim) with x first keeps NaN, as np.clip does.
+        return ControlOutput(np.array([min(max(tau1, -lim1), lim1), min(max(tau2, -lim2), lim2)]),
+                             np.array([e1, e2]), np.array([x1, x2]), np.array([s1, s2]),
+                             np.array([p1, p2]), np.array([sat1, sat2]))
 
-    def _law(self, dt, q, v, ref) -> ControlOutput:
+    def _constants(self) -> tuple:
+        """
+        Return (terms, lim1, lim2, gains as floats), cached.
+
+        ``terms(q1, q2, v1, v2)`` is the model's ``terms_floats`` (gravity zero without
+        compensation). The cache holds the objects it was built from, so replacing the
+        model, gains or torque limit (``set_gains`` swaps the immutable gains) or
+        switching gravity compensation refreshes it.
+        """
+        key, consts = self.__dict__.get('_fast_cache', ((None,) * 4, None))
+        if (key[0] is not self.model or key[1] is not self.gains
+                or key[2] is not self.torque_limit or key[3] is not self.gravity_compensation):
+            terms = self.model.terms_floats
+            if not self.gravity_compensation:
+                terms = _without_gravity(terms)
+            lim1, lim2 = np.asarray(self.torque_limit, float).tolist()
+            consts = (terms, lim1, lim2, self._gain_constants())
+            self._fast_cache = ((self.model, self.gains, self.torque_limit,
+                                 self.gravity_compensation), consts)
+        return consts
+
+    def _gain_constants(self) -> tuple:
+        """Return the law's gains as a tuple of Python floats."""
         raise NotImplementedError
 
-    def _after_saturation(self, saturated: np.ndarray) -> None:
-        """Let laws with state keep it from winding up while saturated."""
+    def _law(self, k, terms, dt, q1, q2, v1, v2, e1, e2, de1, de2, ad1, ad2) -> tuple:
+        """
+        Return (tau, second error signal, s, phi_hat), each as two floats, unsaturated.
+
+        ``k`` is ``_gain_constants()``, ``e = q - q_d``, ``de = dq - dq_d``, ``ad`` is
+        ddq_d and ``dt`` the time since the previous instant.
+        """
+        raise NotImplementedError
+
+    def _after_saturation(self, saturated: bool) -> None:
+        """Let laws with state keep it from winding up while a joint is saturated."""
 
 
 class Absmc(Controller):
@@ -233,69 +290,101 @@ class Absmc(Controller):
         """Zero the estimate and forget the last adaptation rate."""
         super().reset()
         self.phi_hat = np.zeros(2)
-        self._phi_rate = np.zeros(2)
+        self._phi_rate = (0.0, 0.0)
 
-    def _law(self, dt, q, v, ref) -> ControlOutput:
+    def _gain_constants(self) -> tuple:
         g = self.gains
-        lim = g.phi_hat_limit
-        self.phi_hat = np.clip(self.phi_hat + dt * self._phi_rate, -lim, lim)
-        lam, k1, h = np.asarray(g.lam), np.asarray(g.k1), np.asarray(g.h)
-        e1 = q - ref.q
-        de1 = v - ref.v
-        e2 = de1 + k1 * e1
-        s = lam * e1 + e2
-        B = self.model.inertia(q)
-        a_cmd = ref.a - (k1 + lam) * de1 - h * s
-        tau = B @ a_cmd + self.model.coriolis_torque(q, v) + self.gravity(q) + self.phi_hat
-        self._phi_rate = -np.linalg.solve(B.T, s) / g.k2
-        return ControlOutput(tau, e1, e2, s, self.phi_hat.copy())
+        return (*g.lam, *g.k1, *g.h, float(g.k2), float(g.phi_hat_limit))
 
-    def _after_saturation(self, saturated: np.ndarray) -> None:
+    def _law(self, k, terms, dt, q1, q2, v1, v2, e1, e2, de1, de2, ad1, ad2) -> tuple:
+        lam1, lam2, k11, k12, h1, h2, k2, lim = k
+        r1, r2 = self._phi_rate
+        p1, p2 = np.asarray(self.phi_hat, float).tolist()
+        p1 = min(max(p1 + dt * r1, -lim), lim)
+        p2 = min(max(p2 + dt * r2, -lim), lim)
+        self.phi_hat = np.array([p1, p2])
+        x1, x2 = de1 + k11 * e1, de2 + k12 * e2
+        s1, s2 = lam1 * e1 + x1, lam2 * e2 + x2
+        b11, b12, b22, cv1, cv2, g1, g2 = terms(q1, q2, v1, v2)
+        a1 = ad1 - (k11 + lam1) * de1 - h1 * s1
+        a2 = ad2 - (k12 + lam2) * de2 - h2 * s2
+        tau1 = (b11 * a1 + b12 * a2) + cv1 + g1 + p1
+        tau2 = (b12 * a1 + b22 * a2) + cv2 + g2 + p2
+        # B^-T s by the closed-form 2x2 solve (B is symmetric), then -(1/k2).
+        det = b11 * b22 - b12 * b12
+        self._phi_rate = (-((b22 * s1 - b12 * s2) / det) / k2,
+                          -((b11 * s2 - b12 * s1) / det) / k2)
+        return tau1, tau2, x1, x2, s1, s2, p1, p2
+
+    def _after_saturation(self, saturated: bool) -> None:
         # Conditional integration: no adaptation over a period whose torque is clipped.
-        if saturated.any():
-            self._phi_rate = np.zeros(2)
+        if saturated:
+            self._phi_rate = (0.0, 0.0)
 
 
 class ComputedTorque(Controller):
-    """Computed torque (feedback linearisation with PD on the error)."""
+    """
+    Computed torque (feedback linearisation with PD on the error).
+
+    tau = B (ddq_d - kd de - kp e) + C dq + g; the reported s is de + (kp / kd) e.
+    """
 
     name = 'computed_torque'
 
-    def _law(self, dt, q, v, ref) -> ControlOutput:
-        kp, kd = np.asarray(self.gains.kp), np.asarray(self.gains.kd)
-        e, de = q - ref.q, v - ref.v
-        a_cmd = ref.a - kd * de - kp * e
-        tau = (self.model.inertia(q) @ a_cmd + self.model.coriolis_torque(q, v)
-               + self.gravity(q))
-        return ControlOutput(tau, e, de, de + (kp / kd) * e, np.zeros(2))
+    def _gain_constants(self) -> tuple:
+        kp, kd = self.gains.kp, self.gains.kd
+        return (*kp, *kd, kp[0] / kd[0], kp[1] / kd[1])
+
+    def _law(self, k, terms, dt, q1, q2, v1, v2, e1, e2, de1, de2, ad1, ad2) -> tuple:
+        kp1, kp2, kd1, kd2, r1, r2 = k
+        b11, b12, b22, cv1, cv2, g1, g2 = terms(q1, q2, v1, v2)
+        a1 = ad1 - kd1 * de1 - kp1 * e1
+        a2 = ad2 - kd2 * de2 - kp2 * e2
+        return ((b11 * a1 + b12 * a2) + cv1 + g1, (b12 * a1 + b22 * a2) + cv2 + g2,
+                de1, de2, de1 + r1 * e1, de2 + r2 * e2, 0.0, 0.0)
 
 
 class BoundaryLayerSmc(Controller):
-    """Sliding-mode control with a saturated switching term (boundary layer)."""
+    """
+    Sliding-mode control with a saturated switching term (boundary layer).
+
+    s = de + lam e, tau = B (ddq_d - lam de - k sat(s / boundary_layer)) + C dq + g.
+    """
 
     name = 'smc'
 
-    def _law(self, dt, q, v, ref) -> ControlOutput:
-        lam, k = np.asarray(self.gains.lam), np.asarray(self.gains.k)
-        e, de = q - ref.q, v - ref.v
-        s = de + lam * e
-        switching = k * np.clip(s / np.asarray(self.gains.boundary_layer), -1.0, 1.0)
-        a_cmd = ref.a - lam * de - switching
-        tau = (self.model.inertia(q) @ a_cmd + self.model.coriolis_torque(q, v)
-               + self.gravity(q))
-        return ControlOutput(tau, e, de, s, np.zeros(2))
+    def _gain_constants(self) -> tuple:
+        g = self.gains
+        return (*g.lam, *g.k, *g.boundary_layer)
+
+    def _law(self, k, terms, dt, q1, q2, v1, v2, e1, e2, de1, de2, ad1, ad2) -> tuple:
+        lam1, lam2, k1, k2, w1, w2 = k
+        s1, s2 = de1 + lam1 * e1, de2 + lam2 * e2
+        a1 = ad1 - lam1 * de1 - k1 * min(max(s1 / w1, -1.0), 1.0)
+        a2 = ad2 - lam2 * de2 - k2 * min(max(s2 / w2, -1.0), 1.0)
+        b11, b12, b22, cv1, cv2, g1, g2 = terms(q1, q2, v1, v2)
+        return ((b11 * a1 + b12 * a2) + cv1 + g1, (b12 * a1 + b22 * a2) + cv2 + g2,
+                de1, de2, s1, s2, 0.0, 0.0)
 
 
 class PdGravity(Controller):
-    """PD on the joint error plus model gravity."""
+    """
+    PD on the joint error plus model gravity.
+
+    tau = -kp e - kd de + g(q); the reported s is de + (kp / kd) e.
+    """
 
     name = 'pd_gravity'
 
-    def _law(self, dt, q, v, ref) -> ControlOutput:
-        kp, kd = np.asarray(self.gains.kp), np.asarray(self.gains.kd)
-        e, de = q - ref.q, v - ref.v
-        tau = -kp * e - kd * de + self.gravity(q)
-        return ControlOutput(tau, e, de, de + (kp / kd) * e, np.zeros(2))
+    def _gain_constants(self) -> tuple:
+        kp, kd = self.gains.kp, self.gains.kd
+        return (*kp, *kd, kp[0] / kd[0], kp[1] / kd[1])
+
+    def _law(self, k, terms, dt, q1, q2, v1, v2, e1, e2, de1, de2, ad1, ad2) -> tuple:
+        kp1, kp2, kd1, kd2, r1, r2 = k
+        g1, g2 = terms(q1, q2, v1, v2)[5:]
+        return (-kp1 * e1 - kd1 * de1 + g1, -kp2 * e2 - kd2 * de2 + g2,
+                de1, de2, de1 + r1 * e1, de2 + r2 * e2, 0.0, 0.0)
 
 
 CONTROLLERS = {cls.name: cls for cls in (Absmc, ComputedTorque, BoundaryLayerSmc, PdGravity)}

@@ -12,6 +12,7 @@ or (2, 2), SI units (rad, rad/s, N m, N).
 """
 
 from dataclasses import dataclass, replace
+import math
 
 import numpy as np
 
@@ -106,6 +107,27 @@ class TwoLinkModel:
         """Gravity torque g(q) = (D1, D2) of (31), (33)."""
         s12 = np.sin(q[0] + q[1])
         return np.array([self._g1 * np.sin(q[0]) + self._g2 * s12, self._g2 * s12])
+
+    def terms_floats(self, q1: float, q2: float, v1: float, v2: float) -> tuple:
+        """
+        Return B(q), C(q, v) v and g(q) on Python floats, for per-sample loops.
+
+        The same formulas as ``inertia``, ``coriolis_torque`` and ``gravity`` without
+        numpy's per-call overhead on 2-vectors: (b11, b12, b22, cv1, cv2, g1, g2).
+        An infinite angle (q1 + q2 may overflow) gives NaN terms, as the numpy forms do.
+        """
+        try:
+            s1, s2, c2, s12 = math.sin(q1), math.sin(q2), math.cos(q2), math.sin(q1 + q2)
+        except ValueError:
+            with np.errstate(invalid='ignore'):
+                s1, s2, c2, s12 = (float(x) for x in (np.sin(q1), np.sin(q2), np.cos(q2),
+                                                      np.sin(q1 + q2)))
+        b, d = self._b, self._d
+        hs = b * s2
+        g2 = self._g2 * s12
+        return (self._a + 2.0 * b * c2, d + b * c2, d,
+                -hs * (2.0 * v1 * v2 + v2 * v2), hs * (v1 * v1),
+                self._g1 * s1 + g2, g2)
 
     def potential_energy(self, q: np.ndarray) -> float:
         """U = -m1 g p1 c1 - m2 g (l1 c1 + p2 c12) in J (x axis along gravity)."""
