@@ -49,6 +49,9 @@ import yaml  # noqa: E402
 BIN = Path(sys.executable).parent
 NODES = ('controller', 'disturbance', 'trajectory', 'plant')
 PAPER = ROOT / 'config' / 'paper.yaml'
+# The graph with one sample per trajectory/disturbance message and /clock every step.
+ONE_POINT = ('one-point:trajectory.points_per_message=1,disturbance.points_per_message=1,'
+             'plant.clock_rate=0')
 LOG_LINE = re.compile(r'\[(\d+\.\d+)\] \[plant\]: (.*)$')
 
 
@@ -75,14 +78,15 @@ def write_overrides(folder: Path, duration: float, extra=None, every_node=None) 
 @dataclasses.dataclass
 class Variant:
     """
-    One way to run the graph: ``NAME[@REV][:node=executor,...]`` on the command line.
+    One way to run the graph: ``NAME[@REV][:node=executor,...,node.param=value,...]``.
+
+    ``node.param=value`` items (YAML values) go into that node's section of the
+    overrides params file, e.g. ``trajectory.points_per_message=1``.
 
     ``executors`` maps a node to ``+``-joined options, how a proposed change to a node
     file that is not ours to edit is measured: ``events`` or ``single`` runs the node's
     unmodified class with that node_main executor (as if its class said
-    ``executor_kind = ...``); ``reuse`` makes ``conversions.command`` and
-    ``conversions.controller_state`` refill one message instead of building a new one
-    per call, in that process only. ``rev`` runs the package as committed at that git
+    ``executor_kind = ...``). ``rev`` runs the package as committed at that git
     revision (exported with ``git archive`` into a temp dir; the repository is not
     touched), so that old and new code are compared in the same run.
     """
@@ -90,6 +94,7 @@ class Variant:
     name: str
     executors: dict = dataclasses.field(default_factory=dict)
     rev: str = None
+    params: dict = dataclasses.field(default_factory=dict)
     prefix: list = None
     src: str = None
 
@@ -98,11 +103,16 @@ class Variant:
         """Parse ``NAME[@REV][:node=executor,...]``."""
         head, _, rest = text.partition(':')
         name, _, rev = head.partition('@')
-        executors = dict(item.split('=', 1) for item in rest.split(',') if item)
-        unknown = set(executors) - set(NODES)
+        items = dict(item.split('=', 1) for item in rest.split(',') if item)
+        executors = {k: v for k, v in items.items() if '.' not in k}
+        params = {}
+        for key in set(items) - set(executors):
+            node, _, name = key.partition('.')
+            params.setdefault(node, {})[name] = yaml.safe_load(items[key])
+        unknown = (set(executors) | set(params)) - set(NODES)
         if unknown:
             raise SystemExit(f'--variant {text}: unknown node(s) {sorted(unknown)}')
-        return cls(head, executors, rev or None)
+        return cls(head, executors, rev or None, params)
 
     def prepare(self, folder: Path) -> None:
         """Export ``rev`` once (no-op for the working tree)."""
@@ -134,36 +144,6 @@ def _entry_point(name: str):
     return entry
 
 
-def reuse_messages() -> None:
-    """Make ``conversions.command`` and ``controller_state`` refill cached messages."""
-    import array
-    from sensor_msgs.msg import JointState
-    from std_msgs.msg import Float64MultiArray, MultiArrayDimension
-    from twolink_ros.ros import conversions as conv
-    cache = {}
-
-    def command(tau, joints):
-        msg = cache.get(('command', len(joints)))
-        if msg is None:
-            msg = cache[('command', len(joints))] = Float64MultiArray()
-            msg.layout.dim = [MultiArrayDimension(label='joints', size=len(joints),
-                                                  stride=len(joints))]
-        msg.data = array.array('d', [float(x) for x in tau])
-        return msg
-
-    def controller_state(stamp_ns, joints, **values):
-        msg = cache.get(('state', tuple(joints)))
-        if msg is None:
-            msg = cache[('state', tuple(joints))] = JointState(
-                name=[f'{j}/{f}' for f in conv.STATE_FIELDS for j in joints])
-        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp_ns, 1_000_000_000)
-        msg.position = array.array('d', [float(x) for f in conv.STATE_FIELDS
-                                         for x in values[f]])
-        return msg
-
-    conv.command, conv.controller_state = command, controller_state
-
-
 def wrap_node(out: str, options: str, src: str, name: str, args) -> int:
     """Run console script ``name``: under cProfile, other options, other sources."""
     if src:
@@ -171,8 +151,6 @@ def wrap_node(out: str, options: str, src: str, name: str, args) -> int:
     entry = _entry_point(name)
     main_func = entry.load()
     options = set(filter(None, options.split('+')))
-    if 'reuse' in options:
-        reuse_messages()
     executor = ({'events', 'single'} & options or {None}).pop()
     if executor:
         import importlib
@@ -235,6 +213,9 @@ def run_graph(duration: float, env: dict, folder: Path, params=(PAPER,), extra=N
     lines (all threads, DDS included), so start-up is left out.
     """
     folder.mkdir(parents=True, exist_ok=True)
+    v = variant or Variant('as-is')
+    extra = {node: {**(extra or {}).get(node, {}), **v.params.get(node, {})}
+             for node in set(extra or {}) | set(v.params)}
     files = [*params, write_overrides(folder, duration, extra, every_node)]
     procs, logs = {}, {}
     cpu0, cpu1 = {}, {}
@@ -245,7 +226,6 @@ def run_graph(duration: float, env: dict, folder: Path, params=(PAPER,), extra=N
             prof = profile_dir / f'{name}{tag}.prof' if profile_dir else None
             if prof is not None:
                 prof.parent.mkdir(parents=True, exist_ok=True)
-            v = variant or Variant('as-is')
             cmd = [*(v.prefix or []),
                    *node_command(name, files, prof, v.executors.get(name), v.src)]
             procs[name] = subprocess.Popen(cmd, env=env, stdout=logs[name],
@@ -410,14 +390,15 @@ def main() -> int:
     p.add_argument('--pingpong-executor', default='events',
                    choices=['events', 'single', 'single_once'])
     p.add_argument('--variant', action='append',
-                   help="graph variant 'NAME[:node=executor,...]', repeatable; default: "
-                        "'as-is' and 'controller-events:controller=events'")
+                   help="graph variant 'NAME[@REV][:node=executor,...,node.param=value,...]', "
+                        "repeatable; default: 'as-is' and 'one-point' (one sample per "
+                        "message and /clock every step)")
     p.add_argument('--json', help='write every figure here')
     p.add_argument('--profile', help='folder for cProfile output of every node')
     p.add_argument('--keep-logs', help='folder for the node logs (default: a temp dir)')
     args = p.parse_args()
     variants = [Variant.parse(v) for v in
-                (args.variant or ['as-is', 'controller-events:controller=events'])]
+                (args.variant or ['as-is', ONE_POINT])]
 
     env = bench_environment()
     profile_dir = Path(args.profile).resolve() if args.profile else None

@@ -12,6 +12,8 @@
 
 plant:
   ros__parameters:
+    clock_rate: 100.0         # lockstep: /clock every 10 steps; the sources publish windows
+                              # ahead, so nothing waits on it (BENCHMARKS.md, lockstep graph)
     substeps: 10              # RK4 at 10 kHz inside each held period: ~1e-6 rad from a fine-step
                               # solution (Coulomb friction reversals limit the order)
     duration: 20.0            # the paper's plots span 20 s
@@ -34,6 +36,7 @@ plant:
 
 trajectory:
   ros__parameters:
+    points_per_message: 100   # a window of 100 periods per message, published ahead
     type: sine
     sine:
       amplitude: [0.5, 0.5]   # q_d = 0.5 sin t (paper)
@@ -43,6 +46,7 @@ trajectory:
 
 disturbance:
   ros__parameters:
+    points_per_message: 100   # as the trajectory
     torque:
       pulse:
         start: 6.0            # at 6 s (paper)

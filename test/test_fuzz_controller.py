@@ -29,7 +29,7 @@ import math
 import threading
 import time
 
-from builtin_interfaces.msg import Time
+from builtin_interfaces.msg import Duration, Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from hypothesis import given, HealthCheck, Phase, settings, strategies as st
 import numpy as np
@@ -114,7 +114,7 @@ def joint_state(draw):
 def reference(draw):
     """Draw a malformed, jumping or extreme JointTrajectory (accepted ones hold Q0)."""
     kind = draw(st.sampled_from(['jump', 'nonfinite', 'length', 'names', 'empty', 'huge',
-                                 'positions_only']))
+                                 'positions_only', 'window', 'window_order', 'window_bad']))
     joint_names = list(draw(st.permutations(JOINTS)))
     q = {JOINTS[0]: Q0[0], JOINTS[1]: Q0[1]}
     point = JointTrajectoryPoint(positions=[q[n] for n in joint_names],
@@ -138,8 +138,19 @@ def reference(draw):
         point.accelerations = [draw(extreme), draw(extreme)]
     elif kind == 'positions_only':  # valid: velocities and accelerations default to 0
         point.velocities, point.accelerations = [], []
-    msg = JointTrajectory(joint_names=list(joint_names),
-                          points=[] if kind == 'empty' else [point])
+    points = [] if kind == 'empty' else [point]
+    if kind.startswith('window'):  # several points, 1 ms apart (valid for 'window')
+        points = [JointTrajectoryPoint(
+            positions=list(point.positions), velocities=[0.0, 0.0], accelerations=[0.0, 0.0],
+            time_from_start=Duration(nanosec=i * 1_000_000))
+            for i in range(draw(st.integers(2, 20)))]
+        i = draw(st.integers(1, len(points) - 1))
+        if kind == 'window_order':  # time_from_start repeats or goes back
+            points[i].time_from_start = Duration(nanosec=draw(st.integers(0, i - 1)) * 1_000_000)
+        elif kind == 'window_bad':  # one later point jumps or is not finite
+            points[i].positions[draw(st.integers(0, 1))] = draw(st.sampled_from(
+                [math.nan, math.inf, Q0[0] + 0.5, Q0[1] - 3.0]))
+    msg = JointTrajectory(joint_names=list(joint_names), points=points)
     msg.header.stamp = conv.to_time(time.time_ns())
     return msg
 

@@ -2,6 +2,7 @@
 
 from graph_support import Collector, offline, overrides, PAPER, start_graph
 import numpy as np
+import pytest
 
 DURATION = 0.4
 
@@ -50,3 +51,38 @@ def _offline_from(*paths):
     from twolink_ros.core.simulation import simulate
     scenario = load_scenario(*paths)
     return scenario, simulate(scenario)
+
+
+WINDOWS = {
+    # One stamped point per message and /clock every step: the one-sample contract.
+    'one point per step': ({'points_per_message': 1}, {'points_per_message': 1},
+                           {'clock_rate': 0.0}),
+    # /clock every 20 steps, reference windows of 3: the controller runs out of
+    # reference between clocks and the plant has to nudge /clock to go on.
+    'clock slower than the windows': ({'points_per_message': 3}, {'points_per_message': 50},
+                                      {'clock_rate': 50.0}),
+}
+
+
+@pytest.mark.parametrize('case', sorted(WINDOWS))
+def test_lockstep_graph_equals_offline_for_any_window(case, tmp_path, processes,
+                                                      rclpy_context):
+    """Windows and /clock rate change how many messages travel, never the result."""
+    trajectory, disturbance, plant = WINDOWS[case]
+    duration = 0.15
+    extra = overrides(tmp_path, trajectory=trajectory, disturbance=disturbance,
+                      plant={**plant, 'duration': duration, 'wait_for_subscribers': 2})
+    scenario, expected = _offline_from(PAPER, extra)
+    steps = scenario.steps + 1
+    collector = Collector(rclpy_context, scenario.joints)
+    procs = start_graph(processes, [PAPER, extra])
+    ok = collector.spin_until(
+        lambda: len(collector.states) >= steps and len(collector.commands) >= steps, 90.0)
+    plant_log = processes.stop(procs['plant'])
+    assert ok, plant_log
+    graph = np.array([collector.states[s] for s in sorted(collector.states)])
+    np.testing.assert_allclose(graph[:, :2], expected.q, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(np.array(collector.commands[:steps]), expected.tau,
+                               rtol=0, atol=1e-9)
+    nudged = 'without a /clock: published one' in plant_log
+    assert nudged == (case == 'clock slower than the windows'), plant_log

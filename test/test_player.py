@@ -26,7 +26,7 @@ from support import BIN, ROOT, spin_until
 from twolink_ros.bag.qos import to_bag
 from twolink_ros.bag.reader import bag_info, messages, raw_messages
 from twolink_ros.bag.writer import BagWriter
-from twolink_ros.core.config import load_scenario
+from twolink_ros.core.config import load_scenario, read_params_files
 from twolink_ros.core.simulation import simulate
 from twolink_ros.ros import topics
 
@@ -208,19 +208,32 @@ def test_lockstep_run_is_recorded_completely(lockstep_run):
     for topic, _, msg in messages(bag):
         by_topic.setdefault(topic, []).append(msg)
     period = scenario.plant.period_ns
-    # The plant publishes /clock, joint_states and the lumped disturbance once per step,
-    # the controller one command and one state per step; the trajectory and disturbance
-    # nodes publish one step ahead, so one more message each. No tip wrench here.
-    published = {'/clock': steps, '/joint_states': steps, '/plant/lumped_disturbance': steps,
-                 '/controller/commands': steps, '/controller/state': steps,
-                 '/reference': steps + 1, '/disturbance/torque': steps + 1,
-                 '/disturbance/tip_wrench': 0}
+    params = read_params_files(PAPER)
+    window = params['trajectory']['points_per_message']
+    assert params['disturbance']['points_per_message'] == window
+    every = int(round(scenario.plant.rate / params['plant']['clock_rate']))
+    # The plant publishes joint_states and the lumped disturbance once per step, /clock
+    # every `every` steps; the controller one command and one state per step. The
+    # trajectory and disturbance nodes publish windows of `window` steps, every window
+    # that starts at or before the last /clock + window. No tip wrench here.
+    clocks = list(range(0, steps, every))
+    windows = list(range(0, clocks[-1] + window + 1, window))
+    published = {'/clock': len(clocks), '/joint_states': steps,
+                 '/plant/lumped_disturbance': steps, '/controller/commands': steps,
+                 '/controller/state': steps, '/reference': len(windows),
+                 '/disturbance/torque': len(windows), '/disturbance/tip_wrench': 0}
     logs = {p.name: p.read_text()[-2000:] for p in (bag.parent / 'bag-logs').glob('*.log')}
     assert {t: info.topics[t].count for t in published} == published, logs
+    starts = {'/clock': clocks, '/reference': windows, '/disturbance/torque': windows}
     for topic, n in published.items():
         if n and topic != '/controller/commands':
-            assert [_stamp(m) for m in by_topic[topic]] == [k * period for k in range(n)], \
+            assert [_stamp(m) for m in by_topic[topic]] == [
+                k * period for k in starts.get(topic, range(n))], \
                 topic  # strictly increasing, none missing, none twice
+    for topic in ('/reference', '/disturbance/torque'):  # each window: consecutive steps
+        for msg in by_topic[topic]:
+            assert [p.time_from_start.sec * 10**9 + p.time_from_start.nanosec
+                    for p in msg.points] == [i * period for i in range(window)], topic
     js = by_topic['/joint_states']
     np.testing.assert_allclose([m.position for m in js], expected.q, rtol=0, atol=1e-9)
     np.testing.assert_allclose([m.velocity for m in js], expected.v, rtol=0, atol=1e-9)

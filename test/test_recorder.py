@@ -21,8 +21,9 @@ from rosbags.interfaces import QosDurability, QosReliability
 from ruamel.yaml import YAML
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
-
 from support import spin_until
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
 from twolink_ros.bag.reader import bag_info, counts, raw_messages
 from twolink_ros.bag.writer import BagWriter
 from twolink_ros.ros import topics
@@ -61,6 +62,9 @@ class Publisher:
             msg = JointState(name=['joint1'], position=[float(i)])
         elif pub.msg_type is Float64MultiArray:
             msg = Float64MultiArray(data=[float(i), -float(i)])
+        elif pub.msg_type is JointTrajectory:
+            msg = JointTrajectory(joint_names=['joint1'],
+                                  points=[JointTrajectoryPoint(effort=[float(i)])])
         else:
             msg = String(data=str(i))
         pub.publish(msg)
@@ -203,7 +207,7 @@ def test_adapts_to_volatile_publishers_and_unknown_types(tmp_path, processes,
     assert spin_until(executor, lambda: probe.get_subscriptions_info_by_topic(
         '/disturbance/torque'), MATCH_TIMEOUT), processes.stop(rec)
     pub = Publisher(rclpy_context, {
-        topics.DISTURBANCE_TORQUE: (JointState, topics.REALTIME_QOS),
+        topics.DISTURBANCE_TORQUE: (JointTrajectory, topics.REALTIME_QOS),
         '/extra': (String, topics.MONITOR_QOS)})
     pub.wait_matched(readers=1)
     for i in range(30):

@@ -25,7 +25,7 @@ JOINT_STATE_TYPE = 'sensor_msgs/msg/JointState'
 TYPES = {
     JOINT_STATES: JOINT_STATE_TYPE,
     REFERENCE: 'trajectory_msgs/msg/JointTrajectory',
-    DISTURBANCE_TORQUE: JOINT_STATE_TYPE,
+    DISTURBANCE_TORQUE: 'trajectory_msgs/msg/JointTrajectory',
     DISTURBANCE_TIP: 'geometry_msgs/msg/WrenchStamped',
     CONTROLLER_STATE: JOINT_STATE_TYPE,
     LUMPED_DISTURBANCE: JOINT_STATE_TYPE,

@@ -14,11 +14,14 @@ topic                           type                                becomes
 /joint_states                   sensor_msgs/JointState              q, v (effort is
                                                                     tau of the step
                                                                     before: checked)
-/reference                      trajectory_msgs/JointTrajectory     q_d, v_d, a_d
+/reference                      trajectory_msgs/JointTrajectory     q_d, v_d, a_d (at
+                                                                    stamp + time_from_
+                                                                    start per point)
 /controller/state               sensor_msgs/JointState named        e1, e2, s,
                                 '<joint>/<quantity>', in position   phi_hat, tau
-/disturbance/torque             sensor_msgs/JointState, effort      tau_d (0 if the
-                                                                    topic is absent)
+/disturbance/torque             trajectory_msgs/JointTrajectory,    tau_d (0 if the
+                                effort per point (sensor_msgs/      topic is absent)
+                                JointState in older bags)
 /disturbance/tip_wrench         geometry_msgs/WrenchStamped         tip_force (held;
                                                                     0 if absent)
 /plant/lumped_disturbance       sensor_msgs/JointState, effort      phi (NaN if absent)
@@ -53,6 +56,9 @@ from twolink_ros.names import (CLOCK, COMMANDS, CONTROLLER_STATE, DIAGNOSTICS,
 REQUIRED = (JOINT_STATES, REFERENCE, CONTROLLER_STATE)
 # Needed at every kept step when present in the bag; filled in when absent.
 OPTIONAL = (DISTURBANCE_TORQUE, LUMPED_DISTURBANCE)
+# Fields read from each trajectory point; the first is required, the others default 0.
+POINT_FIELDS = {REFERENCE: ('positions', 'velocities', 'accelerations'),
+                DISTURBANCE_TORQUE: ('effort',)}
 
 
 class BagError(TwolinkError):
@@ -303,6 +309,33 @@ class _Index:
         return self.cache[key]
 
 
+def _samples(kind, msg, index: _Index, state_index: _Index):
+    """Return [(stamp, values)] of one message (several for a trajectory), or None."""
+    if hasattr(msg, 'points'):
+        return _decode_points(POINT_FIELDS[kind], msg, index)
+    values = _decode(kind, msg, index, state_index)
+    return None if values is None else [(_stamp(msg), values)]
+
+
+def _decode_points(fields, msg, index: _Index):
+    idx = index(msg.joint_names)
+    if idx is None or not msg.points:
+        return None
+    n, header, zeros = len(msg.joint_names), _stamp(msg), np.zeros(len(idx))
+    out = []
+    for p in msg.points:
+        offset = int(p.time_from_start.sec) * 1_000_000_000 + int(p.time_from_start.nanosec)
+        values = []
+        for i, name in enumerate(fields):
+            raw = getattr(p, name)
+            value = zeros if i and not len(raw) else _pick(raw, idx, n)
+            if value is None:
+                return None
+            values.append(value)
+        out.append((header + offset, tuple(values)))
+    return out
+
+
 def _decode(kind, msg, index: _Index, state_index: _Index):
     if kind == JOINT_STATES:
         idx = index(msg.name)
@@ -312,16 +345,6 @@ def _decode(kind, msg, index: _Index, state_index: _Index):
         q, v = _pick(msg.position, idx, n), _pick(msg.velocity, idx, n)
         effort = _pick(msg.effort, idx, n) if len(msg.effort) else np.full(len(idx), np.nan)
         return None if q is None or v is None or effort is None else (q, v, effort)
-    if kind == REFERENCE:
-        idx = index(msg.joint_names)
-        if idx is None or not msg.points:
-            return None
-        n, p = len(msg.joint_names), msg.points[0]
-        zeros = np.zeros(len(idx))
-        q = _pick(p.positions, idx, n)
-        v = _pick(p.velocities, idx, n) if len(p.velocities) else zeros
-        a = _pick(p.accelerations, idx, n) if len(p.accelerations) else zeros
-        return None if q is None or v is None or a is None else (q, v, a)
     if kind in (DISTURBANCE_TORQUE, LUMPED_DISTURBANCE):
         idx = index(msg.name)
         eff = None if idx is None else _pick(msg.effort, idx, len(msg.name))
@@ -385,12 +408,12 @@ def read_bag(path, arm: Optional[ArmParameters] = None, label: str = 'unknown',
     for topic, msgtype, data in raw.messages(list(kinds)):
         kind = kinds[topic]
         try:
-            msg = store.deserialize_cdr(data, msgtype)
-            values = _decode(kind, msg, index, state_index)
-            stamp = _stamp(msg)
+            samples = _samples(kind, store.deserialize_cdr(data, msgtype), index,
+                               state_index)
         except Exception:  # noqa: B902 -- a corrupt or foreign message counts as rejected
-            values, stamp = None, 0
-        series[kind].add(stamp, values)
+            samples = None
+        for stamp, values in samples or [(0, None)]:
+            series[kind].add(stamp, values)
     # An optional topic counts as absent when no message of it was recorded at all (the
     # recorder may create a connection for a topic nobody published).
     recorded = {k for k, s in series.items() if s.data or s.rejected}
@@ -472,8 +495,8 @@ def _applied_torque_error(kept, series) -> float:
 def write_result_bag(result: SimResult, path, joints: Sequence[str] = ('joint1', 'joint2'),
                      storage: str = 'mcap', extra_joints: Sequence[str] = (),
                      reverse_order: bool = False, tip_wrench: bool = True,
-                     lumped: bool = True, stop_after: Optional[Dict[str, int]] = None
-                     ) -> Path:
+                     lumped: bool = True, stop_after: Optional[Dict[str, int]] = None,
+                     points_per_message: int = 1) -> Path:
     """
     Write ``result`` as the graph records it (layout of the module docstring).
 
@@ -481,6 +504,8 @@ def write_result_bag(result: SimResult, path, joints: Sequence[str] = ('joint1',
     joints (e.g. a gripper) to /joint_states and ``reverse_order`` lists its joints in
     reverse, as a real arm driver may, so readers must match by name. ``stop_after[topic]``
     writes only the first n messages of that topic (a recorder stopped early).
+    /reference and /disturbance/torque carry ``points_per_message`` points per message,
+    one step apart, as the trajectory and disturbance nodes publish them.
     /joint_states effort at step k is tau of step k-1 (0 at k = 0), as the plant reports
     the torque it applied during the previous period. Storage: 'mcap' or 'sqlite3';
     metadata version 9.
@@ -528,7 +553,20 @@ def write_result_bag(result: SimResult, path, joints: Sequence[str] = ('joint1',
         dim = T['std_msgs/msg/MultiArrayDimension'](label='joints', size=len(joints),
                                                     stride=len(joints))
         layout = T['std_msgs/msg/MultiArrayLayout'](dim=[dim], data_offset=0)
-        zero_dur = T['builtin_interfaces/msg/Duration'](sec=0, nanosec=0)
+        Point = T['trajectory_msgs/msg/JointTrajectoryPoint']
+        empty = np.zeros(0)
+
+        def _window(k0, point):
+            t0 = int(round(result.t[k0] * 1e9))
+            header = T['std_msgs/msg/Header'](stamp=T['builtin_interfaces/msg/Time'](
+                sec=t0 // 1_000_000_000, nanosec=t0 % 1_000_000_000), frame_id='')
+            points = []
+            for k in range(k0, min(k0 + points_per_message, result.t.size)):
+                offset = int(round(result.t[k] * 1e9)) - t0
+                points.append(point(k, T['builtin_interfaces/msg/Duration'](
+                    sec=offset // 1_000_000_000, nanosec=offset % 1_000_000_000)))
+            return T[TYPES[REFERENCE]](header=header, joint_names=order, points=points)
+
         for k in range(result.t.size):
             ns = int(round(result.t[k] * 1e9))
             stamp = T['builtin_interfaces/msg/Time'](sec=ns // 1_000_000_000,
@@ -536,15 +574,14 @@ def write_result_bag(result: SimResult, path, joints: Sequence[str] = ('joint1',
             header = T['std_msgs/msg/Header'](stamp=stamp, frame_id='')
             n_extra = len(extra_joints)
             _put('/clock', T[TYPES[CLOCK]](clock=stamp), ns)
-            _put('/' + REFERENCE, T[TYPES[REFERENCE]](
-                header=header, joint_names=order, points=[
-                    T['trajectory_msgs/msg/JointTrajectoryPoint'](
-                        positions=_vec(result.q_d[k]), velocities=_vec(result.v_d[k]),
-                        accelerations=_vec(result.a_d[k]), effort=np.zeros(0),
-                        time_from_start=zero_dur)]), ns + 1000)
-            _put('/' + DISTURBANCE_TORQUE, T[JOINT_STATE_TYPE](
-                header=header, name=order, position=np.zeros(0), velocity=np.zeros(0),
-                effort=_vec(result.tau_d[k])), ns + 2000)
+            if k % points_per_message == 0:
+                _put('/' + REFERENCE, _window(k, lambda i, offset: Point(
+                    positions=_vec(result.q_d[i]), velocities=_vec(result.v_d[i]),
+                    accelerations=_vec(result.a_d[i]), effort=empty,
+                    time_from_start=offset)), ns + 1000)
+                _put('/' + DISTURBANCE_TORQUE, _window(k, lambda i, offset: Point(
+                    positions=empty, velocities=empty, accelerations=empty,
+                    effort=_vec(result.tau_d[i]), time_from_start=offset)), ns + 2000)
             force = T['geometry_msgs/msg/Vector3'](x=float(result.tip_force[k, 0]),
                                                    y=float(result.tip_force[k, 1]), z=0.0)
             wrench = T['geometry_msgs/msg/Wrench'](

@@ -93,11 +93,22 @@ PLANT = COMMON + [
               'subscribers (the controller, plus a recorder or a test)', minimum=1),
     ParamSpec('input_timeout', 5.0, 'lockstep: report a silent input after this [s] (wall)',
               minimum=0.01),
+    ParamSpec('clock_rate', 0.0, 'lockstep: publish /clock at this rate of sim time [Hz], '
+              'every control step when 0 or above rate; /clock is also published whenever '
+              'the plant has to wait for an input', read_only=True, minimum=0.0),
     ParamSpec('command_timeout', 0.05, 'realtime: hold zero torque when the command is '
               'older than this [s]', minimum=0.0),
 ] + _arm_specs('arm', 'plant', read_only=True)
 
-TRAJECTORY = COMMON + [
+# Trajectory and disturbance nodes: samples per message.
+SOURCE = [
+    ParamSpec('points_per_message', 1, 'samples per message, one control period apart '
+              '(JointTrajectory points); lockstep publishes them ahead of the plant, '
+              'realtime every points_per_message periods', read_only=True, minimum=1,
+              maximum=10000),
+]
+
+TRAJECTORY = COMMON + SOURCE + [
     ParamSpec('type', 'sine', 'sine, quintic or waypoints', read_only=True),
     ParamSpec('sine.amplitude', list(SineReference.amplitude), 'amplitude [rad]'),
     ParamSpec('sine.frequency', list(SineReference.frequency), 'frequency [rad/s]'),
@@ -114,7 +125,7 @@ TRAJECTORY = COMMON + [
               'or [0.0] to stop at every waypoint [rad/s]'),
 ]
 
-DISTURBANCE = COMMON + [
+DISTURBANCE = COMMON + SOURCE + [
     ParamSpec('publish_tip', False, 'also publish the tip force as a WrenchStamped',
               read_only=True),
 ] + _disturbance_specs('torque', 'N m') + _disturbance_specs('tip', 'N')

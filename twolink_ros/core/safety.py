@@ -73,10 +73,19 @@ def safe_torque(config: SafetyConfig, model: TwoLinkModel, q: Optional[np.ndarra
 
 def check_reference_jump(previous: Optional[np.ndarray], q_d: np.ndarray,
                          bound: float) -> None:
-    """Raise InputError if the reference moved more than ``bound`` rad in one message."""
-    if previous is None:
+    """
+    Raise InputError if the reference moves more than ``bound`` rad at once.
+
+    ``q_d`` is one point (n,) or a window of consecutive points (P, n); the first is
+    compared with ``previous`` (the last accepted point, if any), each later one with
+    the point before it.
+    """
+    q_d = np.atleast_2d(np.asarray(q_d, dtype=float))
+    if previous is not None:
+        q_d = np.vstack([previous, q_d])
+    if len(q_d) < 2:
         return
-    jump = float(np.max(np.abs(q_d - previous)))
+    jump = float(np.max(np.abs(np.diff(q_d, axis=0))))
     if not jump <= bound:  # NaN is a jump too
         raise InputError(f'reference jumps by {jump:.3g} rad (> max_reference_jump '
                          f'{bound:g})')

@@ -1,13 +1,21 @@
 """
 Base for nodes that publish a function of time: the trajectory and disturbance nodes.
 
-lockstep: driven by the plant's /clock. Their output depends on time only, so on the
-tick of step k they publish the value for step k+1 (and, on the first tick, for step 0
-too): it is waiting at the controller and the plant before they need it, and the
-critical path of a step is one round trip plant -> controller -> plant. The step grid
-is ``rate`` (the plant's control rate, shared through the params file).
-realtime: a fixed-rate loop at ``rate`` on the steady clock (node_main.tick_loop),
-stamped with the node clock.
+Each message is a trajectory_msgs/JointTrajectory window of ``points_per_message``
+samples (P) one control period apart (``rate``, the plant's control rate, shared
+through the params file); point i is valid at header stamp + time_from_start.
+
+lockstep: driven by the plant's /clock. Their output depends on time only, so they
+publish ahead: on a /clock at step k, every window that starts at or before step
+k + P. With P = 1 that is the value for step k+1 (and, on the first tick, step 0 too).
+It is waiting at the controller and the plant before they need it, and the critical
+path of a step is one round trip plant -> controller -> plant. With P > 1 the sources
+wake once per window instead of once per step, and the plant may publish /clock less
+often (its ``clock_rate``) -- fewer DDS messages per step, which is what the lockstep
+graph's speed is made of (BENCHMARKS.md).
+realtime: a fixed-rate loop on the steady clock (node_main.tick_loop) that publishes a
+window every P periods, stamped with the node clock; receivers hold its last sample
+until the next window arrives.
 
 The /clock subscription here is reliable and transient-local: the one of the node's
 TimeSource (``use_sim_time``) is best-effort with depth 1, and a lost last tick would
@@ -17,6 +25,7 @@ this one feeds the node clock, so every /clock is taken once per node.
 
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from twolink_ros.core.params import joints_from_params
 from twolink_ros.ros import conversions as conv
@@ -66,7 +75,8 @@ class ClockedSource(Node):
         self.mode = self.params['mode']
         self.qos = topics.control_qos(self.mode)
         self.period_ns = int(round(1e9 / self.params['rate']))
-        self._published_up_to = None
+        self.points_per_message = self.params['points_per_message']
+        self._next_stamp = None   # lockstep: the first stamp not yet published
         self._clock_feed = None
         if self.mode == 'lockstep':
             self._clock_feed = own_clock_topic(self)
@@ -75,23 +85,55 @@ class ClockedSource(Node):
     def spin_loop(self, executor):
         """Spin (node_main): realtime ticks at ``rate`` on this thread, else until done."""
         if self.mode == 'realtime':
-            tick_loop(self, executor, self.period_ns, self._on_timer)
+            tick_loop(self, executor, self.period_ns * self.points_per_message,
+                      self._on_timer)
         else:
             spin_until_done(self, executor)
 
     def _on_clock(self, msg: Clock):
         if self._clock_feed is not None:
             self._clock_feed.clock_callback(msg)  # the node clock follows sim time
-        ahead = conv.from_time(msg.clock) + self.period_ns
-        first = (conv.from_time(msg.clock) if self._published_up_to is None
-                 else self._published_up_to + self.period_ns)
-        for stamp in range(first, ahead + 1, self.period_ns):
-            self.publish_at(stamp)
-        self._published_up_to = max(ahead, self._published_up_to or ahead)
+        now = conv.from_time(msg.clock)
+        if self._next_stamp is None:
+            self._next_stamp = now
+        window = self.points_per_message * self.period_ns
+        while self._next_stamp <= now + window:
+            self._publish(self._next_stamp)
+            self._next_stamp += window
 
     def _on_timer(self):
-        self.publish_at(self.get_clock().now().nanoseconds)
+        self._publish(self.get_clock().now().nanoseconds)
 
-    def publish_at(self, stamp_ns: int) -> None:
-        """Publish this node's output for time ``stamp_ns``."""
+    def _publish(self, first_ns: int) -> None:
+        self.publish_window([first_ns + i * self.period_ns
+                             for i in range(self.points_per_message)])
+
+    def publish_window(self, stamps_ns) -> None:
+        """Publish this node's output for the instants ``stamps_ns`` (one message)."""
         raise NotImplementedError
+
+
+class WindowMessage:
+    """
+    One JointTrajectory, built once and refilled per window.
+
+    Building a message in rclpy costs about ten times refilling it; ``fill`` sets the
+    stamps of its points.
+    """
+
+    def __init__(self, joints):
+        self.msg = JointTrajectory(joint_names=list(joints))
+        self._points = []
+
+    def fill(self, stamps_ns):
+        """Set the header and time_from_start for ``stamps_ns``; return the points."""
+        while len(self._points) < len(stamps_ns):
+            self._points.append(JointTrajectoryPoint())
+        points = self._points[:len(stamps_ns)]
+        first = stamps_ns[0]
+        self.msg.header.stamp.sec, self.msg.header.stamp.nanosec = divmod(first, NS)
+        for point, stamp in zip(points, stamps_ns):
+            offset = point.time_from_start
+            offset.sec, offset.nanosec = divmod(stamp - first, NS)
+        self.msg.points = points
+        return points

@@ -7,9 +7,13 @@ effort_controllers/JointGroupEffortController and forward_command_controller) or
 ``command_format: joint_state``, as sensor_msgs/JointState with names and efforts. Its
 internal signals go to ``~/state`` and its health to /diagnostics.
 
-lockstep: computes once per stamp, when the joint state and the reference of that
-stamp have both arrived (sim time stands still meanwhile, so there is no watchdog).
-realtime: computes on every joint state with the latest reference; a watchdog on the
+The reference is a JointTrajectory; each of its points is valid at header stamp +
+time_from_start (one point per message, or a window of them published ahead).
+lockstep: computes once per stamp, when the joint state and the reference point of
+that stamp have both arrived (sim time stands still meanwhile, so there is no
+watchdog).
+realtime: computes on every joint state with the newest reference message, at the
+point valid at the state's stamp (its last point held past its end); a watchdog on the
 steady clock sends the safe command while joint_states or the reference are older than
 their timeout, and says so; fresh data resumes control.
 
@@ -20,6 +24,7 @@ Gains can be changed live (``ros2 param set``); gains that violate eq. (56), are
 non-positive or non-finite are refused with the reason and the old gains stay.
 """
 
+import array
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -35,7 +40,10 @@ from twolink_ros.core.controllers import make_controller
 from twolink_ros.core.errors import ConfigError, InputError
 from twolink_ros.core.params import (CONTROLLER, controller_from_params, gains_from_params,
                                      joints_from_params, safety_from_params)
+from twolink_ros.core.references import ReferenceSample
 from twolink_ros.core.safety import check_magnitude, check_reference_jump, safe_torque
+from twolink_ros.core.windows import SampleWindow
+from twolink_ros.names import STATE_FIELDS
 from twolink_ros.ros import conversions as conv
 from twolink_ros.ros import topics
 from twolink_ros.ros.node_main import run
@@ -46,6 +54,8 @@ COUNTERS = ('steps', 'rejected_inputs', 'saturated_steps', 'safe_commands', 'sta
 
 class ControllerNode(Node):
     """Thin shell over a core Controller: callbacks check and cache, ``_compute`` computes."""
+
+    executor_kind = 'events'  # node_main: the C++ EventsExecutor (no Python wait set)
 
     def __init__(self):
         super().__init__('controller')
@@ -65,16 +75,21 @@ class ControllerNode(Node):
         self.pub_diagnostics = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS,
                                                      topics.MONITOR_QOS)
         self.create_subscription(JointState, topics.JOINT_STATES, self.on_joint_state, qos)
+        # The command and state messages are built once and refilled each step.
+        self._command_msg = conv.command(np.zeros(len(self.joints)), self.joints)
+        self._state_msg = conv.controller_state(
+            0, self.joints, **{f: np.zeros(len(self.joints)) for f in STATE_FIELDS})
         self.create_subscription(JointTrajectory, topics.REFERENCE, self.on_reference, qos)
 
         self.states = {}        # lockstep: stamp ns -> (q, v)
-        self.references = {}    # lockstep: stamp ns -> ReferenceSample
-        self.latest_reference = None
+        self.references = {}    # lockstep: stamp ns -> ReferenceSample, in stamp order
+        self.latest_reference = None  # realtime: SampleWindow of ReferenceSample
         self.last_reference_q = None
         self.last_state = None  # (q, v) of the last accepted joint state
         self.last_state_stamp = None
         self.last_stamp = None  # stamp of the last computed command
         self.state_rx = self.reference_rx = None   # steady receive times [s]
+        self.reference_span = 0.0  # realtime: time the newest reference window covers [s]
         self.stale = None       # what is stale, or None
         self.counters = dict.fromkeys(COUNTERS, 0)
         self.last_error = None
@@ -113,26 +128,30 @@ class ControllerNode(Node):
         self.last_state, self.last_state_stamp = (q, v), stamp
         self.state_rx = time.monotonic()
         if self._reference_fresh():
-            self._compute(stamp, q, v, self.latest_reference)
+            self._compute(stamp, q, v, self.latest_reference.at(stamp))
 
     def on_reference(self, msg: JointTrajectory):
-        """Check and cache the reference by stamp (lockstep) or as the latest (realtime)."""
+        """Check and cache every point by stamp (lockstep) or the window (realtime)."""
         try:
-            ref = conv.read_reference(msg, self.joints)
-            for field, x in (('positions', ref.q), ('velocities', ref.v),
-                             ('accelerations', ref.a)):
+            stamps, ref = conv.read_trajectory(msg, self.joints)
+            for field, x in ref.items():
                 check_magnitude(f'reference.{field}', x)
-            check_reference_jump(self.last_reference_q, ref.q,
+            check_reference_jump(self.last_reference_q, ref['positions'],
                                  self.safety.max_reference_jump)
         except InputError as err:
             self._reject(err)
             return
-        self.last_reference_q = ref.q
+        self.last_reference_q = ref['positions'][-1]
+        samples = [ReferenceSample(*rows) for rows in
+                   zip(ref['positions'], ref['velocities'], ref['accelerations'])]
         if self.mode == 'lockstep':
-            self.references[conv.from_time(msg.header.stamp)] = ref
+            # Points of steps already computed can never be used.
+            last = -1 if self.last_stamp is None else self.last_stamp
+            self.references.update((s, r) for s, r in zip(stamps, samples) if s > last)
             self._compute_ready()
         else:
-            self.latest_reference = ref
+            self.latest_reference = SampleWindow(stamps, samples)
+            self.reference_span = (stamps[-1] - stamps[0]) * 1e-9
             self.reference_rx = time.monotonic()
 
     def _check_realtime_stamp(self, stamp):
@@ -145,13 +164,17 @@ class ControllerNode(Node):
 
     # --- one place computes ------------------------------------------------------------
     def _compute_ready(self):
-        for stamp in sorted(set(self.states) & set(self.references)):
+        # states holds the few joint states still waiting for their reference point;
+        # references may hold a window ahead, so it is only looked up, never scanned.
+        for stamp in sorted(s for s in self.states if s in self.references):
             q, v = self.states.pop(stamp)
             self._compute(stamp, q, v, self.references.pop(stamp))
         if self.last_stamp is not None:
-            for cache in (self.states, self.references):
-                for old in [s for s in cache if s <= self.last_stamp]:
-                    del cache[old]
+            for old in [s for s in self.states if s <= self.last_stamp]:
+                del self.states[old]
+            refs = self.references
+            while refs and next(iter(refs)) <= self.last_stamp:  # oldest first
+                del refs[next(iter(refs))]
 
     def _compute(self, stamp, q, v, ref):
         if self.last_stamp is not None and stamp <= self.last_stamp:
@@ -169,6 +192,7 @@ class ControllerNode(Node):
             self._reject(InputError('non-finite control signal: controller state reset'))
             return
         self.last_stamp = stamp
+        self._publish_command(stamp, out.tau)  # first: the plant waits for it
         self.counters['steps'] += 1
         if out.saturated.any():
             self.counters['saturated_steps'] += 1
@@ -178,23 +202,27 @@ class ControllerNode(Node):
         if self.stale is not None:
             self.get_logger().info(f'{self.stale} fresh again: control resumed')
             self.stale = None
-        self._publish_command(stamp, out.tau)
-        self.pub_state.publish(conv.controller_state(
-            stamp, self.joints, e1=out.e1, e2=out.e2, s=out.s, phi_hat=out.phi_hat,
-            tau=out.tau))
+        msg = self._state_msg
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp, 1_000_000_000)
+        msg.position = array.array('d', np.concatenate(
+            [getattr(out, f) for f in STATE_FIELDS]).tolist())
+        self.pub_state.publish(msg)
 
     def _publish_command(self, stamp, tau):
         if not np.all(np.isfinite(tau)):  # unreachable by construction; never send NaN
             tau = np.zeros(len(self.joints))
         if self.command_format == 'float64_multi_array':
-            self.pub_command.publish(conv.command(tau, self.joints))
+            msg = self._command_msg
+            msg.data = array.array('d', tau.tolist())
+            self.pub_command.publish(msg)
         else:
             self.pub_command.publish(conv.joint_state(stamp, self.joints, effort=tau))
 
     # --- safety ------------------------------------------------------------------------
     def _reference_fresh(self) -> bool:
-        return (self.reference_rx is not None and
-                time.monotonic() - self.reference_rx <= self.safety.reference_timeout)
+        # A window covers its span ahead: it goes stale reference_timeout after its end.
+        return (self.reference_rx is not None and time.monotonic() - self.reference_rx
+                <= self.reference_span + self.safety.reference_timeout)
 
     def _watchdog(self):
         now = time.monotonic()

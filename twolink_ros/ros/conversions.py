@@ -6,16 +6,15 @@ wrong length, non-finite value); callers log it and keep their safe output.
 """
 
 import math
-from typing import Dict, Sequence, Tuple
+from typing import Dict, List, Sequence, Tuple
 
 from builtin_interfaces.msg import Time
 import numpy as np
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
-from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+from trajectory_msgs.msg import JointTrajectory
 
 from twolink_ros.core.errors import InputError
-from twolink_ros.core.references import ReferenceSample
 from twolink_ros.names import STATE_FIELDS
 
 
@@ -69,31 +68,43 @@ def read_joint_state(msg: JointState, joints: Sequence[str],
     return {f: _pick(getattr(msg, f), index, len(msg.name), f'{what}.{f}') for f in fields}
 
 
-def reference(stamp_ns: int, joints: Sequence[str], ref: ReferenceSample) -> JointTrajectory:
-    """trajectory_msgs/JointTrajectory with one point valid at its header stamp."""
-    msg = JointTrajectory()
-    msg.header.stamp = to_time(stamp_ns)
-    msg.joint_names = list(joints)
-    point = JointTrajectoryPoint()
-    point.positions = [float(x) for x in ref.q]
-    point.velocities = [float(x) for x in ref.v]
-    point.accelerations = [float(x) for x in ref.a]
-    msg.points = [point]
-    return msg
+def read_trajectory(msg: JointTrajectory, joints: Sequence[str],
+                    fields: Tuple[str, ...] = ('positions', 'velocities', 'accelerations'),
+                    what: str = 'reference') -> Tuple[List[int], Dict[str, np.ndarray]]:
+    """
+    Read a JointTrajectory as samples: (stamps [ns], {field: (points, joints) array}).
 
-
-def read_reference(msg: JointTrajectory, joints: Sequence[str]) -> ReferenceSample:
-    """Read the first point of ``msg`` as a ReferenceSample; velocity/acceleration default 0."""
-    if not msg.points:
-        raise InputError('reference: trajectory has no points')
-    index = _index(msg.joint_names, joints, 'reference')
-    point, n = msg.points[0], len(msg.joint_names)
-    q = _pick(point.positions, index, n, 'reference.positions')
-    v = (_pick(point.velocities, index, n, 'reference.velocities')
-         if len(point.velocities) else np.zeros(len(joints)))
-    a = (_pick(point.accelerations, index, n, 'reference.accelerations')
-         if len(point.accelerations) else np.zeros(len(joints)))
-    return ReferenceSample(q, v, a)
+    Point i is valid at header stamp + its time_from_start, which must not be negative
+    and must increase. The first field is required in every point; the others may be
+    empty in a point (read as 0, e.g. a reference without accelerations). Every value is
+    checked finite; extra joints are ignored.
+    """
+    points = msg.points
+    if not points:
+        raise InputError(f'{what}: trajectory has no points')
+    index = _index(msg.joint_names, joints, what)
+    n = len(msg.joint_names)
+    header = from_time(msg.header.stamp)
+    stamps = [header + int(p.time_from_start.sec) * 1_000_000_000 +
+              int(p.time_from_start.nanosec) for p in points]
+    if stamps[0] < header or any(b <= a for a, b in zip(stamps, stamps[1:])):
+        raise InputError(f'{what}: time_from_start must be >= 0 and increase')
+    out = {}
+    for k, field in enumerate(fields):
+        rows = [getattr(p, field) for p in points]
+        if k and all(len(r) == 0 for r in rows):
+            out[field] = np.zeros((len(points), len(joints)))
+            continue
+        if any(len(r) != n and (k == 0 or len(r)) for r in rows):
+            raise InputError(f'{what}.{field}: a point has the wrong number of values for '
+                             f'{n} names')
+        values = np.array([r if len(r) else (0.0,) * n for r in rows], dtype=float)[:, index]
+        if not np.all(np.isfinite(values)):
+            bad = int(np.nonzero(~np.isfinite(values).all(axis=1))[0][0])
+            raise InputError(f'{what}.{field}: non-finite value {values[bad].tolist()} '
+                             f'(point {bad})')
+        out[field] = values
+    return stamps, out
 
 
 def command(tau: Sequence[float], joints: Sequence[str]) -> Float64MultiArray:

@@ -1,19 +1,21 @@
 """
 Disturbance injector node: joint torque disturbance and optional tip wrench.
 
-The joint disturbance tau_d (a load torque, eq. (1)) is a sensor_msgs/JointState with
-``effort`` per named joint; the extra tip force is a geometry_msgs/WrenchStamped that
-the plant maps through J^T(q). Both are stamped with the control instant.
+The joint disturbance tau_d (a load torque, eq. (1)) is a trajectory_msgs/JointTrajectory
+window whose points carry ``effort`` per named joint, ``points_per_message`` control
+periods one after the other (the plant applies point i from header stamp +
+time_from_start on). The extra tip force is a geometry_msgs/WrenchStamped per control
+instant, which the plant maps through J^T(q).
 """
 
 import array
 
 from geometry_msgs.msg import WrenchStamped
-from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory
 
 from twolink_ros.core.params import DISTURBANCE, disturbance_from_params
 from twolink_ros.ros import topics
-from twolink_ros.ros.clocked import ClockedSource, NS
+from twolink_ros.ros.clocked import ClockedSource, NS, WindowMessage
 from twolink_ros.ros.node_main import run
 
 
@@ -23,28 +25,28 @@ class DisturbanceNode(ClockedSource):
     def __init__(self):
         super().__init__('disturbance', DISTURBANCE)
         self.disturbance = disturbance_from_params(self.params)
-        self.pub_torque = self.create_publisher(JointState, topics.DISTURBANCE_TORQUE,
+        self.pub_torque = self.create_publisher(JointTrajectory, topics.DISTURBANCE_TORQUE,
                                                 self.qos)
         self.pub_tip = (self.create_publisher(WrenchStamped, topics.DISTURBANCE_TIP, self.qos)
                         if self.params['publish_tip'] else None)
-        # Built once, refilled per sample (cheaper than building new ones).
-        self._torque_msg = JointState(name=list(self.joints))
+        self._window = WindowMessage(self.joints)
         self._tip_msg = WrenchStamped()
         self._tip_msg.header.frame_id = 'base'
 
-    def publish_at(self, stamp_ns: int) -> None:
-        """Publish the disturbance at ``stamp_ns``."""
-        tau_d, tip = self.disturbance.sample(stamp_ns * 1e-9)
-        sec, nanosec = divmod(stamp_ns, NS)
-        msg = self._torque_msg
-        msg.header.stamp.sec, msg.header.stamp.nanosec = sec, nanosec
-        msg.effort = array.array('d', tau_d.tolist())
-        self.pub_torque.publish(msg)
+    def publish_window(self, stamps_ns) -> None:
+        """Publish the disturbance at ``stamps_ns``."""
+        tips = []
+        for point, stamp in zip(self._window.fill(stamps_ns), stamps_ns):
+            tau_d, tip = self.disturbance.sample(stamp * 1e-9)
+            point.effort = array.array('d', tau_d.tolist())
+            tips.append(tip)
+        self.pub_torque.publish(self._window.msg)
         if self.pub_tip is not None:
             msg = self._tip_msg
-            msg.header.stamp.sec, msg.header.stamp.nanosec = sec, nanosec
-            msg.wrench.force.x, msg.wrench.force.y = float(tip[0]), float(tip[1])
-            self.pub_tip.publish(msg)
+            for stamp, tip in zip(stamps_ns, tips):
+                msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp, NS)
+                msg.wrench.force.x, msg.wrench.force.y = float(tip[0]), float(tip[1])
+                self.pub_tip.publish(msg)
 
 
 def main(args=None):

@@ -1,10 +1,14 @@
 """
 Plant simulator node: the paper's arm, publishing sensor_msgs/JointState.
 
-lockstep (default): the plant owns time. It publishes joint_states and /clock for
-step k, waits until the command and the disturbance for step k have arrived,
-integrates one period and publishes step k+1. A silent input is reported by the name
-of the node that should send it. Stops after ``duration`` s of sim time.
+lockstep (default): the plant owns time. It publishes joint_states for step k, waits
+until the command and the disturbance for step k have arrived, integrates one period
+and publishes step k+1. /clock goes out every step, or at ``clock_rate`` when the
+sources publish windows ahead (``points_per_message``), and at any step whose
+disturbance is not here yet; if the plant still waits 50 ms (wall) on a step without a
+/clock, it publishes one and warns (a clock too slow for the sources' windows). A
+silent input is reported by the name of the node that should send it. Stops after
+``duration`` s of sim time.
 
 realtime: a steady-clock timer at ``rate`` integrates the real elapsed time holding
 the latest command (zero-order hold), as a real arm does; a command older than
@@ -35,10 +39,12 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
+from trajectory_msgs.msg import JointTrajectory
 
 from twolink_ros.core.errors import InputError
 from twolink_ros.core.params import joints_from_params, PLANT, plant_from_params
 from twolink_ros.core.plant import PlantSimulator
+from twolink_ros.core.windows import SampleWindow
 from twolink_ros.ros import conversions as conv
 from twolink_ros.ros import topics
 from twolink_ros.ros.clocked import own_clock_topic
@@ -51,6 +57,8 @@ NS = 1_000_000_000
 MISS_RUN_LIMIT = 20
 # At the end of a run, wait at most this long [s] for readers to acknowledge.
 ACK_TIMEOUT = 10.0
+# Lockstep: publish /clock when a step has waited this long [s] (wall) without one.
+CLOCK_NUDGE = 0.05
 
 
 class LoopStats:
@@ -171,6 +179,10 @@ class PlantNode(Node):
         self.wait_disturbance = p['disturbance_input']
         self.wait_tip = p['tip_wrench_input']
         self.wait_subscribers = p['wait_for_subscribers']
+        clock_rate = p['clock_rate']
+        self.clock_every = (max(1, int(round(self.config.rate / clock_rate)))
+                            if clock_rate > 0 else 1)
+        self._clock_k = None         # last step whose /clock went out
         self.done = False
         self.exit_code = 0
 
@@ -183,7 +195,7 @@ class PlantNode(Node):
         self.sub_command = self.create_subscription(Float64MultiArray, topics.COMMANDS,
                                                     self.on_command, qos)
         self.sub_disturbance = self.create_subscription(
-            JointState, topics.DISTURBANCE_TORQUE, self.on_disturbance, qos)
+            JointTrajectory, topics.DISTURBANCE_TORQUE, self.on_disturbance, qos)
         self.sub_tip = self.create_subscription(WrenchStamped, topics.DISTURBANCE_TIP,
                                                 self.on_tip, qos)
         # Outgoing messages, built once and refilled each step.
@@ -197,7 +209,7 @@ class PlantNode(Node):
         self.tau_applied = np.zeros(2)
         self.tau_d = {}              # stamp ns -> disturbance torque
         self.tip = {}                # stamp ns -> extra tip force
-        self.latest_tau_d = np.zeros(2)
+        self.tau_d_window = None     # realtime: the newest disturbance window
         self.latest_tip = np.zeros(2)
         self.counters = {'rejected_inputs': 0, 'late_commands': 0, 'stale_commands': 0}
         self._waiting_since = None
@@ -215,6 +227,8 @@ class PlantNode(Node):
             self._start_timer = self.create_timer(0.05, self._try_start, clock=steady)
             self._watch_timer = self.create_timer(1.0, self._report_silent_inputs,
                                                   clock=steady)
+            if self.clock_every > 1:
+                self.create_timer(CLOCK_NUDGE, self._nudge_clock, clock=steady)
         else:
             self.stats = LoopStats()
             self._window = LoopStats()   # the last diagnostics period only
@@ -255,18 +269,19 @@ class PlantNode(Node):
                 # Here the next tick is furthest away: the loop has just been answered.
                 self._publish_diagnostics()
 
-    def on_disturbance(self, msg: JointState):
-        """Cache the joint disturbance torque by stamp."""
+    def on_disturbance(self, msg: JointTrajectory):
+        """Cache the joint disturbance torque by stamp (each point of the window)."""
         try:
-            tau_d = conv.read_joint_state(msg, self.joints, ('effort',), 'disturbance')['effort']
+            stamps, values = conv.read_trajectory(msg, self.joints, ('effort',),
+                                                  'disturbance')
         except InputError as err:
             self._reject(err)
             return
         if self.mode == 'lockstep':
-            self.tau_d[conv.from_time(msg.header.stamp)] = tau_d
+            self.tau_d.update(zip(stamps, values['effort']))
             self._maybe_advance()
         else:
-            self.latest_tau_d = tau_d
+            self.tau_d_window = SampleWindow(stamps, values['effort'])
 
     def on_tip(self, msg: WrenchStamped):
         """Cache the extra tip force (x, y) by stamp."""
@@ -342,11 +357,26 @@ class PlantNode(Node):
 
     def _publish_step(self):
         # joint_states first: it is the only message on the critical path (the
-        # trajectory and disturbance nodes answer /clock one step ahead).
+        # trajectory and disturbance nodes publish ahead of /clock).
         stamp = self._stamp()
         self._waiting_since = time.monotonic()
         self._publish_state(stamp)
-        self._publish_clock(stamp)
+        if (self.k % self.clock_every == 0 or self.wait_disturbance and stamp not in self.tau_d
+                or self.wait_tip and stamp not in self.tip):
+            self._publish_clock(stamp)
+            self._clock_k = self.k
+
+    def _nudge_clock(self):
+        """Publish /clock for a step that waits without one (see the module docstring)."""
+        if (self._waiting_since is None or self.done or self._clock_k == self.k
+                or time.monotonic() - self._waiting_since < CLOCK_NUDGE):
+            return
+        self.get_logger().warn(
+            f'step {self.k} waited {CLOCK_NUDGE * 1e3:.0f} ms without a /clock: published '
+            'one; clock_rate is too low for the trajectory/disturbance points_per_message',
+            throttle_duration_sec=5.0)
+        self._publish_clock(self._stamp())
+        self._clock_k = self.k
 
     def _maybe_advance(self):
         """Advance one period once every input of step k is here (the one compute site)."""
@@ -369,17 +399,19 @@ class PlantNode(Node):
         self.sim.step(stamp * 1e-9, self.period_ns * 1e-9, tau, tau_d, tip)
         self.tau_applied = tau
         self.k += 1
-        if self.tau_d or self.tip:
-            self._drop_older_than(self._stamp())
+        self._drop_older_than(self._stamp())
         self._publish_step()
         self._publish_truth(stamp, phi)
         if self.k % int(self.config.rate) == 0:
             self._log_progress()
 
     def _drop_older_than(self, stamp):
+        # Inputs arrive in stamp order, so the oldest is first: only look further if the
+        # first entry is older (a stamp off the step grid, or a step's input resent).
         for cache in (self.tau_d, self.tip):
-            for old in [s for s in cache if s < stamp]:
-                del cache[old]
+            if cache and next(iter(cache)) < stamp:
+                for old in [s for s in cache if s < stamp]:
+                    del cache[old]
 
     def _log_progress(self):
         now = time.monotonic()
@@ -443,11 +475,11 @@ class PlantNode(Node):
             if self.command is not None and not fresh:
                 self.counters['stale_commands'] += 1
             tau = self.command if fresh else np.zeros(2)
-            phi = self._realtime_truth()
-            self.sim.step(self._last_step_t, dt, tau, self.latest_tau_d, self.latest_tip)
+            # The disturbance held over the period is the one valid at its start.
+            self.sim.step(self._last_step_t, dt, tau,
+                          self._realtime_tau_d(int(self._last_step_t * 1e9)), self.latest_tip)
             self.tau_applied = tau
         else:
-            phi = self._realtime_truth()
             self._wall_start = (time.monotonic(), time.process_time())
             self.get_logger().info(f'realtime start: {self.config.rate:g} Hz, '
                                    f'{self.last_step or "unbounded"} ticks')
@@ -459,13 +491,18 @@ class PlantNode(Node):
         self._window.state_sent(sent)
         self._publish_state(t)
         # Ground truth at the published state, after it: off the latency path.
+        phi = self._realtime_truth(t)
         if phi is not None:
             self._publish_truth(t, phi)
         self._ticks += 1
         if self.last_step is not None and self._ticks > self.last_step:
             self._finish_realtime()
 
-    def _realtime_truth(self):
+    def _realtime_tau_d(self, stamp_ns: int) -> np.ndarray:
+        window = self.tau_d_window
+        return window.at(stamp_ns) if window is not None else np.zeros(2)
+
+    def _realtime_truth(self, stamp_ns: int):
         """
         Return the ground truth of this tick, or None when nobody listens.
 
@@ -475,7 +512,7 @@ class PlantNode(Node):
         """
         if self.pub_truth.get_subscription_count() == 0:
             return None
-        return self._truth(self.latest_tau_d, self.latest_tip)
+        return self._truth(self._realtime_tau_d(stamp_ns), self.latest_tip)
 
     def _request_diagnostics(self):
         if self._diagnostics_due:
