@@ -392,7 +392,7 @@ def main() -> int:
     p.add_argument('--variant', action='append',
                    help="graph variant 'NAME[@REV][:node=executor,...,node.param=value,...]', "
                         "repeatable; default: 'as-is' and 'one-point' (one sample per "
-                        "message and /clock every step)")
+                        'message and /clock every step)')
     p.add_argument('--json', help='write every figure here')
     p.add_argument('--profile', help='folder for cProfile output of every node')
     p.add_argument('--keep-logs', help='folder for the node logs (default: a temp dir)')

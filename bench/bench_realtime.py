@@ -16,10 +16,11 @@ does: its round trip from idle is the floor under the state-to-command latency (
 VM a sleeping process wakes far more slowly than one that is busy).
 
 Variants run back to back at each rate, in alternating order over ``--repeats``:
-``as-is`` (the nodes as they are) and, by default, ``controller-events`` (the
-controller's unmodified class on the EventsExecutor, the change proposed for
-controller_node.py). ``--variant NAME:node=executor,...`` adds others; ``--fifo PRIO``
-also runs every variant under ``chrt -f PRIO`` (SCHED_FIFO, needs CAP_SYS_NICE).
+``as-is`` (the nodes as they are, config/paper.yaml's windows of 100 samples per
+reference and disturbance message) and, by default, ``one-point`` (one sample per
+message, as bench_graph.ONE_POINT). ``--variant NAME[@REV][:node=executor,...,
+node.param=value,...]`` adds others (see bench_graph.Variant); ``--fifo PRIO`` also runs
+every variant under ``chrt -f PRIO`` (SCHED_FIFO, needs CAP_SYS_NICE).
 
 Usage::
 
@@ -41,7 +42,7 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 sys.path.insert(0, str(HERE.parent))
 
-from bench_graph import NODES, run_graph, Variant  # noqa: E402
+from bench_graph import NODES, ONE_POINT, run_graph, Variant  # noqa: E402
 from bench_pingpong import bench_environment, machine, PingPong  # noqa: E402
 
 KEYS = ('ticks', 'deadline_misses', 'deadline_miss_percent', 'longest_miss_run',
@@ -168,8 +169,8 @@ def main() -> int:
     p.add_argument('--duration', type=float, default=120.0, help='wall time per run [s]')
     p.add_argument('--repeats', type=int, default=1)
     p.add_argument('--variant', action='append',
-                   help="'NAME[:node=executor,...]', repeatable; default: 'as-is' and "
-                        "'controller-events:controller=events'")
+                   help="'NAME[@REV][:node=executor,...,node.param=value,...]', "
+                        "repeatable; default: 'as-is' and 'one-point'")
     p.add_argument('--fifo', type=int, help='also run every variant under chrt -f PRIO')
     p.add_argument('--pingpong-count', type=int, default=5000,
                    help='idle-gap ping-pong trips per rate and repeat (0: none)')
@@ -177,12 +178,12 @@ def main() -> int:
     p.add_argument('--keep-logs', help='folder for the node logs (default: a temp dir)')
     args = p.parse_args()
     variants = [Variant.parse(v) for v in
-                (args.variant or ['as-is', 'controller-events:controller=events'])]
+                (args.variant or ['as-is', ONE_POINT])]
     if args.fifo is not None:
         if shutil.which('chrt') is None:
             raise SystemExit('--fifo needs chrt (util-linux)')
-        variants += [Variant(f'{v.name}+fifo{args.fifo}', v.executors, v.rev,
-                             ['chrt', '-f', str(args.fifo)]) for v in list(variants)]
+        variants += [Variant(f'{v.name}+fifo{args.fifo}', v.executors, v.rev, v.params,
+                             prefix=['chrt', '-f', str(args.fifo)]) for v in list(variants)]
 
     env = bench_environment()
     logs = Path(args.keep_logs) if args.keep_logs else Path(tempfile.mkdtemp(prefix='rt_'))

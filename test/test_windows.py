@@ -56,7 +56,7 @@ def test_read_trajectory_rejects_a_negative_offset():
 
 
 @pytest.mark.parametrize('velocities, match', [
-    ([[0.0, 0.0, 0.0], [0.0, 0.0]], r'velocities: a point has the wrong number'),
+    ([[0.0, 0.0, 0.0], [0.0, 0.0]], r'velocities: point 1 has 2 values for 3 names'),
     ([[0.0, 0.0, 0.0], [np.nan, 0.0, 0.0]], r'velocities: non-finite value .* \(point 1\)'),
 ])
 def test_read_trajectory_rejects_a_bad_point_anywhere_in_the_window(velocities, match):

@@ -81,18 +81,25 @@ def check_reference_jump(previous: Optional[np.ndarray], q_d: np.ndarray,
     the point before it.
     """
     q_d = np.atleast_2d(np.asarray(q_d, dtype=float))
-    if previous is not None:
-        q_d = np.vstack([previous, q_d])
-    if len(q_d) < 2:
+    if len(q_d) == 1:  # one point: on floats (numpy's per-call cost is most of it)
+        if previous is None:
+            return
+        jumps = [abs(a - b) for a, b in zip(q_d[0].tolist(), np.asarray(previous).tolist())]
+    else:
+        if previous is not None:
+            q_d = np.vstack([previous, q_d])
+        jumps = np.abs(np.diff(q_d, axis=0)).ravel().tolist()
+    if all(j <= bound for j in jumps):  # NaN is a jump too
         return
-    jump = float(np.max(np.abs(np.diff(q_d, axis=0))))
-    if not jump <= bound:  # NaN is a jump too
-        raise InputError(f'reference jumps by {jump:.3g} rad (> max_reference_jump '
-                         f'{bound:g})')
+    jump = float(np.max(jumps))  # NaN if any is NaN
+    raise InputError(f'reference jumps by {jump:.3g} rad (> max_reference_jump {bound:g})')
 
 
 def check_magnitude(what: str, x: np.ndarray, bound: float = MAX_INPUT_MAGNITUDE) -> None:
     """Raise InputError unless every |x| <= ``bound`` (NaN and inf fail too)."""
     x = np.asarray(x, dtype=float)
-    if not np.all(np.abs(x) <= bound):
+    # A joint vector is checked on floats (numpy's per-call cost is most of it).
+    within = (all(-bound <= v <= bound for v in x.ravel().tolist()) if x.size <= 8
+              else bool(np.all(np.abs(x) <= bound)))
+    if not within:
         raise InputError(f'{what}: value beyond +-{bound:g} {x.tolist()}')

@@ -25,6 +25,7 @@ non-positive or non-finite are refused with the reason and the old gains stay.
 """
 
 import array
+import math
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -186,7 +187,8 @@ class ControllerNode(Node):
         except InputError as err:
             self._reject(err)
             return
-        if not all(np.all(np.isfinite(x)) for x in (out.tau, out.s, out.phi_hat)):
+        signals = (*out.tau.tolist(), *out.s.tolist(), *out.phi_hat.tolist())
+        if not all(map(math.isfinite, signals)):
             # Never keep a state that made a non-finite signal: restart the estimate.
             self.controller.reset()
             self._reject(InputError('non-finite control signal: controller state reset'))
@@ -209,14 +211,15 @@ class ControllerNode(Node):
         self.pub_state.publish(msg)
 
     def _publish_command(self, stamp, tau):
-        if not np.all(np.isfinite(tau)):  # unreachable by construction; never send NaN
-            tau = np.zeros(len(self.joints))
+        values = tau.tolist()
+        if not all(map(math.isfinite, values)):  # unreachable by construction; never NaN
+            values = [0.0] * len(self.joints)
         if self.command_format == 'float64_multi_array':
             msg = self._command_msg
-            msg.data = array.array('d', tau.tolist())
+            msg.data = array.array('d', values)
             self.pub_command.publish(msg)
         else:
-            self.pub_command.publish(conv.joint_state(stamp, self.joints, effort=tau))
+            self.pub_command.publish(conv.joint_state(stamp, self.joints, effort=values))
 
     # --- safety ------------------------------------------------------------------------
     def _reference_fresh(self) -> bool:

@@ -28,8 +28,22 @@ def from_time(stamp: Time) -> int:
     return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
 
 
+# Joint index lists by (names, joints): a node sees the same name list every message.
+_INDEX_CACHE: Dict[tuple, list] = {}
+
+
 def _index(names: Sequence[str], joints: Sequence[str], what: str) -> list:
-    names = list(names)
+    key = (tuple(names), tuple(joints))
+    found = _INDEX_CACHE.get(key)
+    if found is not None:
+        return found
+    if len(_INDEX_CACHE) > 64:
+        _INDEX_CACHE.clear()
+    index = _INDEX_CACHE[key] = _index_of(list(names), joints, what)
+    return index
+
+
+def _index_of(names: list, joints: Sequence[str], what: str) -> list:
     if len(set(names)) != len(names):
         dup = sorted({n for n in names if names.count(n) > 1})
         raise InputError(f'{what}: duplicate joint names {dup}')
@@ -42,10 +56,10 @@ def _index(names: Sequence[str], joints: Sequence[str], what: str) -> list:
 def _pick(values: Sequence[float], index: list, size: int, what: str) -> np.ndarray:
     if len(values) != size:
         raise InputError(f'{what}: {len(values)} values for {size} names')
-    out = np.array([values[i] for i in index], dtype=float)
-    if not np.all(np.isfinite(out)):
-        raise InputError(f'{what}: non-finite value {out.tolist()}')
-    return out
+    out = [float(values[i]) for i in index]
+    if not all(map(math.isfinite, out)):
+        raise InputError(f'{what}: non-finite value {out}')
+    return np.array(out)
 
 
 def joint_state(stamp_ns: int, joints: Sequence[str], position=(), velocity=(),
@@ -89,21 +103,23 @@ def read_trajectory(msg: JointTrajectory, joints: Sequence[str],
               int(p.time_from_start.nanosec) for p in points]
     if stamps[0] < header or any(b <= a for a, b in zip(stamps, stamps[1:])):
         raise InputError(f'{what}: time_from_start must be >= 0 and increase')
+    zeros = [0.0] * len(joints)
     out = {}
     for k, field in enumerate(fields):
-        rows = [getattr(p, field) for p in points]
-        if k and all(len(r) == 0 for r in rows):
-            out[field] = np.zeros((len(points), len(joints)))
-            continue
-        if any(len(r) != n and (k == 0 or len(r)) for r in rows):
-            raise InputError(f'{what}.{field}: a point has the wrong number of values for '
-                             f'{n} names')
-        values = np.array([r if len(r) else (0.0,) * n for r in rows], dtype=float)[:, index]
-        if not np.all(np.isfinite(values)):
-            bad = int(np.nonzero(~np.isfinite(values).all(axis=1))[0][0])
-            raise InputError(f'{what}.{field}: non-finite value {values[bad].tolist()} '
-                             f'(point {bad})')
-        out[field] = values
+        rows = []
+        for i, p in enumerate(points):
+            values = getattr(p, field)
+            if k and not len(values):
+                rows.append(zeros)
+                continue
+            if len(values) != n:
+                raise InputError(f'{what}.{field}: point {i} has {len(values)} values for '
+                                 f'{n} names')
+            row = [float(values[j]) for j in index]
+            if not all(map(math.isfinite, row)):
+                raise InputError(f'{what}.{field}: non-finite value {row} (point {i})')
+            rows.append(row)
+        out[field] = np.array(rows)
     return stamps, out
 
 
@@ -117,12 +133,12 @@ def command(tau: Sequence[float], joints: Sequence[str]) -> Float64MultiArray:
 
 def read_command(msg: Float64MultiArray, size: int) -> np.ndarray:
     """Effort values of a Float64MultiArray command, in the receiver's joint order."""
-    data = np.asarray(msg.data, dtype=float)
-    if data.shape != (size,):
-        raise InputError(f'command: expected {size} values, got {data.size}')
-    if not np.all(np.isfinite(data)):
-        raise InputError(f'command: non-finite value {data.tolist()}')
-    return data
+    data = [float(x) for x in msg.data]
+    if len(data) != size:
+        raise InputError(f'command: expected {size} values, got {len(data)}')
+    if not all(map(math.isfinite, data)):
+        raise InputError(f'command: non-finite value {data}')
+    return np.array(data)
 
 
 def controller_state(stamp_ns: int, joints: Sequence[str], **values) -> JointState:
