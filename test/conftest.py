@@ -5,6 +5,7 @@ Set at import, before any rclpy.init, so in-process nodes and every child proces
 started by the tests inherit it.
 """
 
+import gc
 import os
 import secrets
 
@@ -40,3 +41,9 @@ def rclpy_context():
         yield context
     finally:
         rclpy.try_shutdown(context=context)
+        # A shut-down context keeps its DDS participant, and every reader of the test's
+        # nodes, until the nodes and the context are freed; the nodes sit in reference
+        # cycles (executors, callbacks). Left alone, the next test's plant counts them
+        # as subscribers and may start before that test's own reader has matched.
+        gc.collect()
+        context.destroy()

@@ -79,7 +79,8 @@ def test_lockstep_graph_equals_offline_for_any_window(case, tmp_path, processes,
     ok = collector.spin_until(
         lambda: len(collector.states) >= steps and len(collector.commands) >= steps, 90.0)
     plant_log = processes.stop(procs['plant'])
-    assert ok, plant_log
+    assert ok, (f'collected {len(collector.states)} states, {len(collector.commands)} '
+                f'commands of {steps}; plant log:\n{plant_log}')
     graph = np.array([collector.states[s] for s in sorted(collector.states)])
     np.testing.assert_allclose(graph[:, :2], expected.q, rtol=0, atol=1e-9)
     np.testing.assert_allclose(np.array(collector.commands[:steps]), expected.tau,

@@ -183,6 +183,7 @@ class PlantNode(Node):
         self.clock_every = (max(1, int(round(self.config.rate / clock_rate)))
                             if clock_rate > 0 else 1)
         self._clock_k = None         # last step whose /clock went out
+        self._truth_k = None         # the step whose ground truth went out already
         self.done = False
         self.exit_code = 0
 
@@ -347,8 +348,11 @@ class PlantNode(Node):
                 self.get_logger().info('waiting for ' + ', '.join(missing))
             return
         self._start_timer.cancel()
+        readers = sorted(i.node_namespace.rstrip('/') + '/' + i.node_name for i in
+                         self.get_subscriptions_info_by_topic(self.pub_state.topic_name))
         self.get_logger().info(f'lockstep start: {self.config.rate:g} Hz, '
-                               f'{self.last_step or "unbounded"} steps')
+                               f'{self.last_step or "unbounded"} steps; '
+                               f'{self.pub_state.topic_name} read by {", ".join(readers)}')
         self._wall_start = (time.monotonic(), time.process_time())
         self._publish_step()
 
@@ -361,10 +365,16 @@ class PlantNode(Node):
         stamp = self._stamp()
         self._waiting_since = time.monotonic()
         self._publish_state(stamp)
-        if (self.k % self.clock_every == 0 or self.wait_disturbance and stamp not in self.tau_d
-                or self.wait_tip and stamp not in self.tip):
+        missing = (self.wait_disturbance and stamp not in self.tau_d
+                   or self.wait_tip and stamp not in self.tip)
+        if missing or self.k % self.clock_every == 0:
             self._publish_clock(stamp)
             self._clock_k = self.k
+        self._truth_k = None
+        if not missing:  # the ground truth of step k, while the controller computes
+            self._publish_truth(stamp, self._truth(self.tau_d.get(stamp, np.zeros(2)),
+                                                   self.tip.get(stamp, np.zeros(2))))
+            self._truth_k = self.k
 
     def _nudge_clock(self):
         """Publish /clock for a step that waits without one (see the module docstring)."""
@@ -390,10 +400,11 @@ class PlantNode(Node):
         tau_d = self.tau_d.pop(stamp) if stamp in self.tau_d else np.zeros(2)
         tip = self.tip.pop(stamp) if stamp in self.tip else np.zeros(2)
         tau, self.command = self.command, None
-        # Ground truth of step k needs the disturbance of step k, as the offline run has it.
-        phi = self._truth(tau_d, tip)
+        if self._truth_k != self.k:
+            # Ground truth of step k needs the disturbance of step k, as offline: it has
+            # just arrived, and the state has not moved on yet.
+            self._publish_truth(stamp, self._truth(tau_d, tip))
         if self.last_step is not None and self.k >= self.last_step:
-            self._publish_truth(stamp, phi)
             self._finish()
             return
         self.sim.step(stamp * 1e-9, self.period_ns * 1e-9, tau, tau_d, tip)
@@ -401,7 +412,6 @@ class PlantNode(Node):
         self.k += 1
         self._drop_older_than(self._stamp())
         self._publish_step()
-        self._publish_truth(stamp, phi)
         if self.k % int(self.config.rate) == 0:
             self._log_progress()
 
