@@ -204,6 +204,8 @@ class ControllerNode(Node):
         if self.stale is not None:
             self.get_logger().info(f'{self.stale} fresh again: control resumed')
             self.stale = None
+        if self.mode == 'realtime' and self.pub_state.get_subscription_count() == 0:
+            return  # volatile in realtime: a sample nobody reads is dropped by DDS anyway
         msg = self._state_msg
         msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp, 1_000_000_000)
         msg.position = array.array('d', np.concatenate(
