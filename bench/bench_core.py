@@ -28,6 +28,7 @@ import subprocess
 import sys
 import time
 
+from bench_pingpong import cpu_model  # bench/ is the script's directory
 import numpy as np
 import scipy
 from scipy.integrate import solve_ivp
@@ -44,16 +45,8 @@ from twolink_ros.core.simulation import simulate  # noqa: E402
 
 def machine() -> dict:
     """Describe the machine: CPUs, CPU model, Python and library versions, load."""
-    model = 'unknown'
-    try:
-        for line in Path('/proc/cpuinfo').read_text().splitlines():
-            if line.startswith('model name'):
-                model = line.split(':', 1)[1].strip()
-                break
-    except OSError:
-        pass
     return {'nproc': len(os.sched_getaffinity(0)), 'cpu_count': os.cpu_count(),
-            'cpu_model': model, 'python': platform.python_version(),
+            'cpu_model': cpu_model('unknown'), 'python': platform.python_version(),
             'numpy': np.__version__, 'scipy': scipy.__version__,
             'platform': platform.platform(), 'loadavg_start': list(os.getloadavg()),
             'commit': _git_commit()}

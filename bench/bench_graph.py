@@ -83,9 +83,8 @@ class Variant:
     ``node.param=value`` items (YAML values) go into that node's section of the
     overrides params file, e.g. ``trajectory.points_per_message=1``.
 
-    ``executors`` maps a node to ``+``-joined options, how a proposed change to a node
-    file that is not ours to edit is measured: ``events`` or ``single`` runs the node's
-    unmodified class with that node_main executor (as if its class said
+    ``executors`` maps a node to ``+``-joined options: ``events`` or ``single`` runs the
+    node's unmodified class with that node_main executor (as if its class said
     ``executor_kind = ...``). ``rev`` runs the package as committed at that git
     revision (exported with ``git archive`` into a temp dir; the repository is not
     touched), so that old and new code are compared in the same run.

@@ -260,18 +260,22 @@ def summarize(rtt_ns, wall_s) -> dict:
             'p99_us': us[min(n - 1, int(0.99 * n))], 'max_us': us[-1]}
 
 
-def machine() -> str:
-    """One line naming the machine: CPU model, cores, kernel, load average."""
-    model = 'unknown CPU'
+def cpu_model(unknown: str = 'unknown CPU') -> str:
+    """Return the CPU's model name from /proc/cpuinfo (``unknown`` where there is none)."""
     try:
         for line in Path('/proc/cpuinfo').read_text().splitlines():
             if line.startswith('model name'):
-                model = line.split(':', 1)[1].strip()
-                break
+                return line.split(':', 1)[1].strip()
     except OSError:
         pass
+    return unknown
+
+
+def machine() -> str:
+    """One line naming the machine: CPU model, cores, kernel, load average."""
     load = ', '.join(f'{x:.2f}' for x in os.getloadavg())
-    return f'{model}, {os.cpu_count()} cores, Linux {os.uname().release}, load {load}'
+    return (f'{cpu_model()}, {os.cpu_count()} cores, Linux {os.uname().release}, '
+            f'load {load}')
 
 
 def spread(values) -> str:

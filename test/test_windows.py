@@ -74,7 +74,7 @@ def test_read_trajectory_rejects_missing_joints_and_empty_messages():
 def test_sample_window_holds_each_sample_until_the_next():
     w = SampleWindow([10, 20, 30], ['a', 'b', 'c'])
     assert [w.at(t) for t in (0, 10, 19, 20, 29, 30, 99)] == ['a', 'a', 'a', 'b', 'b', 'c', 'c']
-    assert w.end == 30
+    assert w.span_ns == 20
     with pytest.raises(ValueError):
         SampleWindow([], [])
 

@@ -20,15 +20,11 @@ class SampleWindow:
         self.stamps = list(stamps)
         self.rows = rows
 
-    def index(self, stamp: int) -> int:
-        """Index of the sample valid at ``stamp``."""
-        return max(bisect_right(self.stamps, stamp) - 1, 0)
-
     def at(self, stamp: int):
         """Return the row valid at ``stamp``."""
-        return self.rows[self.index(stamp)]
+        return self.rows[max(bisect_right(self.stamps, stamp) - 1, 0)]
 
     @property
-    def end(self) -> int:
-        """Stamp of the last sample."""
-        return self.stamps[-1]
+    def span_ns(self) -> int:
+        """Time from the first sample to the last [ns]."""
+        return self.stamps[-1] - self.stamps[0]

@@ -90,7 +90,6 @@ class ControllerNode(Node):
         self.last_state_stamp = None
         self.last_stamp = None  # stamp of the last computed command
         self.state_rx = self.reference_rx = None   # steady receive times [s]
-        self.reference_span = 0.0  # realtime: time the newest reference window covers [s]
         self.stale = None       # what is stale, or None
         self.counters = dict.fromkeys(COUNTERS, 0)
         self.last_error = None
@@ -152,7 +151,6 @@ class ControllerNode(Node):
             self._compute_ready()
         else:
             self.latest_reference = SampleWindow(stamps, samples)
-            self.reference_span = (stamps[-1] - stamps[0]) * 1e-9
             self.reference_rx = time.monotonic()
 
     def _check_realtime_stamp(self, stamp):
@@ -206,11 +204,8 @@ class ControllerNode(Node):
             self.stale = None
         if self.mode == 'realtime' and self.pub_state.get_subscription_count() == 0:
             return  # volatile in realtime: a sample nobody reads is dropped by DDS anyway
-        msg = self._state_msg
-        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp, 1_000_000_000)
-        msg.position = array.array('d', np.concatenate(
-            [getattr(out, f) for f in STATE_FIELDS]).tolist())
-        self.pub_state.publish(msg)
+        self.pub_state.publish(conv.fill_controller_state(
+            self._state_msg, stamp, **{f: getattr(out, f) for f in STATE_FIELDS}))
 
     def _publish_command(self, stamp, tau):
         values = tau.tolist()
@@ -227,7 +222,7 @@ class ControllerNode(Node):
     def _reference_fresh(self) -> bool:
         # A window covers its span ahead: it goes stale reference_timeout after its end.
         return (self.reference_rx is not None and time.monotonic() - self.reference_rx
-                <= self.reference_span + self.safety.reference_timeout)
+                <= self.latest_reference.span_ns * 1e-9 + self.safety.reference_timeout)
 
     def _watchdog(self):
         now = time.monotonic()

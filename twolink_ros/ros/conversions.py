@@ -5,6 +5,7 @@ Every reader raises ``InputError`` naming the problem (missing or duplicate join
 wrong length, non-finite value); callers log it and keep their safe output.
 """
 
+import array
 import math
 from typing import Dict, List, Sequence, Tuple
 
@@ -143,12 +144,16 @@ def read_command(msg: Float64MultiArray, size: int) -> np.ndarray:
 
 def controller_state(stamp_ns: int, joints: Sequence[str], **values) -> JointState:
     """Pack the controller internals as a JointState named '<joint>/<quantity>' (plots by name)."""
-    names, data = [], []
-    for field in STATE_FIELDS:
-        for j, joint in enumerate(joints):
-            names.append(f'{joint}/{field}')
-            data.append(float(values[field][j]))
-    return joint_state(stamp_ns, names, position=data)
+    msg = JointState(name=[f'{joint}/{field}' for field in STATE_FIELDS for joint in joints])
+    return fill_controller_state(msg, stamp_ns, **values)
+
+
+def fill_controller_state(msg: JointState, stamp_ns: int, **values) -> JointState:
+    """Refill a ``controller_state`` message with new values (cheaper than a new one)."""
+    msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp_ns, 1_000_000_000)
+    msg.position = array.array('d', [float(x) for field in STATE_FIELDS
+                                     for x in values[field]])
+    return msg
 
 
 def read_controller_state(msg: JointState, joints: Sequence[str]) -> Dict[str, np.ndarray]:

@@ -237,7 +237,7 @@ class PlantNode(Node):
                                                          topics.MONITOR_QOS)
             self._last_tick_ns = None    # steady clock
             self._ticks = 0
-            self._last_step_t = None     # node clock [s] at the last tick
+            self._last_step_ns = None    # node clock at the last tick
             self._new_command = False
             self._diagnostics_due = False
             # The tick itself runs in spin_loop (node_main.tick_loop), not on a timer.
@@ -486,15 +486,15 @@ class PlantNode(Node):
                 self.counters['stale_commands'] += 1
             tau = self.command if fresh else np.zeros(2)
             # The disturbance held over the period is the one valid at its start.
-            self.sim.step(self._last_step_t, dt, tau,
-                          self._realtime_tau_d(int(self._last_step_t * 1e9)), self.latest_tip)
+            self.sim.step(self._last_step_ns * 1e-9, dt, tau,
+                          self._realtime_tau_d(self._last_step_ns), self.latest_tip)
             self.tau_applied = tau
         else:
             self._wall_start = (time.monotonic(), time.process_time())
             self.get_logger().info(f'realtime start: {self.config.rate:g} Hz, '
                                    f'{self.last_step or "unbounded"} ticks')
         self._last_tick_ns = now
-        self._last_step_t = t * 1e-9
+        self._last_step_ns = t
         self._new_command = False
         sent = time.monotonic_ns()
         self.stats.state_sent(sent)
