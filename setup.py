@@ -6,15 +6,9 @@ from setuptools import find_packages, setup
 
 PACKAGE = 'twolink_ros'
 
-# One console script per node: `ros2 run twolink_ros <name>`.
-NODES = {
-    'plant': 'twolink_ros.ros.plant_node:main',
-    'trajectory': 'twolink_ros.ros.trajectory_node:main',
-    'disturbance': 'twolink_ros.ros.disturbance_node:main',
-    'controller': 'twolink_ros.ros.controller_node:main',
-    'recorder': 'twolink_ros.ros.recorder_node:main',
-    'player': 'twolink_ros.ros.player_node:main',
-}
+# One console script per node: `ros2 run twolink_ros <name>`. They start in
+# twolink_ros.ros.entry, which takes the signals before rclpy is imported.
+NODES = ('plant', 'trajectory', 'disturbance', 'controller', 'recorder', 'player')
 
 setup(
     name=PACKAGE,
@@ -35,7 +29,7 @@ setup(
     license='Apache-2.0',
     extras_require={'test': ['pytest']},
     entry_points={
-        'console_scripts': [f'{name} = {target}' for name, target in NODES.items()]
+        'console_scripts': [f'{name} = twolink_ros.ros.entry:{name}' for name in NODES]
         + ['twolink = twolink_ros.cli.main:main'],
     },
 )

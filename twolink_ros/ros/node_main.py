@@ -22,8 +22,10 @@ import time
 
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.signals import SignalHandlerOptions
 
 from twolink_ros.core.errors import ConfigError
+from twolink_ros.ros import stop
 
 EXECUTORS = ('single', 'events')
 
@@ -73,8 +75,10 @@ def tick_loop(node, executor, period_ns: int, tick) -> None:
 
 def run(node_factory, args=None, executor=None) -> int:
     """
-    Init rclpy, build the node, spin until Ctrl-C / SIGTERM / shutdown, clean up.
+    Init rclpy, build the node, spin until a stop signal or ``done``, clean up.
 
+    SIGINT, SIGTERM and SIGHUP, any number of them at any moment, only set ``done``
+    (``stop.py``): the loop ends within one spin period, ``finish()`` runs, exit 0.
     A ConfigError at start-up (bad parameter) is printed on one line and gives exit
     code 2, as the CLI does. ``node_factory`` may define ``finish()``, called once after
     spinning stops (for example to close a bag), and may set ``done`` to stop spinning
@@ -84,11 +88,14 @@ def run(node_factory, args=None, executor=None) -> int:
     ``spin_until_done``.
     """
     kind = executor or getattr(node_factory, 'executor_kind', 'single')
-    rclpy.init(args=args)
+    stop.install()
     node = None
     code = 0
     try:
+        # rclpy's handlers would shut the context down under a running callback.
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
         node = node_factory()
+        stop.on_stop(lambda: setattr(node, 'done', True))
         spinner = make_executor(kind)
         spinner.add_node(node)
         # Everything built so far (modules, the node, its messages) lives as long as the
@@ -99,21 +106,18 @@ def run(node_factory, args=None, executor=None) -> int:
         gc.freeze()
         # A node sets `done` when its work is over (the plant at the end of a run).
         loop = getattr(node, 'spin_loop', None)
-        try:
+        if not getattr(node, 'done', False):
             if loop is not None:
                 loop(spinner)
             else:
                 spin_until_done(node, spinner)
-        except Exception:
-            # A signal shut the context down mid-callback; that is a normal stop.
-            if rclpy.ok():
-                raise
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except ConfigError as err:
         print(f'error: {err}', file=sys.stderr)
         code = 2
     finally:
+        stop.clear_callbacks()
         if node is not None:
             finish = getattr(node, 'finish', None)
             if finish is not None:
