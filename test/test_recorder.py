@@ -12,6 +12,7 @@ import re
 import signal
 import time
 
+from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.duration import Duration
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
@@ -27,7 +28,7 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 from twolink_ros.bag.reader import bag_info, counts, raw_messages
 from twolink_ros.bag.writer import BagWriter
 from twolink_ros.ros import topics
-from twolink_ros.ros.recorder_node import DEFAULT_TOPICS
+from twolink_ros.ros.recorder_node import DEFAULT_TOPICS, STATUS_NAME
 
 MATCH_TIMEOUT = 20.0  # [s] recorder start-up (imports, DDS discovery) on a loaded machine
 ACK_TIMEOUT = Duration(seconds=15)
@@ -94,6 +95,16 @@ def recorded_counts(output: str):
     return {k: int(v) for k, v in (item.split(': ') for item in line.group(2).split(', '))}
 
 
+def recorder_statuses(bag):
+    """Return the recorder statuses on /diagnostics in ``bag``; fail on any other status."""
+    out = []
+    for _, _, _, data in raw_messages(bag, ['/diagnostics']):
+        for status in deserialize_message(data, DiagnosticArray).status:
+            assert status.name == STATUS_NAME, status
+            out.append({kv.key: kv.value for kv in status.values})
+    return out
+
+
 GRAPH_SPECS = {
     topics.JOINT_STATES: (JointState, topics.LOCKSTEP_QOS),
     topics.COMMANDS: (Float64MultiArray, topics.LOCKSTEP_QOS),
@@ -129,6 +140,9 @@ def test_records_every_message_mcap_and_sqlite3(tmp_path, processes, rclpy_conte
         assert (info.version, info.storage) == (9, storage)
         assert set(info.topics) == {'/' + n.lstrip('/') for n in DEFAULT_TOPICS}
         expected = {t: len(pub.sent.get(t, [])) for t in info.topics}
+        # The recorders' own status messages are on /diagnostics; nothing else is.
+        expected['/diagnostics'] = statuses = len(recorder_statuses(bag))
+        assert statuses == info.topics['/diagnostics'].count
         assert {t: v.count for t, v in info.topics.items()} == expected
         assert counts(bag) == expected  # the storage file agrees with metadata.yaml
         assert recorded_counts(output) == expected
@@ -154,7 +168,8 @@ def test_records_every_message_mcap_and_sqlite3(tmp_path, processes, rclpy_conte
     ns_topics = bag_info(ns_bag).topics
     assert {'/arm/joint_states', '/arm/controller/commands', '/clock',
             '/diagnostics'} <= set(ns_topics)
-    assert not any(v.count for v in ns_topics.values())
+    assert not any(v.count for t, v in ns_topics.items() if t != '/diagnostics')
+    assert len(recorder_statuses(ns_bag)) == ns_topics['/diagnostics'].count
 
 
 def test_signal_mid_stream_leaves_complete_bag(tmp_path, processes, rclpy_context):

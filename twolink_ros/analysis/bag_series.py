@@ -32,7 +32,8 @@ topic                           type                                becomes
 A step is kept when every needed topic has a message stamped at it; the others are
 dropped and counted (a recorder stopped by Ctrl-C leaves the last steps incomplete).
 A bag whose metadata.yaml is missing or whose MCAP file is cut short (no summary, a
-partial last chunk) is read record by record up to the damage.
+partial last chunk) is read record by record up to the damage (``bag/salvage.py``, the
+reader ``twolink bag reindex`` uses too).
 
 The arm's parameters are not in the bag: tip positions use ``TwoLinkModel(arm)`` with
 ``arm`` defaulting to ``ArmParameters()`` (the paper's Table 1, as config/paper.yaml).
@@ -40,11 +41,11 @@ The arm's parameters are not in the bag: tip positions use ``TwoLinkModel(arm)``
 
 from dataclasses import dataclass, field
 from pathlib import Path
-import sqlite3
 from typing import Dict, Iterator, List, Optional, Sequence, Tuple
 
 import numpy as np
 
+from twolink_ros.bag.salvage import Salvage, storage_files
 from twolink_ros.core.errors import TwolinkError
 from twolink_ros.core.model import ArmParameters, TwoLinkModel
 from twolink_ros.core.simulation import SimResult
@@ -150,7 +151,7 @@ def _resolve(path: Path) -> Path:
     if not path.exists():
         raise BagError(f'{path}: no such bag')
     if path.is_dir() and not (path / 'metadata.yaml').exists() \
-            and not _storage_files(path):
+            and not storage_files(path):
         subs = [p for p in path.iterdir() if p.is_dir() and (p / 'metadata.yaml').exists()]
         if len(subs) == 1:
             return subs[0]
@@ -158,53 +159,18 @@ def _resolve(path: Path) -> Path:
     return path
 
 
-def _storage_files(path: Path) -> List[Path]:
-    if path.is_file():
-        return [path]
-    return sorted(list(path.glob('*.mcap')) + list(path.glob('*.db3')))
-
-
 def _raw_rosbags(path: Path, topics: Optional[Sequence[str]]):
     from rosbags.rosbag2 import Reader
     reader = Reader(path)
     reader.open()
     try:
-        files = [f.suffix for f in _storage_files(path)]
+        files = [f.suffix for f in storage_files(path)]
         storage = 'mcap' if '.mcap' in files else 'sqlite3' if '.db3' in files else 'unknown'
         conns = [c for c in reader.connections if topics is None or c.topic in topics]
         for conn, _, raw in reader.messages(connections=conns):
             yield storage, conn.topic, conn.msgtype, raw
     finally:
         reader.close()
-
-
-def _raw_mcap(file: Path, topics):
-    from mcap.records import Channel, Message, Schema
-    from mcap.stream_reader import StreamReader
-    schemas, channels = {}, {}
-    with file.open('rb') as f:
-        for record in StreamReader(f, skip_magic=False).records:
-            if isinstance(record, Schema):
-                schemas[record.id] = record.name
-            elif isinstance(record, Channel):
-                channels[record.id] = (record.topic, schemas.get(record.schema_id, ''))
-            elif isinstance(record, Message) and record.channel_id in channels:
-                topic, msgtype = channels[record.channel_id]
-                if topics is None or topic in topics:
-                    yield 'mcap', topic, msgtype, record.data
-
-
-def _raw_sqlite(file: Path, topics):
-    con = sqlite3.connect(f'file:{file}?mode=ro', uri=True)
-    try:
-        names = {i: (n, t) for i, n, t in con.execute('SELECT id, name, type FROM topics')}
-        for topic_id, data in con.execute(
-                'SELECT topic_id, data FROM messages ORDER BY timestamp, id'):
-            topic, msgtype = names.get(topic_id, ('', ''))
-            if topics is None or topic in topics:
-                yield 'sqlite3', topic, msgtype, bytes(data)
-    finally:
-        con.close()
 
 
 def _why(err: Exception) -> str:
@@ -248,16 +214,19 @@ class _RawReader:
         else:
             self.note = 'no metadata.yaml; storage files read record by record. '
         self.recovered = True
-        for file in _storage_files(self.path):
-            reader = _raw_mcap if file.suffix == '.mcap' else _raw_sqlite
-            count = 0
+        for file in storage_files(self.path):
+            salvage = Salvage(file)
+            self.storage = salvage.storage
             try:
-                for storage, topic, msgtype, raw in reader(file, topics):
-                    self.storage = storage
-                    count += 1
-                    yield topic, msgtype, raw
-            except Exception as err:  # noqa: B902 -- the mcap/sqlite readers raise many
-                self.note += f'{file.name}: stopped after {count} messages ({_why(err)}). '
+                for channel, _, raw in salvage.messages(topics):
+                    yield channel.topic, channel.msgtype, raw
+            except Exception as err:  # noqa: B902 -- a damaged file raises many types
+                self.note += (f'{file.name}: stopped after {salvage.total} messages '
+                              f'({_why(err)}). ')
+            else:
+                if salvage.lost:
+                    self.note += (f'{file.name}: read {salvage.total} messages; lost '
+                                  f'{salvage.lost}. ')
 
 
 # --- decoding ---------------------------------------------------------------------------

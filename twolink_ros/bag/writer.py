@@ -2,22 +2,40 @@
 Write a rosbag2 bag: MCAP + metadata version 9 (Jazzy's default) or sqlite3.
 
 No rclpy here: messages arrive as serialized CDR bytes and go to the file unchanged.
+
+Flushing bounds what a crash loses. rosbags keeps the MCAP chunk being filled in memory
+until it reaches 1 MiB (about 230 ms of the graph's topics) and keeps the sqlite3 writes
+in one transaction until the bag is closed; a SIGKILL or a full disk lost all of that.
+``BagWriter`` closes the MCAP chunk (and flushes the file) or commits the sqlite3
+transaction at most every ``flush_interval`` seconds of writing (``flush_due`` also does
+it when messages pause). What is flushed is in the kernel's page cache, so it survives
+the death of the process (not a power cut: there is no fsync). A file cut after a flush
+lacks its summary (MCAP) or metadata.yaml: ``twolink bag reindex`` (bag/reindex.py)
+makes it a complete bag again.
 """
 
+from contextlib import suppress
 from pathlib import Path
 import shutil
+import sqlite3
+import time
 from typing import Dict, Optional, Sequence, Tuple
 
 from rosbags.interfaces import Connection, Qos
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import get_typestore, Stores
 
-from twolink_ros.core.errors import ConfigError
+from twolink_ros.core.errors import ConfigError, TwolinkError
 
 STORAGES = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}
 VERSION = 9
 # Files a bag folder may hold; overwrite only ever removes a folder made of these.
 _BAG_SUFFIXES = ('.mcap', '.db3', '.db3-shm', '.db3-wal', '.db3-journal', '.zstd', '.yaml')
+FLUSH_INTERVAL = 0.05  # [s] default: at most this much writing is unflushed at a crash
+
+
+class BagWriteError(TwolinkError):
+    """The storage file could not be written (disk full, I/O error); says which bag."""
 
 
 def is_bag_folder(path: Path) -> bool:
@@ -54,21 +72,40 @@ class BagWriter:
     ----------
     path : folder of the new bag (must not exist; see ``prepare_output``).
     storage : 'mcap' (default, as Jazzy's ``ros2 bag record``) or 'sqlite3'.
+    flush_interval : [s] flush at the first write this long after the last flush (0:
+        after every write; None: only at close, as rosbags alone does).
+
+    ``saved`` holds the counts per topic of what was flushed. A failed write raises
+    BagWriteError (and every later write too); close() then leaves the file as it is,
+    without summary or metadata.yaml, for ``twolink bag reindex``.
 
     """
 
-    def __init__(self, path, storage: str = 'mcap'):
+    def __init__(self, path, storage: str = 'mcap',
+                 flush_interval: Optional[float] = FLUSH_INTERVAL):
         if storage not in STORAGES:
             raise ConfigError(f'storage: {storage!r} is not one of {sorted(STORAGES)}')
+        if flush_interval is not None and not flush_interval >= 0:
+            raise ConfigError(f'flush_interval: {flush_interval!r} is not >= 0 s')
         self.path = Path(path)
         self.storage = storage
+        self.flush_interval = flush_interval
+        self.error: Optional[BagWriteError] = None
         self._typestore = get_typestore(Stores.ROS2_JAZZY)
         self._writer = Writer(self.path, version=VERSION, storage_plugin=STORAGES[storage])
         self._writer.open()
+        if storage == 'sqlite3':
+            # Commits then cost no fsync: they protect against the death of the process
+            # and a full disk, not a power cut (as rosbag2's default sqlite3 preset).
+            self._writer.storage.conn.execute('PRAGMA synchronous = OFF')
         # A map, not null: rosbag2's metadata reader expects custom_data to be a map.
         self._writer.set_custom_data('recorded_by', 'twolink_ros')
         self._connections: Dict[Tuple[str, str], Connection] = {}
         self.counts: Dict[str, int] = {}
+        self.saved: Dict[str, int] = {}
+        self.flushes = 0
+        self._pending = False
+        self._flushed_at = time.monotonic()
 
     def connection(self, topic: str, msgtype: str, qos: Sequence[Qos] = (),
                    type_hash: Optional[str] = None) -> Connection:
@@ -82,21 +119,65 @@ class BagWriter:
         key = (topic, msgtype)
         conn = self._connections.get(key)
         if conn is None:
+            if self.error is not None:
+                raise self.error
             if msgtype in self._typestore.fielddefs:
-                conn = self._writer.add_connection(topic, msgtype, typestore=self._typestore,
-                                                   offered_qos_profiles=list(qos))
+                how = {'typestore': self._typestore}
             else:
-                conn = self._writer.add_connection(topic, msgtype, msgdef='',
-                                                   rihs01=type_hash or 'RIHS01_' + '0' * 64,
+                how = {'msgdef': '', 'rihs01': type_hash or 'RIHS01_' + '0' * 64}
+            try:
+                conn = self._writer.add_connection(topic, msgtype, **how,
                                                    offered_qos_profiles=list(qos))
+            except (OSError, sqlite3.Error) as err:
+                raise self._failed(err) from None
             self._connections[key] = conn
             self.counts.setdefault(topic, 0)
+            self._pending = True
         return conn
 
     def write(self, conn: Connection, stamp_ns: int, data: bytes) -> None:
-        """Append one serialized message received at ``stamp_ns``."""
-        self._writer.write(conn, int(stamp_ns), data)
+        """Append one serialized message received at ``stamp_ns``; flush if due."""
+        if self.error is not None:
+            raise self.error
+        try:
+            self._writer.write(conn, int(stamp_ns), data)
+        except (OSError, sqlite3.Error) as err:
+            raise self._failed(err) from None
         self.counts[conn.topic] += 1
+        self._pending = True
+        if self.flush_interval is not None and \
+                time.monotonic() - self._flushed_at >= self.flush_interval:
+            self.flush()
+
+    def flush_due(self) -> None:
+        """Flush if something is unflushed since ``flush_interval`` (messages paused)."""
+        if self._pending and self.flush_interval is not None and self.error is None and \
+                time.monotonic() - self._flushed_at >= self.flush_interval:
+            self.flush()
+
+    def flush(self) -> None:
+        """Put everything written so far into the file (MCAP chunk / sqlite3 commit)."""
+        if self.error is not None:
+            raise self.error
+        storage = self._writer.storage
+        try:
+            if self.storage == 'mcap':
+                if storage.chunk.bio.tell():
+                    storage.close_chunk()
+                storage.bio.flush()
+            else:
+                storage.conn.commit()
+        except (OSError, sqlite3.Error) as err:
+            raise self._failed(err) from None
+        self.saved = dict(self.counts)
+        self.flushes += 1
+        self._pending = False
+        self._flushed_at = time.monotonic()
+
+    def _failed(self, err: Exception) -> BagWriteError:
+        why = err.strerror if isinstance(err, OSError) and err.strerror else str(err)
+        self.error = BagWriteError(f'bag {self.path}: {why[:1].lower()}{why[1:]}')
+        return self.error
 
     @property
     def total(self) -> int:
@@ -104,10 +185,27 @@ class BagWriter:
         return sum(self.counts.values())
 
     def close(self) -> None:
-        """Finish the storage file and write metadata.yaml; the bag is then readable."""
-        if self._writer is not None:
-            writer, self._writer = self._writer, None
-            writer.close()
+        """
+        Finish the storage file and write metadata.yaml; the bag is then readable.
+
+        After a failed write (``error``), or if closing fails, the file is left as it is
+        (what was flushed, no summary) and BagWriteError is raised.
+        """
+        if self._writer is None:
+            if self.error is not None:
+                raise self.error
+            return
+        writer, self._writer = self._writer, None
+        if self.error is None:
+            try:
+                writer.close()
+                self.saved = dict(self.counts)
+                return
+            except (OSError, sqlite3.Error) as err:
+                self._failed(err)
+        with suppress(Exception):  # the disk is still full: nothing more to save
+            writer.abort()
+        raise self.error
 
     def __enter__(self):
         return self

@@ -14,6 +14,7 @@ COMMANDS = {
     'report': ('twolink_ros.cli.report', 'paper figures and metrics from a bag'),
     'compare': ('twolink_ros.cli.compare', 'ABSMC and the baselines side by side'),
     'sweep': ('twolink_ros.cli.sweep', 'batched robustness sweep offline'),
+    'bag': ('twolink_ros.cli.bag', 'bag info; reindex a cut bag (as ros2 bag reindex)'),
 }
 
 

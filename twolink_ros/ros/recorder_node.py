@@ -9,6 +9,13 @@ ROS parameters:
   overwrite: replace an existing bag folder (never anything that is not a bag).
   mode: 'lockstep' or 'realtime', as for the other nodes: gives the durability of the
     graph's topics until their publishers are seen.
+  flush_interval: [s] (default ``FLUSH_INTERVAL``, 0.05) how much writing may stay
+    unflushed: the MCAP chunk being filled is closed and written (sqlite3: committed)
+    at the first message this long after the last flush, and by a timer when messages
+    pause. A SIGKILL or a power-off of the process loses at most the messages received
+    in the last flush_interval + ``BATCH`` (measured: bench_recorder.py, BENCHMARKS.md);
+    ``twolink bag reindex BAG`` then rebuilds summary and metadata.yaml. 0 flushes
+    after every message.
 
 Every message is written as the serialized CDR bytes it arrived as, stamped with its
 receive time on the node clock (sim time with ``use_sim_time``); takes are batched, so
@@ -19,9 +26,24 @@ publishers are, so samples published just before the match still arrive.
 Readiness: once every requested topic has a subscription the node logs
 ``recording N topics into PATH``; from then on its subscriptions (node name
 ``recorder``) are visible in the graph, e.g. with ``get_subscriptions_info_by_topic``.
-SIGINT or SIGTERM ends the recording: the handlers only set ``done`` (never an exception
-in the middle of a write), run() stops spinning and calls ``finish()``, which writes what
-the subscriptions still hold, closes the bag (metadata.yaml) and prints the counts.
+Matching is what a supervisor must wait for (discovery can take seconds): the node
+publishes on /diagnostics (``diagnostic_msgs/DiagnosticArray``, MONITOR_QOS) one
+DiagnosticStatus named ``recorder`` (``STATUS_NAME``) whose values are, for every
+recorded topic, ``<absolute topic name>`` -> the number of publishers its
+subscription(s) on that topic have matched (``Subscription.get_publisher_count()``,
+summed over the topic's types; /diagnostics counts the recorder's own publisher), and
+``bag`` -> the bag folder. It is published when a count changes (checked every
+``GRAPH_PERIOD``) and repeated every ``STATUS_PERIOD``; level OK once every topic has
+a publisher, WARN before, ERROR after a write failed. A sample published before the
+match is recorded only on a transient-local topic (the lockstep graph's).
+
+Stopping: SIGINT, SIGTERM or SIGHUP, once or any number of times, ends the recording:
+the handlers only set ``done`` (never an exception in the middle of a write), run()
+stops spinning and calls ``finish()``, which writes what the subscriptions still hold,
+closes the bag (metadata.yaml) and prints the counts. A write that fails (disk full,
+I/O error) stops the node with exit code 1 and one line on stderr naming the bag and
+the messages per topic saved up to the failure; the file is left without summary and
+``twolink bag reindex`` makes it readable once there is space for a copy.
 """
 
 from dataclasses import dataclass
@@ -31,13 +53,15 @@ import sys
 import time
 from typing import Dict, List, Optional
 
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from twolink_ros.bag.qos import to_bag
-from twolink_ros.bag.writer import BagWriter, prepare_output, STORAGES
+from twolink_ros.bag.writer import (BagWriteError, BagWriter, FLUSH_INTERVAL,
+                                    prepare_output, STORAGES)
 from twolink_ros.core.errors import ConfigError
 from twolink_ros.names import TYPES
 from twolink_ros.ros import topics as t
@@ -55,7 +79,11 @@ PUBLISHED_QOS = {
     t.CONTROLLER_STATE: t.monitor_qos,
     t.LUMPED_DISTURBANCE: t.monitor_qos,
 }
-GRAPH_PERIOD = 0.2  # [s] how often publishers are looked up (types, QoS)
+GRAPH_PERIOD = 0.2  # [s] how often publishers are looked up (types, QoS, matches)
+STATUS_PERIOD = 1.0  # [s] the recorder's status is repeated this often (late listeners)
+STATUS_NAME = 'recorder'
+# Exit code of a recording that could not be written (disk full): a node failed.
+WRITE_FAILED = 1
 BATCH = 0.005  # [s] shortest time between two batches of takes
 BURST = 1000  # messages taken per topic and batch at most
 
@@ -116,12 +144,17 @@ class RecorderNode(Node):
         self.mode = self.declare_parameter('mode', 'lockstep', desc(
             description='lockstep or realtime: default durability of the graph topics',
             read_only=True)).value
+        flush_interval = self.declare_parameter('flush_interval', FLUSH_INTERVAL, desc(
+            description='[s] longest time written messages stay unflushed (0: always)',
+            read_only=True)).value
         if storage not in STORAGES:
             raise ConfigError(f'storage: {storage!r} is not one of {sorted(STORAGES)}')
         if self.mode not in ('lockstep', 'realtime'):
             raise ConfigError(f"mode: {self.mode!r} is not 'lockstep' or 'realtime'")
         if not names:
             raise ConfigError('topics: no topic to record')
+        if not 0 <= flush_interval <= 60:
+            raise ConfigError(f'flush_interval: {flush_interval!r} is not in [0, 60] s')
         bag = bag or time.strftime('rosbag2_%Y_%m_%d-%H_%M_%S')
         # Resolve names here: the bag holds absolute names, as rosbag2 records them.
         self._known = {self.resolve_topic_name(k): v for k, v in TYPES.items()}
@@ -133,10 +166,17 @@ class RecorderNode(Node):
         self._finished = False
         self._bad_types = set()
         self._last_batch = 0.0
-        self.writer = BagWriter(prepare_output(bag, overwrite), storage)
+        self.exit_code = 0
+        self._status = None  # the last published status values
+        self._status_at = 0.0
+        self.writer = BagWriter(prepare_output(bag, overwrite), storage, flush_interval)
         try:
+            self.pub_status = self.create_publisher(DiagnosticArray, t.DIAGNOSTICS,
+                                                    t.MONITOR_QOS)
             self._refresh_graph()
             self.create_timer(GRAPH_PERIOD, self._refresh_graph)
+            if flush_interval > 0:
+                self.create_timer(flush_interval, self._flush_due)
         except BaseException:
             # run() calls finish() only for a constructed node: leave a valid bag anyway.
             self.finish()
@@ -150,7 +190,7 @@ class RecorderNode(Node):
         def stop(signum, frame):
             self.done = True
 
-        for sig in (signal.SIGINT, signal.SIGTERM):
+        for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
             try:
                 signal.signal(sig, stop)
             except ValueError:  # not the main thread (embedded): keep rclpy's handlers
@@ -201,6 +241,33 @@ class RecorderNode(Node):
             self.get_logger().info(
                 f'recording {len(self.requested)} topics into {self.writer.path} '
                 f'({self.writer.storage})')
+        self._publish_status()
+
+    def matched(self) -> Dict[str, int]:
+        """Return topic -> publishers matched by its subscriptions (the readiness)."""
+        return {topic: sum(s.sub.get_publisher_count() for s in streams)
+                for topic, streams in self.streams.items()}
+
+    def _publish_status(self) -> None:
+        matched = self.matched()
+        values = [KeyValue(key=k, value=str(v)) for k, v in matched.items()]
+        values.append(KeyValue(key='bag', value=str(self.writer.path)))
+        now = time.monotonic()
+        if values == self._status and now - self._status_at < STATUS_PERIOD:
+            return
+        self._status, self._status_at = values, now
+        status = DiagnosticStatus(name=STATUS_NAME, hardware_id='', values=values)
+        if self.writer.error is not None:
+            status.level, status.message = DiagnosticStatus.ERROR, str(self.writer.error)
+        elif all(matched.values()):
+            status.level, status.message = DiagnosticStatus.OK, 'recording'
+        else:
+            waiting = sum(1 for n in matched.values() if not n)
+            status.level = DiagnosticStatus.WARN
+            status.message = f'no publisher matched on {waiting} topic(s)'
+        msg = DiagnosticArray(status=[status])
+        msg.header.stamp = self.get_clock().now().to_msg()
+        self.pub_status.publish(msg)
 
     def _add_stream(self, topic: str, msgtype: str, pubs) -> None:
         if (topic, msgtype) in self._bad_types:
@@ -249,8 +316,24 @@ class RecorderNode(Node):
         return stream.conn
 
     def _write(self, stream: _Stream, data: bytes) -> None:
-        self.writer.write(stream.conn or self._connect(stream),
-                          self.get_clock().now().nanoseconds, data)
+        if self.writer.error is not None:
+            return  # failed: the node is stopping; what came is lost anyway
+        try:
+            self.writer.write(stream.conn or self._connect(stream),
+                              self.get_clock().now().nanoseconds, data)
+        except BagWriteError:
+            self._failed()
+
+    def _flush_due(self) -> None:
+        try:
+            self.writer.flush_due()
+        except BagWriteError:
+            self._failed()
+
+    def _failed(self) -> None:
+        # Reported once, by finish(): one line naming the bag and what was saved.
+        self.done = True
+        self.exit_code = WRITE_FAILED
 
     def _take(self, stream: _Stream) -> Optional[bytes]:
         with stream.sub.handle:
@@ -288,19 +371,30 @@ class RecorderNode(Node):
             return
         self._finished = True
         # Signals still only set `done` here, so a second Ctrl-C cannot cut this short.
-        for streams in self.streams.values():
-            for stream in streams:
-                self._drain(stream)
-        # A topic with no message is still listed (count 0), as rosbag2 does.
-        for streams in self.streams.values():
-            for stream in streams:
-                if stream.conn is None:
-                    self._connect(stream)
-        self.writer.close()
-        counts = ', '.join(f'{k}: {v}' for k, v in sorted(self.writer.counts.items()))
+        try:
+            for streams in self.streams.values():
+                for stream in streams:
+                    self._drain(stream)
+            # A topic with no message is still listed (count 0), as rosbag2 does.
+            for streams in self.streams.values():
+                for stream in streams:
+                    if stream.conn is None and self.writer.error is None:
+                        self._connect(stream)
+            self.writer.close()
+        except BagWriteError:
+            self.exit_code = WRITE_FAILED
         # On stdout/stderr even if rosout is gone (the context may be shut down).
-        print(f'[recorder] recorded {self.writer.total} messages into {self.writer.path} '
-              f'({counts})', file=sys.stderr, flush=True)
+        if self.writer.error is None:
+            counts = ', '.join(f'{k}: {v}' for k, v in sorted(self.writer.counts.items()))
+            print(f'[recorder] recorded {self.writer.total} messages into '
+                  f'{self.writer.path} ({counts})', file=sys.stderr, flush=True)
+            return
+        saved = self.writer.saved
+        counts = ', '.join(f'{k}: {v}' for k, v in sorted(saved.items()))
+        print(f'[recorder] error: {self.writer.error}; saved {sum(saved.values())} messages '
+              f'up to the failure ({counts or "none"}); run `twolink bag reindex '
+              f'{self.writer.path}` once there is space for a copy', file=sys.stderr,
+              flush=True)
 
 
 def main(args=None) -> int:

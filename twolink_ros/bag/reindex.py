@@ -1,0 +1,126 @@
+"""
+Rebuild a cut bag (as ``ros2 bag reindex``): summary, index and metadata.yaml.
+
+A bag whose recorder was killed or ran out of disk has an MCAP file without summary
+(or a sqlite3 file without metadata row) and no metadata.yaml. ``reindex`` reads every
+message that is still readable (``salvage.Salvage``), writes them again, with their
+channels, QoS profiles and receive times, through the same writer as the recorder
+into ``BAG/.reindex/``, and only then replaces the storage file and metadata.yaml: an
+interrupted reindex leaves the bag as it was. It needs free space for one copy of the
+storage file. What was lost is what follows the last complete record (a chunk cut
+short by the kill or the full disk), said in ``Reindexed.lost``.
+"""
+
+from dataclasses import dataclass
+import os
+from pathlib import Path
+import shutil
+from typing import Dict
+
+from rosbags.rosbag2 import Writer
+from rosbags.rosbag2.metadata import parse_qos
+from rosbags.typesys import get_typestore, Stores
+
+from twolink_ros.bag.salvage import Channel, Salvage, storage_files
+from twolink_ros.bag.writer import STORAGES, VERSION
+from twolink_ros.core.errors import ConfigError
+
+TMP = '.reindex'
+_NO_HASH = 'RIHS01_' + '0' * 64
+
+
+@dataclass(frozen=True)
+class Reindexed:
+    """What ``reindex`` found: messages per topic recovered, and what was lost."""
+
+    path: Path
+    storage: str
+    counts: Dict[str, int]
+    was_complete: bool
+    lost: str
+
+    @property
+    def total(self) -> int:
+        """Return the number of messages in the rebuilt bag."""
+        return sum(self.counts.values())
+
+    def summary(self) -> str:
+        """One line: the bag, what it holds now, what was lost."""
+        counts = ', '.join(f'{t}: {n}' for t, n in sorted(self.counts.items()))
+        state = 'was complete' if self.was_complete else 'had no summary/metadata'
+        return (f'{self.path} ({self.storage}, {state}): {self.total} messages recovered '
+                f'({counts or "no topic"}); lost: {self.lost or "nothing"}')
+
+
+def _storage_file(bag: Path) -> Path:
+    if not bag.is_dir():
+        raise ConfigError(f'{bag}: not a bag folder')
+    files = storage_files(bag)
+    if len(files) != 1:
+        found = ', '.join(f.name for f in files) or 'none'
+        raise ConfigError(f'{bag}: expected one .mcap or .db3 file, found {found}')
+    return files[0]
+
+
+def _qos(text: str):
+    try:
+        return parse_qos(text)
+    except Exception:  # noqa: B902 -- unreadable profiles: recorded without, as rosbag2
+        return []
+
+
+def _add(writer: Writer, store, channel: Channel):
+    qos = _qos(channel.qos)
+    if channel.msgtype in store.fielddefs and not (channel.msgdef and channel.type_hash):
+        return writer.add_connection(channel.topic, channel.msgtype, typestore=store,
+                                     serialization_format=channel.serialization_format,
+                                     offered_qos_profiles=qos)
+    return writer.add_connection(channel.topic, channel.msgtype, msgdef=channel.msgdef,
+                                 rihs01=channel.type_hash or _NO_HASH,
+                                 serialization_format=channel.serialization_format,
+                                 offered_qos_profiles=qos)
+
+
+def reindex(bag) -> Reindexed:
+    """Rebuild the bag folder ``bag`` in place; return what it holds and what was lost."""
+    bag = Path(bag)
+    file = _storage_file(bag)
+    had_metadata = (bag / 'metadata.yaml').is_file()
+    storage = 'mcap' if file.suffix == '.mcap' else 'sqlite3'
+    tmp = bag / TMP
+    if tmp.exists():
+        shutil.rmtree(tmp)  # ours, from an interrupted reindex
+    tmp.mkdir()
+    store = get_typestore(Stores.ROS2_JAZZY)
+    salvage = Salvage(file, writable=True)
+    try:
+        # Named as the old file, so that metadata.yaml names the file it will replace.
+        writer = Writer(tmp / file.stem, version=VERSION, storage_plugin=STORAGES[storage])
+        writer.open()
+        writer.set_custom_data('reindexed_by', 'twolink_ros')
+        conns = {}
+        try:
+            for channel, stamp, data in salvage.messages():
+                conn = conns.get(channel)
+                if conn is None:
+                    conn = conns[channel] = _add(writer, store, channel)
+                writer.write(conn, stamp, data)
+            # Topics without a message are kept, as the recorder lists them.
+            for channel in salvage.channels.values():
+                if channel not in conns:
+                    conns[channel] = _add(writer, store, channel)
+        except BaseException:
+            writer.abort()
+            raise
+        writer.close()
+        new = tmp / file.stem / file.name
+        os.replace(new, file)
+        # Journal files of the old database would be applied to the new one.
+        for suffix in ('-journal', '-wal', '-shm'):
+            Path(f'{file}{suffix}').unlink(missing_ok=True)
+        os.replace(tmp / file.stem / 'metadata.yaml', bag / 'metadata.yaml')
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    counts = {c.topic: 0 for c in salvage.channels.values()}
+    counts.update(salvage.counts)
+    return Reindexed(bag, storage, counts, salvage.complete and had_metadata, salvage.lost)

@@ -1,0 +1,47 @@
+"""
+Bag tools (as ``ros2 bag``): ``twolink bag info BAG``, ``twolink bag reindex BAG``.
+
+``reindex`` rebuilds a cut bag, one whose recorder was killed or ran out of disk: an
+MCAP file without summary (or a sqlite3 file without metadata) and no metadata.yaml.
+It reads every message still readable, writes summary, index and metadata.yaml, and
+prints one line: the messages recovered per topic and what was lost (the chunk the
+kill or the full disk cut short; at most the recorder's flush_interval of writing).
+Then rosbags, the mcap SeekingReader, ``twolink play`` and ``twolink report`` open it.
+It needs free space for one copy of the storage file. Exit codes: 0 done, 2 not a bag
+(or no space: the line says why).
+"""
+
+from pathlib import Path
+
+from twolink_ros.core.errors import ConfigError
+
+
+def add_arguments(p):
+    """Arguments of ``twolink bag``."""
+    sub = p.add_subparsers(dest='verb', required=True)
+    info = sub.add_parser('info', help='storage, duration and messages per topic')
+    info.add_argument('bag', help='bag folder')
+    reindex = sub.add_parser('reindex', help='rebuild summary and metadata.yaml of a cut bag')
+    reindex.add_argument('bag', help='bag folder')
+
+
+def run(args) -> int:
+    """``twolink bag info|reindex BAG``."""
+    if args.verb == 'reindex':
+        from twolink_ros.bag.reindex import reindex
+        try:
+            done = reindex(args.bag)
+        except OSError as err:  # e.g. no space for the copy
+            raise ConfigError(f'{args.bag}: {err.strerror or err}') from None
+        print(f'reindexed {done.summary()}')
+        return 0
+    from twolink_ros.bag.reader import bag_info
+    if Path(args.bag).is_dir() and not (Path(args.bag) / 'metadata.yaml').exists():
+        raise ConfigError(f'{args.bag}: no metadata.yaml (a cut bag?): run '
+                          f'`twolink bag reindex {args.bag}`')
+    info = bag_info(args.bag)
+    print(f'{info.path}: {info.storage}, metadata version {info.version}, '
+          f'{info.message_count} messages, {info.duration_ns * 1e-9:.3f} s')
+    for topic in sorted(info.topics.values(), key=lambda t: t.name):
+        print(f'  {topic.name}  {topic.msgtype}  {topic.count}')
+    return 0
