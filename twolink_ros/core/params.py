@@ -98,6 +98,10 @@ PLANT = COMMON + [
               'the plant has to wait for an input', read_only=True, minimum=0.0),
     ParamSpec('command_timeout', 0.05, 'realtime: hold zero torque when the command is '
               'older than this [s]', minimum=0.0),
+    ParamSpec('joint_commands_topic', 'joint_commands', 'also take the command as '
+              'sensor_msgs/JointState efforts (matched by joint name) on this topic, as '
+              "ros2_control's joint_state_topic_hardware_interface publishes them; '' = off",
+              read_only=True),
 ] + _arm_specs('arm', 'plant', read_only=True)
 
 # Trajectory and disturbance nodes: samples per message.

@@ -199,6 +199,12 @@ class PlantNode(Node):
             JointTrajectory, topics.DISTURBANCE_TORQUE, self.on_disturbance, qos)
         self.sub_tip = self.create_subscription(WrenchStamped, topics.DISTURBANCE_TIP,
                                                 self.on_tip, qos)
+        # The command also as JointState efforts (ros2_control's topic-based hardware
+        # interfaces), converted into the Float64MultiArray path (docs/ROS2_CONTROL.md).
+        self.sub_joint_command = (self.create_subscription(
+            JointState, p['joint_commands_topic'], self.on_command_joint_state, qos)
+            if p['joint_commands_topic'] else None)
+        self._joint_command_msg = Float64MultiArray()
         # Outgoing messages, built once and refilled each step.
         self._state_msg = JointState(name=list(self.joints))
         self._truth_msg = JointState(name=list(self.joints))
@@ -270,6 +276,17 @@ class PlantNode(Node):
                 # Here the next tick is furthest away: the loop has just been answered.
                 self._publish_diagnostics()
 
+    def on_command_joint_state(self, msg: JointState):
+        """Take a JointState effort command by joint name; then as ``on_command``."""
+        try:
+            tau = conv.read_joint_state(msg, self.joints, ('effort',),
+                                        self.sub_joint_command.topic_name)['effort']
+        except InputError as err:
+            self._reject(err)
+            return
+        self._joint_command_msg.data = array.array('d', tau.tolist())
+        self.on_command(self._joint_command_msg)
+
     def on_disturbance(self, msg: JointTrajectory):
         """Cache the joint disturbance torque by stamp (each point of the window)."""
         try:
@@ -330,11 +347,14 @@ class PlantNode(Node):
         if have < self.wait_subscribers:
             missing.append(f'{self.wait_subscribers - have} more subscriber(s) on '
                            f'{self.pub_state.topic_name}')
-        inputs = ((self.sub_command, True), (self.sub_disturbance, self.wait_disturbance),
-                  (self.sub_tip, self.wait_tip))
+        inputs = ((self.sub_disturbance, self.wait_disturbance), (self.sub_tip, self.wait_tip))
         for sub, needed in inputs:
             if needed and self.count_publishers(sub.topic_name) < 1:
                 missing.append(f'a publisher on {sub.topic_name}')
+        # The command comes on either topic (Float64MultiArray or JointState).
+        commands = [s.topic_name for s in (self.sub_command, self.sub_joint_command) if s]
+        if not any(self.count_publishers(name) for name in commands):
+            missing.insert(0, f'a publisher on {" or ".join(commands)}')
         if self.pub_clock.get_subscription_count() < 1:
             missing.append('a subscriber on /clock')
         return missing
