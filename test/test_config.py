@@ -61,7 +61,7 @@ def test_paper_config_loads_with_the_paper_values():
 def test_paper_config_sections_are_the_known_nodes():
     """Every section of paper.yaml is a node the schema knows, or the /** wildcard."""
     nodes = read_params_file(PAPER)
-    assert set(nodes) == set(schema.SCHEMAS)
+    assert set(nodes) == set(schema.NODE_SCHEMAS)
     assert nodes['controller']['joints'] == ['joint1', 'joint2']  # from /**
 
 
@@ -115,10 +115,12 @@ def test_bad_value_named(tmp_path, text, field):
     (node('controller', 'absmc:\n  k2: ten'), r'absmc\.k2: expected a number'),
     (node('controller', 'absmc:\n  k1: {a: 1}'), r'absmc\.k1'),
     (node('plant', 'initial_position: zero'), 'initial_position'),
-    (node('plant', 'tip_force: [0.0, null]'), r'tip_force\[1\]'),
+    # rcl: no null, and one type per list ('null' is a string there).
+    (node('plant', 'tip_force: [0.0, null]'), r'plant\.tip_force: .* mixes doubles and strings'),
     (node('plant', 'substeps: 2.5'), 'substeps'),
     (node('plant', 'duration: [1.0]'), 'duration'),
-    (node('trajectory', 'sine:\n  amplitude: [0.5, "big"]'), r'trajectory\.sine\.amplitude\[1\]'),
+    (node('trajectory', 'sine:\n  amplitude: ["0.5", "big"]'),
+     r'trajectory\.sine\.amplitude\[0\]'),
     (node('disturbance', 'torque:\n  noise:\n    seed: 1.5'), r'noise\.seed'),
 ])
 def test_bad_type_named(tmp_path, text, field):

@@ -2,12 +2,22 @@
 Read a ROS 2 params file (``node: ros__parameters: ...``) into a Scenario.
 
 The same file is passed to the nodes with ``--ros-args --params-file``; here it is
-read without ROS so the offline simulation runs the identical configuration.
+read without ROS so the offline simulation runs the identical configuration. It is read
+as rcl_yaml_param_parser reads it (rcl/rcl_yaml_param_parser/src/parse.c), not as
+YAML 1.1: every plain scalar is a bool (``true``, ``yes``, ``on``, ...), an integer
+(``strtol``: ``10``, ``0x1f``, ``010`` = 8), a double (``strtod``: ``1e300``, ``.5``,
+``inf``, ``.nan``) or else a string; quoted scalars are strings; a list holds one type;
+there is no null. Sections name nodes as ROS matches them (``/**``, ``/**/plant``,
+``/arm/plant``, ``plant``); later files and sections win as in rcl.
+``check_node_arguments`` applies the same reading and validation to a node's
+``--ros-args`` before rclpy sees them.
 """
 
 from dataclasses import dataclass
+import math
 from pathlib import Path
-from typing import Any, Dict
+import re
+from typing import Any, Dict, List, Optional, Sequence, Tuple
 
 from twolink_ros.core import params as schema
 from twolink_ros.core.controllers import ControllerConfig
@@ -17,51 +27,309 @@ from twolink_ros.core.plant import PlantConfig
 from twolink_ros.core.validate import non_negative
 import yaml
 
+PARAMS_KEY = 'ros__parameters'
+# rcl parse.c get_value(): the plain scalars that are bools.
+_TRUE = {'Y', 'y', 'yes', 'Yes', 'YES', 'true', 'True', 'TRUE', 'on', 'On', 'ON'}
+_FALSE = {'N', 'n', 'no', 'No', 'NO', 'false', 'False', 'FALSE', 'off', 'Off', 'OFF'}
+# strtol(value, NULL, 0) consuming the whole scalar: decimal, 0x hex, 0 octal.
+_INTEGER = re.compile(r'[+-]?(0[xX][0-9a-fA-F]+|0[0-7]*|[1-9][0-9]*)\Z')
+# strtod consuming the whole scalar: decimal, hex floats, inf / infinity / nan.
+_DECIMAL = re.compile(r'[+-]?([0-9]+\.?[0-9]*|\.[0-9]+)([eE][+-]?[0-9]+)?\Z')
+_HEX_FLOAT = re.compile(r'[+-]?0[xX]([0-9a-fA-F]+\.?[0-9a-fA-F]*|\.[0-9a-fA-F]+)'
+                        r'([pP][+-]?[0-9]+)?\Z')
+_SPECIAL = re.compile(r'[+-]?(inf|infinity|nan(\([0-9A-Za-z_]*\))?)\Z', re.IGNORECASE)
+_YAML_SPECIAL = {f'{sign}.{word}' for sign in ('', '+', '-') for word in ('inf', 'Inf', 'INF')}
+_YAML_SPECIAL |= {'.nan', '.NaN', '.NAN'}
+_NAME = re.compile(r'[A-Za-z_][A-Za-z0-9_]*\Z')
+_INT64 = 2 ** 63
+_SMALLEST_NORMAL = 2.2250738585072014e-308
 
-def flatten(tree: Dict[str, Any], prefix: str = '') -> Dict[str, Any]:
-    """Nested dict to dotted names, as ROS 2 reads nested parameters."""
-    flat = {}
-    for key, value in tree.items():
-        name = f'{prefix}{key}'
-        if isinstance(value, dict):
-            flat.update(flatten(value, name + '.'))
+
+def rcl_scalar(value: str, quoted: bool = False):
+    """Return the value rcl gives the YAML scalar ``value`` (bool, int, float or str)."""
+    if quoted:
+        return value
+    if value in _TRUE:
+        return True
+    if value in _FALSE:
+        return False
+    if _INTEGER.match(value):
+        number = int(value, 8) if re.match(r'[+-]?0[0-7]', value) else int(value, 0)
+        if -_INT64 <= number < _INT64:
+            return number
+        # strtol overflows (ERANGE): rcl tries strtod next.
+    if value in _YAML_SPECIAL:
+        return float(value.replace('.', ''))
+    if _SPECIAL.match(value):
+        return float(re.sub(r'\(.*\)', '', value))
+    if _DECIMAL.match(value) or _HEX_FLOAT.match(value):
+        number = float.fromhex(value) if 'x' in value.lower() else float(value)
+        # strtod sets ERANGE on overflow and underflow: rcl then keeps the string.
+        mantissa = re.sub(r'[eEpP].*', '', value.lower().replace('0x', ''))
+        nonzero = any(c not in '0.+-' for c in mantissa)
+        if math.isinf(number) or (nonzero and abs(number) < _SMALLEST_NORMAL):
+            return value
+        return number
+    return value
+
+
+class _Events:
+    """The YAML event stream of one document, read as rcl reads it."""
+
+    def __init__(self, text: str, where: str, section: str = ''):
+        self.where = where
+        self.section = section  # node section being read, for the messages
+        # Parsed in full first: a syntax error anywhere is reported as such.
+        self.events = iter(list(yaml.parse(text, Loader=yaml.SafeLoader)))
+        self.event = None
+
+    def step(self):
+        self.event = next(self.events)
+        if isinstance(self.event, yaml.AliasEvent) or getattr(self.event, 'anchor', None):
+            self.fail('anchors and aliases are not supported by rcl')
+        return self.event
+
+    def fail(self, why: str):
+        line = self.event.start_mark.line + 1 if self.event is not None else 1
+        raise ConfigError(f'{self.where}: line {line}: {why}')
+
+    def value(self, name: str):
+        """Read one parameter value: a scalar or a list of scalars of one type."""
+        name = f'{self.section}.{name}' if self.section else name
+        event = self.step()
+        if isinstance(event, yaml.ScalarEvent):
+            return self._scalar(event, name)
+        if isinstance(event, yaml.SequenceStartEvent):
+            items = []
+            while not isinstance(self.step(), yaml.SequenceEndEvent):
+                if not isinstance(self.event, yaml.ScalarEvent):
+                    self.fail(f'{name}: a list of lists or of mappings is not a parameter')
+                items.append(self._scalar(self.event, name))
+            if not items:
+                self.fail(f'{name}: an empty list leaves a ROS parameter unset; give values')
+            kinds = {_kind(v) for v in items}
+            if len(kinds) > 1:
+                self.fail(f'{name}: {items} mixes {" and ".join(sorted(kinds))}; rcl needs one '
+                          f'type per list (write 5.0, not 5, in a list of doubles)')
+            return items
+        self.fail(f'{name}: expected a value')
+
+    def _scalar(self, event, name):
+        quoted = event.style in ("'", '"')
+        if not quoted and event.value == '':
+            self.fail(f'{name}: no value (rcl refuses an empty value; there is no null)')
+        return rcl_scalar(event.value, quoted)
+
+
+def _kind(value) -> str:
+    return {bool: 'bools', int: 'integers', float: 'doubles'}.get(type(value), 'strings')
+
+
+def parse_params_text(text: str, where: str) -> List[Tuple[str, Dict[str, Any]]]:
+    """
+    Return the sections of a params file: (node name as written, flat parameters).
+
+    Nested node keys join into a namespace (``arm: plant:`` is ``arm/plant``), nested
+    parameter keys into dotted names (``absmc: k2:`` is ``absmc.k2``).
+    """
+    sections: List[Tuple[str, Dict[str, Any]]] = []
+    try:
+        ev = _Events(text, where)
+        ev.step()  # stream start
+        if isinstance(ev.step(), yaml.StreamEndEvent):
+            ev.fail('expected a mapping of node names (the file is empty)')
+        if not isinstance(ev.step(), yaml.MappingStartEvent):
+            ev.fail('expected a mapping of node names')
+        _node_level(ev, [], sections)
+        if not isinstance(ev.step(), yaml.DocumentEndEvent):
+            ev.fail('expected one YAML document')
+        if not isinstance(ev.step(), yaml.StreamEndEvent):
+            ev.fail('expected one YAML document')
+    except yaml.YAMLError as err:
+        raise ConfigError(f'{where}: not valid YAML ({" ".join(str(err).split())})') from None
+    return sections
+
+
+def _node_level(ev: _Events, path: List[str], sections) -> None:
+    while not isinstance(ev.step(), yaml.MappingEndEvent):
+        if not isinstance(ev.event, yaml.ScalarEvent) or not ev.event.value:
+            ev.fail('expected a node name')
+        key = ev.event.value
+        if key == PARAMS_KEY:
+            if not path:
+                ev.fail(f'{PARAMS_KEY} needs a node name above it')
+            node = '/'.join(path)
+            if not isinstance(ev.step(), yaml.MappingStartEvent):
+                ev.fail(f'{node}: expected "{PARAMS_KEY}:" to hold a mapping of parameters')
+            flat: Dict[str, Any] = {}
+            ev.section = node
+            _param_level(ev, '', flat)
+            sections.append((node, flat))
+            continue
+        if not isinstance(ev.step(), yaml.MappingStartEvent):
+            # rcl: "Cannot have a value before ros__parameters".
+            ev.fail(f'{"/".join(path) or key}: expected "{PARAMS_KEY}:" under the node name')
+        _node_level(ev, path + [key], sections)
+
+
+def _param_level(ev: _Events, prefix: str, flat: Dict[str, Any]) -> None:
+    while not isinstance(ev.step(), yaml.MappingEndEvent):
+        if not isinstance(ev.event, yaml.ScalarEvent) or not ev.event.value:
+            ev.fail('expected a parameter name')
+        name = prefix + ev.event.value
+        following = _peek(ev)
+        if isinstance(following, yaml.MappingStartEvent):
+            ev.step()
+            _param_level(ev, name + '.', flat)
         else:
-            flat[name] = value
-    return flat
+            flat[name] = ev.value(name)
 
 
-def read_params_files(*paths) -> Dict[str, Dict[str, Any]]:
-    """Flat parameters per node name from several files, later files winning."""
+def _peek(ev: _Events):
+    # One event of look-ahead: a nested mapping is a parameter namespace.
+    event = next(ev.events)
+    ev.events = _prepend(event, ev.events)
+    return event
+
+
+def _prepend(first, rest):
+    yield first
+    yield from rest
+
+
+def parse_param_value(text: str, where: str):
+    """Return the value of a ``-p name:=value`` rule as rcl reads it."""
+    try:
+        ev = _Events(text, where)
+        ev.step()
+        ev.step()  # stream start, document start
+        value = ev.value(where)
+        ev.step()
+    except (yaml.YAMLError, StopIteration):
+        raise ConfigError(f'{where}: {text!r} is not a parameter value') from None
+    return value
+
+
+def read_text(path) -> str:
+    """Return the text of a params file, or raise one ConfigError naming the file."""
+    path = Path(path)
+    try:
+        data = path.read_bytes()
+    except IsADirectoryError:
+        raise ConfigError(f'{path}: cannot read (a directory, not a params file)') from None
+    except OSError as err:
+        raise ConfigError(f'{path}: cannot read ({err.strerror or err})') from None
+    try:
+        text = data.decode('utf-8')
+    except UnicodeDecodeError:
+        raise ConfigError(f'{path}: not a params file (binary, not UTF-8 text)') from None
+    if '\0' in text:
+        raise ConfigError(f'{path}: not a params file (binary: NUL bytes)')
+    return text
+
+
+def read_params_sections(path) -> List[Tuple[str, Dict[str, Any]]]:
+    """Return the sections of the params file ``path``, each checked against the schema."""
+    sections = parse_params_text(read_text(path), str(path))
+    for name, flat in sections:
+        check_section(name, flat, str(path))
+    return sections
+
+
+@dataclass(frozen=True)
+class NodeName:
+    """Where a section's node name points: a namespace pattern and a node name or ``*``."""
+
+    namespace: str  # '/**' (any) or an absolute namespace
+    node: str       # a node name or '*'
+
+    @classmethod
+    def parse(cls, section: str, where: str = '') -> 'NodeName':
+        """Split ``section`` as rcl does (``/**``, ``/**/x``, ``/ns/x``, ``x``)."""
+        if section == '/**':
+            return cls('/**', '*')
+        name = section if section.startswith('/') else '/' + section
+        namespace, _, node = name.rpartition('/')
+        namespace = namespace or '/'
+        tokens = [t for t in namespace.split('/') if t]
+        ok = (node == '*' or _NAME.match(node)) and (
+            namespace == '/**' or all(_NAME.match(t) for t in tokens))
+        if not ok or '//' in name:
+            hint = ' (write /** for every node)' if '*' in section else ''
+            raise ConfigError(f'{where}{section}: not a node name rcl accepts{hint}')
+        return cls(namespace, node)
+
+    def matches(self, namespace: str, node: str) -> bool:
+        """Tell whether this section applies to node ``node`` in ``namespace``."""
+        return (self.node in ('*', node)) and self.namespace in ('/**', namespace)
+
+
+def check_section(section: str, flat: Dict[str, Any], where: str,
+                  own: Optional[Tuple[str, str]] = None) -> None:
+    """
+    Refuse a section no node of the package would read, or a key no node declares.
+
+    ``own`` = (schema section, actual node name) of a node started under another name
+    (``-r __node:=x``): its section ``x`` is read with that schema.
+    """
+    prefix = f'{where}: ' if where else ''
+    target = NodeName.parse(section, prefix)
+    names = {n: n for n in schema.NODE_SCHEMAS}
+    if own is not None:
+        names[own[1]] = own[0]
+    if target.node == '*':
+        known = {s.name for specs in schema.NODE_SCHEMAS.values() for s in specs}
+        for key in flat:
+            if key not in known and not schema.ros_builtin(key):
+                raise ConfigError(f'{prefix}{section}.{key}: unknown parameter, no node '
+                                  f'declares it{schema.did_you_mean(key, known)}')
+        return
+    if target.node not in names:
+        raise ConfigError(f'{prefix}{section}: unknown node section'
+                          f'{schema.did_you_mean(target.node, names)}; the nodes are '
+                          f'{", ".join(schema.NODE_SCHEMAS)}')
+    node = names[target.node]
+    known = {s.name for s in schema.NODE_SCHEMAS[node]}
+    for key in flat:
+        if key not in known and not schema.ros_builtin(key):
+            raise ConfigError(f'{prefix}{node}.{key}: unknown parameter'
+                              f'{schema.did_you_mean(key, known)}')
+
+
+def merge_sections(*lists) -> Dict[str, Dict[str, Any]]:
+    """
+    Merge section lists in order, as rcl does: one entry per section name.
+
+    A name keeps the place where it first appeared; its values are overwritten by
+    later ones. A node then applies every entry that matches it, in that order.
+    """
     merged: Dict[str, Dict[str, Any]] = {}
-    for path in paths:
-        for node, flat in read_params_file(path).items():
-            merged.setdefault(node, {}).update(flat)
+    for sections in lists:
+        for name, flat in sections:
+            merged.setdefault(name, {}).update(flat)
     return merged
 
 
+def node_values(merged: Dict[str, Dict[str, Any]], section: str, node: str = '',
+                namespace: str = '/') -> Dict[str, Any]:
+    """Flat parameters the node ``node`` (schema ``section``) in ``namespace`` declares."""
+    known = {s.name for s in schema.NODE_SCHEMAS[section]}
+    values: Dict[str, Any] = {}
+    for name, flat in merged.items():
+        if NodeName.parse(name).matches(namespace, node or section):
+            values.update({k: v for k, v in flat.items() if k in known})
+    return values
+
+
+def read_params_files(*paths) -> Dict[str, Dict[str, Any]]:
+    """Flat parameters per node of the package from several files, later files winning."""
+    merged = merge_sections(*(read_params_sections(p) for p in paths))
+    return {name: node_values(merged, name) for name in schema.NODE_SCHEMAS}
+
+
 def read_params_file(path) -> Dict[str, Dict[str, Any]]:
-    """Flat parameters per node name; the ``/**`` section is merged into every node."""
-    path = Path(path)
-    try:
-        tree = yaml.safe_load(path.read_text())
-    except OSError as err:
-        raise ConfigError(f'{path}: cannot read ({err.strerror})') from None
-    except yaml.YAMLError as err:
-        raise ConfigError(f'{path}: not valid YAML ({err})') from None
-    if not isinstance(tree, dict):
-        raise ConfigError(f'{path}: expected a mapping of node names')
-    common: Dict[str, Any] = {}
-    nodes: Dict[str, Dict[str, Any]] = {}
-    for node, body in tree.items():
-        if not isinstance(body, dict) or not isinstance(body.get('ros__parameters'), dict):
-            raise ConfigError(f'{node}: expected "ros__parameters:" under the node name')
-        flat = flatten(body['ros__parameters'])
-        if node in ('/**', '**'):
-            common.update(flat)
-        else:
-            nodes[str(node).strip('/').split('/')[-1]] = flat
-    names = set(schema.SCHEMAS) | set(nodes)
-    return {name: {**common, **nodes.get(name, {})} for name in names}
+    """Flat parameters per node (default names, root namespace) from one params file."""
+    return read_params_files(path)
 
 
 @dataclass(frozen=True)
@@ -92,10 +360,20 @@ class Scenario:
 
 
 def scenario_from_params(nodes: Dict[str, Dict[str, Any]]) -> Scenario:
-    """Scenario from flat per-node parameters (unknown names are rejected)."""
-    merged = {name: schema.with_defaults(spec, nodes.get(name, {}), name)
-              for name, spec in schema.SCHEMAS.items()}
-    joints = {name: schema.joints_from_params(p) for name, p in merged.items()}
+    """
+    Scenario from flat per-node parameters (unknown names are rejected).
+
+    Every node's values are validated as that node validates them at start-up
+    (``params.validate_node``), also those the offline run does not use (safety,
+    command_format, the recorder's and player's).
+    """
+    unknown = sorted(set(nodes) - set(schema.NODE_SCHEMAS))
+    if unknown:
+        raise ConfigError(f'{unknown[0]}: unknown node section'
+                          f'{schema.did_you_mean(unknown[0], schema.NODE_SCHEMAS)}')
+    merged = {name: schema.validate_node(name, nodes.get(name, {}))
+              for name in schema.NODE_SCHEMAS}
+    joints = {name: schema.joints_from_params(merged[name]) for name in schema.SCHEMAS}
     if len(set(joints.values())) != 1:
         raise ConfigError(f'joints: every node must use the same joints, got {joints}')
     plant = merged['plant']
@@ -108,7 +386,93 @@ def scenario_from_params(nodes: Dict[str, Dict[str, Any]]) -> Scenario:
 
 
 def load_scenario(*paths) -> Scenario:
-    """Scenario from params files such as ``config/paper.yaml`` (later files win)."""
-    nodes = read_params_files(*paths)
-    ours = {name: nodes[name] for name in schema.SCHEMAS}
-    return scenario_from_params(ours)
+    """
+    Scenario from params files such as ``config/paper.yaml`` (later files win).
+
+    Raises ConfigError (one line naming the file, the node, the key, the value and
+    the bound) for anything a node of the graph would refuse.
+    """
+    return scenario_from_params(read_params_files(*paths))
+
+
+def require_finite_run(scenario: Scenario) -> Scenario:
+    """Return ``scenario`` if it can run offline: ``plant.duration`` 0 means until stopped."""
+    if scenario.duration <= 0.0:
+        raise ConfigError(f'plant.duration: an offline run needs a duration > 0 s, got '
+                          f'{scenario.duration:g} (0 = until stopped, for the graph only)')
+    return scenario
+
+
+# rcl flags that take one argument, besides those read here (rcl/src/rcl/arguments.c).
+_FLAGS_WITH_ARGUMENT = ('-e', '--enclave', '--log-level', '--log-file-name',
+                        '--log-config-file')
+
+
+def ros_arguments(argv: Sequence[str]) -> List[Tuple[str, str]]:
+    """Return the (flag, argument) pairs of every ``--ros-args`` block in ``argv``."""
+    pairs = []
+    inside = False
+    args = list(argv)
+    i = 0
+    while i < len(args):
+        arg = args[i]
+        i += 1
+        if arg == '--ros-args':
+            inside = True
+        elif arg == '--':
+            inside = False
+        elif inside and arg in ('--params-file', '-p', '--param', '-r', '--remap',
+                                *_FLAGS_WITH_ARGUMENT):
+            if i >= len(args):
+                raise ConfigError(f'{arg}: expects an argument')
+            pairs.append((arg, args[i]))
+            i += 1
+    return pairs
+
+
+def check_node_arguments(argv: Sequence[str], node_name: str) -> Dict[str, Any]:
+    """
+    Validate a node's ``--params-file`` files and ``-p`` rules before rclpy reads them.
+
+    ``node_name`` is the node's default name, which is also its schema section; ``-r
+    __node:=x`` and ``-r __ns:=/ns`` are applied as rcl applies them, so the node's
+    values are the ones it will declare. Every section of every file is checked as
+    ``twolink sim`` checks it, then the node's own values as the node checks them.
+    Returns those values; raises ConfigError (one line) for the first problem.
+    """
+    name, namespace = node_name, '/'
+    pairs = ros_arguments(argv)
+    for flag, arg in pairs:
+        if flag not in ('-r', '--remap'):
+            continue
+        rule = arg.split(':=', 1)
+        target, _, key = rule[0].rpartition(':')
+        if len(rule) == 2 and target in ('', node_name):
+            if key in ('__node', '__name'):
+                name = rule[1]
+            elif key == '__ns':
+                namespace = '/' + rule[1].strip('/')
+    own = (node_name, name) if node_name in schema.NODE_SCHEMAS else None
+    lists = []
+    for flag, arg in pairs:
+        if flag == '--params-file':
+            sections = parse_params_text(read_text(arg), arg)
+            for section, flat in sections:
+                check_section(section, flat, arg, own)
+            lists.append(sections)
+        elif flag in ('-p', '--param'):
+            rule, sep, text = arg.partition(':=')
+            target, _, key = rule.rpartition(':')
+            if not sep or not key:
+                raise ConfigError(f'{flag} {arg}: expected name:=value')
+            value = parse_param_value(text, f'{flag} {arg}')
+            section = target or '/**'
+            check_section(section, {key: value}, f'{flag} {arg}', own)
+            lists.append([(section, {key: value})])
+    merged = merge_sections(*lists)
+    for other in schema.NODE_SCHEMAS:
+        if other != node_name:
+            schema.validate_node(other, node_values(merged, other, other, namespace))
+    if own is None:
+        return {}
+    return schema.validate_node(node_name, node_values(merged, node_name, name, namespace))

@@ -9,6 +9,7 @@ builders. Defaults come from the dataclasses, so they live in one place.
 """
 
 from dataclasses import dataclass
+import difflib
 from typing import Any, Dict, List, Optional
 
 from twolink_ros.core.controllers import (AbsmcGains, ComputedTorqueGains, ControllerConfig,
@@ -19,15 +20,29 @@ from twolink_ros.core.errors import ConfigError
 from twolink_ros.core.model import ArmParameters, Friction
 from twolink_ros.core.plant import PlantConfig
 from twolink_ros.core.references import QuinticReference, SineReference, WaypointReference
-from twolink_ros.core.safety import SafetyConfig
-from twolink_ros.core.validate import boolean, choice, finite, integer
+from twolink_ros.core.safety import SAFE_MODES, SafetyConfig
+from twolink_ros.core.validate import boolean, choice, finite
+from twolink_ros.names import TYPES
 
 DEFAULT_JOINTS = ('joint1', 'joint2')
+MODES = ('lockstep', 'realtime')
+TRAJECTORY_TYPES = ('sine', 'quintic', 'waypoints')
+CONTROLLER_TYPES = ('absmc', 'computed_torque', 'smc', 'pd_gravity')
+COMMAND_FORMATS = ('float64_multi_array', 'joint_state')
+STORAGES = ('mcap', 'sqlite3')  # twolink_ros.bag.writer.STORAGES (test_validation checks)
+KINDS = ('bool', 'integer', 'double', 'string', 'double_array', 'string_array')
 
 
 @dataclass(frozen=True)
 class ParamSpec:
-    """One parameter: dotted name, default (fixes the type), description and limits."""
+    """
+    One parameter: dotted name, default (fixes the type), description and limits.
+
+    ``minimum`` is inclusive unless ``exclusive_minimum`` (a value that must be > 0);
+    for lists the bounds apply to every element. ``choices`` lists the allowed strings.
+    ``kind`` is the ROS parameter type; it follows from the default unless the
+    default is None (declared without a value, e.g. the player's ``topics``).
+    """
 
     name: str
     default: Any
@@ -35,13 +50,50 @@ class ParamSpec:
     read_only: bool = False
     minimum: Optional[float] = None
     maximum: Optional[float] = None
+    exclusive_minimum: bool = False
+    choices: Optional[tuple] = None
+    kind: str = ''
+
+    def __post_init__(self):
+        if not self.kind:
+            object.__setattr__(self, 'kind', _kind_of(self.default))
+        if self.kind not in KINDS:
+            raise ValueError(f'{self.name}: kind {self.kind!r} is not one of {KINDS}')
+
+    def bounds_text(self) -> str:
+        """Describe the bounds, e.g. ``> 0`` or ``>= 1, <= 1000`` ('' without any)."""
+        parts = []
+        if self.minimum is not None:
+            sign = '>' if self.exclusive_minimum else '>='
+            parts.append(f'{sign} {self.minimum:g}')
+        if self.maximum is not None:
+            parts.append(f'<= {self.maximum:g}')
+        return ', '.join(parts)
+
+
+def _kind_of(default) -> str:
+    if isinstance(default, bool):
+        return 'bool'
+    if isinstance(default, int):
+        return 'integer'
+    if isinstance(default, float):
+        return 'double'
+    if isinstance(default, str):
+        return 'string'
+    if isinstance(default, list) and default and all(isinstance(v, str) for v in default):
+        return 'string_array'
+    if isinstance(default, list) and all(isinstance(v, float) for v in default):
+        return 'double_array'
+    raise ValueError(f'no parameter kind for the default {default!r}')
 
 
 def _arm_specs(prefix: str, what: str, read_only: bool = False) -> List[ParamSpec]:
     units = {'m1': 'kg', 'm2': 'kg', 'l1': 'm', 'l2': 'm', 'p1': 'm', 'p2': 'm',
              'I1': 'kg m^2', 'I2': 'kg m^2', 'g': 'm/s^2'}
+    # ArmParameters: masses, lengths and inertias > 0; p1, p2 and g >= 0.
     return [ParamSpec(f'{prefix}.{k}', float(getattr(ArmParameters, k)),
-                      f'{what} {k} [{u}] (Table 1)', read_only=read_only, minimum=0.0)
+                      f'{what} {k} [{u}] (Table 1)', read_only=read_only, minimum=0.0,
+                      exclusive_minimum=k not in ('p1', 'p2', 'g'))
             for k, u in units.items()]
 
 
@@ -49,26 +101,34 @@ def _disturbance_specs(prefix: str, unit: str) -> List[ParamSpec]:
     p = f'{prefix}.'
     return [
         ParamSpec(p + 'pulse.start', Pulse.start, 'pulse start [s]'),
-        ParamSpec(p + 'pulse.width', Pulse.width, 'pulse width [s]', minimum=0.0),
+        ParamSpec(p + 'pulse.width', Pulse.width, 'pulse width [s]', minimum=0.0,
+                  exclusive_minimum=True),
         ParamSpec(p + 'pulse.amplitude', list(Pulse.amplitude), f'pulse amplitude [{unit}]'),
         ParamSpec(p + 'impulse.time', Impulse.time, 'impulse time [s]'),
-        ParamSpec(p + 'impulse.width', Impulse.width, 'impulse width [s]', minimum=0.0),
+        ParamSpec(p + 'impulse.width', Impulse.width, 'impulse width [s]', minimum=0.0,
+                  exclusive_minimum=True),
         ParamSpec(p + 'impulse.area', list(Impulse.area), f'impulse area [{unit} s]'),
         ParamSpec(p + 'step.start', Step.start, 'step start [s]'),
         ParamSpec(p + 'step.amplitude', list(Step.amplitude), f'step amplitude [{unit}]'),
         ParamSpec(p + 'sine.start', Sine.start, 'sine start [s]'),
         ParamSpec(p + 'sine.amplitude', list(Sine.amplitude), f'sine amplitude [{unit}]'),
         ParamSpec(p + 'sine.frequency', Sine.frequency, 'sine frequency [rad/s]', minimum=0.0),
-        ParamSpec(p + 'noise.std', list(Noise.std), f'noise standard deviation [{unit}]'),
+        ParamSpec(p + 'noise.std', list(Noise.std), f'noise standard deviation [{unit}]',
+                  minimum=0.0),
         ParamSpec(p + 'noise.seed', Noise.seed, 'noise seed', minimum=0),
     ]
+
+
+def _gain(name: str, default, description: str) -> ParamSpec:
+    # A value that must be > 0, changeable at run time.
+    return ParamSpec(name, default, description, minimum=0.0, exclusive_minimum=True)
 
 
 COMMON = [
     ParamSpec('joints', list(DEFAULT_JOINTS), 'joint names, in the order of every array',
               read_only=True),
     ParamSpec('mode', 'lockstep', 'lockstep (plant owns sim time, waits for every input) '
-              'or realtime (wall clock, zero-order hold)', read_only=True),
+              'or realtime (wall clock, zero-order hold)', read_only=True, choices=MODES),
     ParamSpec('rate', PlantConfig.rate, 'control and publish rate [Hz]', read_only=True,
               minimum=1.0, maximum=20000.0),
 ]
@@ -76,21 +136,25 @@ COMMON = [
 PLANT = COMMON + [
     ParamSpec('substeps', PlantConfig.substeps, 'RK4 substeps per control period',
               read_only=True, minimum=1, maximum=1000),
-    ParamSpec('duration', 20.0, 'run length [s]; the plant stops after it (0 = forever)',
-              minimum=0.0),
+    ParamSpec('duration', 20.0, 'run length [s]; the plant stops after it (0 = until '
+              'stopped; an offline run needs > 0)', minimum=0.0),
     ParamSpec('initial_position', list(PlantConfig.initial_position), 'q(0) [rad]',
               read_only=True),
     ParamSpec('initial_velocity', list(PlantConfig.initial_velocity), 'dq(0) [rad/s]',
               read_only=True),
     ParamSpec('tip_force', list(PlantConfig.tip_force), 'constant tip contact force h_e [N]'),
-    ParamSpec('friction.viscous', list(Friction.viscous), 'viscous friction F_v [N m s/rad]'),
-    ParamSpec('friction.coulomb', list(Friction.coulomb), 'Coulomb friction F_s [N m]'),
+    ParamSpec('friction.viscous', list(Friction.viscous), 'viscous friction F_v [N m s/rad]',
+              minimum=0.0),
+    ParamSpec('friction.coulomb', list(Friction.coulomb), 'Coulomb friction F_s [N m]',
+              minimum=0.0),
     ParamSpec('disturbance_input', True, 'lockstep: wait for the joint disturbance each step',
               read_only=True),
     ParamSpec('tip_wrench_input', False, 'lockstep: wait for the tip wrench each step',
               read_only=True),
     ParamSpec('wait_for_subscribers', 1, 'lockstep: start once joint_states has this many '
               'subscribers (the controller, plus a recorder or a test)', minimum=1),
+    ParamSpec('autostart', True, 'lockstep: start as soon as every peer is connected; '
+              'false: also wait for a call of ~/start (std_srvs/Trigger)', read_only=True),
     ParamSpec('input_timeout', 5.0, 'lockstep: report a silent input after this [s] (wall)',
               minimum=0.01),
     ParamSpec('clock_rate', 0.0, 'lockstep: publish /clock at this rate of sim time [Hz], '
@@ -113,7 +177,8 @@ SOURCE = [
 ]
 
 TRAJECTORY = COMMON + SOURCE + [
-    ParamSpec('type', 'sine', 'sine, quintic or waypoints', read_only=True),
+    ParamSpec('type', 'sine', 'sine, quintic or waypoints', read_only=True,
+              choices=TRAJECTORY_TYPES),
     ParamSpec('sine.amplitude', list(SineReference.amplitude), 'amplitude [rad]'),
     ParamSpec('sine.frequency', list(SineReference.frequency), 'frequency [rad/s]'),
     ParamSpec('sine.phase', list(SineReference.phase), 'phase [rad]'),
@@ -121,7 +186,8 @@ TRAJECTORY = COMMON + SOURCE + [
     ParamSpec('quintic.start', list(QuinticReference.start), 'start position [rad]'),
     ParamSpec('quintic.goal', list(QuinticReference.goal), 'goal position [rad]'),
     ParamSpec('quintic.t0', QuinticReference.t0, 'start time [s]'),
-    ParamSpec('quintic.duration', QuinticReference.duration, 'move time [s]', minimum=0.0),
+    ParamSpec('quintic.duration', QuinticReference.duration, 'move time [s]', minimum=0.0,
+              exclusive_minimum=True),
     ParamSpec('waypoints.times', [0.0, 1.0], 'waypoint times [s]'),
     ParamSpec('waypoints.positions', [0.0, 0.0, 0.0, 0.0],
               'waypoint positions, row-major (one row of joint values per time) [rad]'),
@@ -136,57 +202,108 @@ DISTURBANCE = COMMON + SOURCE + [
 
 CONTROLLER = COMMON + [
     ParamSpec('type', ControllerConfig.kind, 'absmc, computed_torque, smc or pd_gravity',
-              read_only=True),
-    ParamSpec('absmc.lam', list(AbsmcGains.lam), 'sliding surface gain lambda, eq. (50)'),
-    ParamSpec('absmc.k1', list(AbsmcGains.k1), 'backstepping gain k1, eq. (46)'),
-    ParamSpec('absmc.h', list(AbsmcGains.h), 'reaching gain h, eq. (47)'),
-    ParamSpec('absmc.k2', AbsmcGains.k2, 'adaptation gain k2, eq. (53)-(54); '
-              'dphi_hat/dt = -B^-T s / k2', minimum=0.0),
-    ParamSpec('absmc.phi_hat_limit', AbsmcGains.phi_hat_limit,
-              'projection bound on each phi_hat component [N m]', minimum=0.0),
-    ParamSpec('computed_torque.kp', list(ComputedTorqueGains.kp), 'proportional gain [1/s^2]'),
-    ParamSpec('computed_torque.kd', list(ComputedTorqueGains.kd), 'derivative gain [1/s]'),
-    ParamSpec('smc.lam', list(SmcGains.lam), 'sliding surface gain [1/s]'),
-    ParamSpec('smc.k', list(SmcGains.k), 'switching gain [rad/s^2]'),
-    ParamSpec('smc.boundary_layer', list(SmcGains.boundary_layer), 'boundary layer [rad/s]'),
-    ParamSpec('pd_gravity.kp', list(PdGravityGains.kp), 'proportional gain [N m/rad]'),
-    ParamSpec('pd_gravity.kd', list(PdGravityGains.kd), 'derivative gain [N m s/rad]'),
+              read_only=True, choices=CONTROLLER_TYPES),
+    # Every gain must be > 0 (the gain dataclasses): 0 is outside the declared range.
+    _gain('absmc.lam', list(AbsmcGains.lam), 'sliding surface gain lambda, eq. (50)'),
+    _gain('absmc.k1', list(AbsmcGains.k1), 'backstepping gain k1, eq. (46)'),
+    _gain('absmc.h', list(AbsmcGains.h), 'reaching gain h, eq. (47)'),
+    _gain('absmc.k2', AbsmcGains.k2, 'adaptation gain k2, eq. (53)-(54); '
+          'dphi_hat/dt = -B^-T s / k2'),
+    _gain('absmc.phi_hat_limit', AbsmcGains.phi_hat_limit,
+          'projection bound on each phi_hat component [N m]'),
+    _gain('computed_torque.kp', list(ComputedTorqueGains.kp), 'proportional gain [1/s^2]'),
+    _gain('computed_torque.kd', list(ComputedTorqueGains.kd), 'derivative gain [1/s]'),
+    _gain('smc.lam', list(SmcGains.lam), 'sliding surface gain [1/s]'),
+    _gain('smc.k', list(SmcGains.k), 'switching gain [rad/s^2]'),
+    _gain('smc.boundary_layer', list(SmcGains.boundary_layer), 'boundary layer [rad/s]'),
+    _gain('pd_gravity.kp', list(PdGravityGains.kp), 'proportional gain [N m/rad]'),
+    _gain('pd_gravity.kd', list(PdGravityGains.kd), 'derivative gain [N m s/rad]'),
     ParamSpec('model.mass_scale', 1.0, 'controller model masses and inertias x this '
-              '(1 = exact model)', read_only=True, minimum=0.0),
+              '(1 = exact model)', read_only=True, minimum=0.0, exclusive_minimum=True),
     ParamSpec('gravity_compensation', ControllerConfig.gravity_compensation,
               'include g(q) in the law; false for drivers that compensate gravity',
               read_only=True),
     ParamSpec('torque_limit', list(URDF_EFFORT_LIMITS), 'per-joint saturation [N m]; '
-              'default: the effort limits of urdf/twolink.urdf', read_only=True),
+              'default: the effort limits of urdf/twolink.urdf', read_only=True, minimum=0.0,
+              exclusive_minimum=True),
     ParamSpec('command_format', 'float64_multi_array', 'float64_multi_array (ros2_control '
               'effort/forward command controller, order of joints) or joint_state '
-              '(names and efforts)', read_only=True),
-    ParamSpec('safety.state_timeout', SafetyConfig.state_timeout,
-              'realtime: joint_states older than this [s] -> safe command', minimum=0.0),
-    ParamSpec('safety.reference_timeout', SafetyConfig.reference_timeout,
-              'realtime: reference older than this [s] -> safe command', minimum=0.0),
+              '(names and efforts)', read_only=True, choices=COMMAND_FORMATS),
+    _gain('safety.state_timeout', SafetyConfig.state_timeout,
+          'realtime: joint_states older than this [s] -> safe command'),
+    _gain('safety.reference_timeout', SafetyConfig.reference_timeout,
+          'realtime: reference older than this [s] -> safe command'),
     ParamSpec('safety.safe_mode', SafetyConfig.safe_mode,
-              'safe command: zero, gravity (hold g(q)) or damping (g(q) - d dq)'),
+              'safe command: zero, gravity (hold g(q)) or damping (g(q) - d dq)',
+              choices=SAFE_MODES),
     ParamSpec('safety.safe_damping', SafetyConfig.safe_damping,
               'damping of the safe command [N m s/rad]', minimum=0.0),
-    ParamSpec('safety.max_reference_jump', SafetyConfig.max_reference_jump,
-              'reject a reference moving more than this between messages [rad]',
-              minimum=0.0),
-    ParamSpec('safety.max_future_stamp', SafetyConfig.max_future_stamp,
-              'realtime: reject stamps further ahead of our clock than this [s]',
-              minimum=0.0),
+    _gain('safety.max_reference_jump', SafetyConfig.max_reference_jump,
+          'reject a reference moving more than this between messages [rad]'),
+    _gain('safety.max_future_stamp', SafetyConfig.max_future_stamp,
+          'realtime: reject stamps further ahead of our clock than this [s]'),
+    _gain('safety.max_stamp_age', SafetyConfig.max_stamp_age,
+          'realtime: reject joint_states stamped, and references ending, longer ago than '
+          'this [s]'),
+    ParamSpec('safety.reacquire_samples', SafetyConfig.reacquire_samples,
+              'realtime: take a reference that jumped or resumed after a gap once this many '
+              'messages in a row continue each other', minimum=2),
+    _gain('safety.max_torque_step', SafetyConfig.max_torque_step,
+          'realtime: when control resumes, the command moves from the last one sent by '
+          'at most this per joint and command [N m]'),
 ] + _arm_specs('model', 'controller model', read_only=True)
 
+# The recorder and the player (twolink_ros/ros/recorder_node.py, player_node.py).
+RECORDER = [
+    ParamSpec('bag', '', "output bag folder ('' = rosbag2_<date>-<time>)", read_only=True),
+    ParamSpec('storage', 'mcap', 'storage plugin: mcap or sqlite3', read_only=True,
+              choices=STORAGES),
+    ParamSpec('topics', list(TYPES), 'topics to record (relative names resolve in the '
+              'namespace)', read_only=True),
+    ParamSpec('overwrite', False, 'replace an existing bag folder', read_only=True),
+    ParamSpec('mode', 'lockstep', 'lockstep or realtime: default durability of the graph '
+              'topics', read_only=True, choices=MODES),
+    # bag.writer.FLUSH_INTERVAL (test_validation checks)
+    ParamSpec('flush_interval', 0.05, '[s] longest time written messages stay unflushed '
+              '(0: always)', read_only=True, minimum=0.0, maximum=60.0),
+]
+
+PLAYER = [
+    ParamSpec('bag', '', 'bag folder to play', read_only=True),
+    ParamSpec('rate', 1.0, 'speed factor (2.0 = twice as fast)', read_only=True,
+              minimum=0.0, exclusive_minimum=True),
+    ParamSpec('topics', None, 'topics to play (unset: all)', read_only=True,
+              kind='string_array'),
+    ParamSpec('start_offset', 0.0, '[s] skip this much of the start of the bag',
+              read_only=True, minimum=0.0),
+    ParamSpec('loop', False, 'play again from the start when done', read_only=True),
+    ParamSpec('clock', True, "also play the bag's /clock when topics does not list it",
+              read_only=True),
+    ParamSpec('delay', 0.0, '[s] pause before the first message', read_only=True,
+              minimum=0.0),
+    ParamSpec('wait_for_subscribers', 0.0, '[s] wait up to this long for a subscriber on '
+              'every topic', read_only=True, minimum=0.0),
+]
+
+# The nodes of a scenario (`twolink sim` builds one from their sections) ...
 SCHEMAS: Dict[str, List[ParamSpec]] = {
     'plant': PLANT, 'trajectory': TRAJECTORY, 'disturbance': DISTURBANCE,
     'controller': CONTROLLER,
 }
+# ... and every node of the package: the node sections a params file may have.
+NODE_SCHEMAS: Dict[str, List[ParamSpec]] = {**SCHEMAS, 'recorder': RECORDER, 'player': PLAYER}
 
 
-def _ros_builtin(name: str) -> bool:
-    # Parameters every rclpy node owns; a params file may set them for all nodes.
+def ros_builtin(name: str) -> bool:
+    """Tell whether ``name`` is a parameter every rclpy node owns (a file may set it)."""
     return name in ('use_sim_time', 'start_type_description_service') or name.startswith(
         'qos_overrides.')
+
+
+def did_you_mean(name: str, known) -> str:
+    """Return `` (did you mean X?)`` for the closest of ``known``, or ''."""
+    close = difflib.get_close_matches(name, sorted(known), n=1, cutoff=0.6)
+    return f' (did you mean {close[0]}?)' if close else ''
 
 
 def with_defaults(schema: List[ParamSpec], values: Dict[str, Any], section: str,
@@ -194,9 +311,10 @@ def with_defaults(schema: List[ParamSpec], values: Dict[str, Any], section: str,
     """Merge ``values`` over the schema defaults; unknown names are an error if strict."""
     known = {spec.name: spec for spec in schema}
     if strict:
-        unknown = sorted(name for name in set(values) - set(known) if not _ros_builtin(name))
+        unknown = sorted(name for name in set(values) - set(known) if not ros_builtin(name))
         if unknown:
-            raise ConfigError(f'{section}.{unknown[0]}: unknown parameter')
+            raise ConfigError(f'{section}.{unknown[0]}: unknown parameter'
+                              f'{did_you_mean(unknown[0], known)}')
     merged = {name: spec.default for name, spec in known.items()}
     merged.update({k: check(known[k], v, section) for k, v in values.items() if k in known})
     return merged
@@ -204,23 +322,26 @@ def with_defaults(schema: List[ParamSpec], values: Dict[str, Any], section: str,
 
 def check(spec: ParamSpec, value: Any, section: str) -> Any:
     """
-    ``value`` if it has the type of the spec's default and lies in its range.
+    ``value`` if it has the ROS type of the spec and lies in its range and choices.
 
     The same checks the nodes' parameter descriptors make, so a file the offline
-    simulation accepts is accepted by the graph too.
+    simulation accepts is accepted by the graph too. As ROS does, a double takes an
+    integer (YAML ``10``), an integer does not take a double (``10.0``).
     """
     name = f'{section}.{spec.name}'
-    default = spec.default
-    if isinstance(default, bool):
+    kind = spec.kind
+    if value is None and spec.default is None:
+        return None  # declared without a value (unset)
+    if kind == 'bool':
         return boolean(name, value)
-    if isinstance(default, str):
+    if kind == 'string':
         if not isinstance(value, str):
             raise ConfigError(f'{name}: expected a string, got {value!r}')
-        return value
-    if isinstance(default, list):
+        return choice(name, value, spec.choices) if spec.choices else value
+    if kind.endswith('_array'):
         if not isinstance(value, (list, tuple)):
             raise ConfigError(f'{name}: expected a list, got {value!r}')
-        if default and isinstance(default[0], str):
+        if kind == 'string_array':
             if not all(isinstance(v, str) for v in value):
                 raise ConfigError(f'{name}: expected a list of strings, got {value!r}')
             return list(value)
@@ -228,16 +349,23 @@ def check(spec: ParamSpec, value: Any, section: str) -> Any:
         for i, v in enumerate(items):
             _in_range(spec, f'{name}[{i}]', v)
         return items
-    number = (integer(name, value) if isinstance(default, int) else finite(name, value))
+    if kind == 'integer':
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(f'{name}: expected an integer (ROS type INTEGER: no decimal '
+                              f'point), got {value!r}')
+        number = value
+    else:
+        number = finite(name, value)
     _in_range(spec, name, number)
     return number
 
 
 def _in_range(spec: ParamSpec, name: str, value: float) -> None:
-    if spec.minimum is not None and value < spec.minimum:
-        raise ConfigError(f'{name}: must be >= {spec.minimum}, got {value}')
+    low = spec.minimum
+    if low is not None and (value <= low if spec.exclusive_minimum else value < low):
+        raise ConfigError(f'{name}: must be {spec.bounds_text()}, got {value}')
     if spec.maximum is not None and value > spec.maximum:
-        raise ConfigError(f'{name}: must be <= {spec.maximum}, got {value}')
+        raise ConfigError(f'{name}: must be {spec.bounds_text()}, got {value}')
 
 
 def _arm(p: Dict[str, Any], section: str, prefix: str, scale: float = 1.0) -> ArmParameters:
@@ -259,7 +387,7 @@ def joints_from_params(p: Dict[str, Any]) -> tuple:
 
 def plant_from_params(p: Dict[str, Any]) -> PlantConfig:
     """Build the PlantConfig from a flat parameter dict (``with_defaults`` applied)."""
-    choice('plant.mode', p['mode'], ('lockstep', 'realtime'))
+    choice('plant.mode', p['mode'], MODES)
     return PlantConfig(arm=_arm(p, 'plant', 'arm'),
                        friction=Friction(p['friction.viscous'], p['friction.coulomb']),
                        tip_force=p['tip_force'], initial_position=p['initial_position'],
@@ -269,7 +397,7 @@ def plant_from_params(p: Dict[str, Any]) -> PlantConfig:
 
 def reference_from_params(p: Dict[str, Any]):
     """Build the reference object selected by ``type``."""
-    kind = choice('trajectory.type', p['type'], ('sine', 'quintic', 'waypoints'))
+    kind = choice('trajectory.type', p['type'], TRAJECTORY_TYPES)
     if kind == 'sine':
         return SineReference(p['sine.amplitude'], p['sine.frequency'], p['sine.phase'],
                              p['sine.offset'])
@@ -322,8 +450,7 @@ def gains_from_params(p: Dict[str, Any], kind: str):
 
 def controller_from_params(p: Dict[str, Any]) -> ControllerConfig:
     """Build the ControllerConfig from a flat parameter dict."""
-    kind = choice('controller.type', p['type'], ('absmc', 'computed_torque', 'smc',
-                                                 'pd_gravity'))
+    kind = choice('controller.type', p['type'], CONTROLLER_TYPES)
     model = _arm(p, 'controller', 'model', p['model.mass_scale'])
     defaults = ControllerConfig()
     sections = {name: getattr(defaults, name) for name in
@@ -336,8 +463,43 @@ def controller_from_params(p: Dict[str, Any]) -> ControllerConfig:
 
 def safety_from_params(p: Dict[str, Any]) -> SafetyConfig:
     """Build the SafetyConfig from the controller's flat parameter dict."""
-    choice('controller.command_format', p['command_format'],
-           ('float64_multi_array', 'joint_state'))
-    return SafetyConfig(**{k: p[f'safety.{k}'] for k in
-                           ('state_timeout', 'reference_timeout', 'safe_mode', 'safe_damping',
-                            'max_reference_jump', 'max_future_stamp')})
+    choice('controller.command_format', p['command_format'], COMMAND_FORMATS)
+    try:
+        return SafetyConfig(**{k: p[f'safety.{k}'] for k in
+                               ('state_timeout', 'reference_timeout', 'safe_mode',
+                                'safe_damping', 'max_reference_jump', 'max_future_stamp',
+                                'max_stamp_age', 'reacquire_samples', 'max_torque_step')})
+    except ConfigError as err:
+        raise ConfigError(f'controller.safety.{err}') from None
+
+
+def _plant_node(p: Dict[str, Any]) -> None:
+    plant_from_params(p)
+
+
+def _controller_node(p: Dict[str, Any]) -> None:
+    controller_from_params(p)
+    safety_from_params(p)
+
+
+# What each node builds from its parameters at start-up, beyond the per-value checks.
+NODE_CHECKS = {
+    'plant': _plant_node, 'trajectory': reference_from_params,
+    'disturbance': disturbance_from_params, 'controller': _controller_node,
+}
+
+
+def validate_node(section: str, values: Dict[str, Any]) -> Dict[str, Any]:
+    """
+    Check the flat parameters of node ``section`` as that node does at start-up.
+
+    Unknown names, types, ranges and choices, then the node's own builders (joints,
+    gains, eq. (56), safety): the one validator of `twolink sim`, run and the nodes.
+    Return the values merged over the defaults.
+    """
+    merged = with_defaults(NODE_SCHEMAS[section], values, section)
+    if 'joints' in merged:
+        joints_from_params(merged)
+    if section in NODE_CHECKS:
+        NODE_CHECKS[section](merged)
+    return merged

@@ -1,43 +1,112 @@
-"""Declare a core parameter schema on a node and read it back as a flat dict."""
+"""
+Declare a core parameter schema on a node and read it back as a flat dict.
 
+Every parameter is declared with its ROS type (DOUBLE, DOUBLE_ARRAY, INTEGER, ...), not
+dynamically typed: ``ros2 param set /controller absmc.k2 20`` must not turn a gain into
+an integer. As rcl gives YAML ``10`` as an INTEGER, integers given for a double (in a
+params file, ``-p``, ``ros2 param set`` or ``load``) are taken as that double.
+"""
+
+from functools import partial
+import math
+import sys
 from typing import Any, Dict, List
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 
+from twolink_ros.core.errors import ConfigError
 from twolink_ros.core.params import ParamSpec, with_defaults
 
+TYPES = {
+    'bool': Parameter.Type.BOOL, 'integer': Parameter.Type.INTEGER,
+    'double': Parameter.Type.DOUBLE, 'string': Parameter.Type.STRING,
+    'double_array': Parameter.Type.DOUBLE_ARRAY, 'string_array': Parameter.Type.STRING_ARRAY,
+}
+INT64_MAX = 2 ** 63 - 1
 
-def _descriptor(spec: ParamSpec) -> ParameterDescriptor:
-    desc = ParameterDescriptor(description=spec.description, read_only=spec.read_only)
-    # Numbers are typed dynamically so YAML `5` and `5.0` both work; the core's
-    # dataclasses validate and coerce. Scalar ranges still show in `ros2 param describe`.
-    if isinstance(spec.default, (int, float)) and not isinstance(spec.default, bool):
-        desc.dynamic_typing = True
-        if spec.minimum is not None or spec.maximum is not None:
-            lo = spec.minimum if spec.minimum is not None else -1e300
-            hi = spec.maximum if spec.maximum is not None else 1e300
-            if isinstance(spec.default, int):
-                desc.integer_range = [IntegerRange(from_value=int(max(lo, -2**62)),
-                                                   to_value=int(min(hi, 2**62)))]
-            else:
-                desc.floating_point_range = [FloatingPointRange(from_value=float(lo),
-                                                                to_value=float(hi))]
-    elif isinstance(spec.default, list):
-        desc.dynamic_typing = True
+
+def descriptor(spec: ParamSpec) -> ParameterDescriptor:
+    """Return the descriptor of ``spec``: its type, read-only flag, range and choices."""
+    desc = ParameterDescriptor(description=spec.description, read_only=spec.read_only,
+                               type=TYPES[spec.kind].value)
+    constraints = []
+    if spec.choices:
+        constraints.append('one of: ' + ', '.join(spec.choices))
+    if spec.kind.endswith('_array') and spec.bounds_text():
+        # ROS ranges are for scalars only; the core checks every element.
+        constraints.append(f'each element {spec.bounds_text()}')
+    desc.additional_constraints = '; '.join(constraints)
+    has_range = spec.minimum is not None or spec.maximum is not None
+    if spec.kind == 'double' and has_range:
+        low = -sys.float_info.max if spec.minimum is None else float(spec.minimum)
+        if spec.exclusive_minimum:
+            # ROS ranges are inclusive: the smallest double above the bound.
+            low = math.nextafter(low, math.inf)
+        high = sys.float_info.max if spec.maximum is None else float(spec.maximum)
+        desc.floating_point_range = [FloatingPointRange(from_value=low, to_value=high)]
+    elif spec.kind == 'integer' and has_range:
+        low = -INT64_MAX - 1 if spec.minimum is None else int(spec.minimum)
+        low += 1 if spec.exclusive_minimum else 0
+        high = INT64_MAX if spec.maximum is None else int(spec.maximum)
+        desc.integer_range = [IntegerRange(from_value=low, to_value=high)]
     return desc
+
+
+def as_declared(kinds: Dict[str, str], parameters: List[Parameter]) -> List[Parameter]:
+    """Return ``parameters`` with integers converted for the names declared as doubles."""
+    out = []
+    for p in parameters:
+        kind = kinds.get(p.name)
+        if kind == 'double' and p.type_ == Parameter.Type.INTEGER:
+            p = Parameter(p.name, Parameter.Type.DOUBLE, float(p.value))
+        elif kind == 'double_array' and p.type_ == Parameter.Type.INTEGER_ARRAY:
+            p = Parameter(p.name, Parameter.Type.DOUBLE_ARRAY, [float(v) for v in p.value])
+        out.append(p)
+    return out
+
+
+def coerce_overrides(node: Node, schema: List[ParamSpec]) -> None:
+    """
+    Convert the node's integer overrides for double parameters to doubles.
+
+    rclpy applies the --params-file / -p values at declare_parameter without the
+    pre-set callbacks, and a DOUBLE descriptor refuses YAML ``10`` (an INTEGER). rclpy
+    has no public access to these overrides: this is the one place that touches its
+    private ``_parameter_overrides`` (test_validation.py checks it still works).
+    """
+    overrides = node._parameter_overrides
+    kinds = {spec.name: spec.kind for spec in schema}
+    for p in as_declared(kinds, [overrides[n] for n in kinds if n in overrides]):
+        overrides[p.name] = p
 
 
 def declare(node: Node, schema: List[ParamSpec], section: str) -> Dict[str, Any]:
     """Declare every entry of ``schema`` on ``node``; return the values as a flat dict."""
+    coerce_overrides(node, schema)
+    # Later sets (ros2 param set / load, set_parameters) get the same conversion.
+    node.add_pre_set_parameters_callback(
+        partial(as_declared, {spec.name: spec.kind for spec in schema}))
     for spec in schema:
-        node.declare_parameter(spec.name, spec.default, _descriptor(spec))
+        value = TYPES[spec.kind] if spec.default is None else spec.default
+        try:
+            node.declare_parameter(spec.name, value, descriptor(spec))
+        except (InvalidParameterTypeException, InvalidParameterValueException) as err:
+            # Normally refused before rclpy.init (config.check_node_arguments).
+            raise ConfigError(f'{section}.{spec.name}: {" ".join(str(err).split())}') from None
     return with_defaults(schema, current(node, schema), section)
 
 
 def current(node: Node, schema: List[ParamSpec]) -> Dict[str, Any]:
-    """Read the current values of the schema's parameters."""
-    return {spec.name: plain(node.get_parameter(spec.name).value) for spec in schema}
+    """Read the current values of the schema's parameters (None: declared, unset)."""
+    values = {}
+    for spec in schema:
+        param = node.get_parameter_or(spec.name)
+        values[spec.name] = (None if param.type_ == Parameter.Type.NOT_SET
+                             else plain(param.value))
+    return values
 
 
 def plain(value):

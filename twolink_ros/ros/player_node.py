@@ -29,17 +29,17 @@ import threading
 import time
 from typing import Dict, Tuple
 
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.exceptions import ParameterUninitializedException
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 from twolink_ros.bag.qos import from_bag, PLAYBACK_DEPTH
 from twolink_ros.bag.reader import bag_info, raw_messages
 from twolink_ros.core.errors import ConfigError
+from twolink_ros.core.params import PLAYER
 from twolink_ros.ros import topics as t
 from twolink_ros.ros.node_main import run
+from twolink_ros.ros.parameters import declare
 from twolink_ros.ros.recorder_node import message_class
 
 WAIT_STEP = 0.05  # [s] polling period while waiting for subscribers
@@ -73,29 +73,10 @@ class PlayerNode(Node):
     def __init__(self, **kwargs):
         super().__init__('player', **kwargs)
         self.done = False
-        desc = ParameterDescriptor
-        bag = self.declare_parameter('bag', '', desc(
-            description='bag folder to play', read_only=True)).value
-        # Numbers are typed dynamically so that `rate:=2` works as well as `rate:=2.0`.
-        self.rate = self.declare_parameter('rate', 1.0, desc(
-            description='speed factor (2.0 = twice as fast)', read_only=True,
-            dynamic_typing=True)).value
-        self.declare_parameter('topics', Parameter.Type.STRING_ARRAY, desc(
-            description='topics to play (unset: all)', read_only=True))
-        self.start_offset = self.declare_parameter('start_offset', 0.0, desc(
-            description='[s] skip this much of the start of the bag', read_only=True,
-            dynamic_typing=True)).value
-        self.loop = self.declare_parameter('loop', False, desc(
-            description='play again from the start when done', read_only=True)).value
-        clock = self.declare_parameter('clock', True, desc(
-            description="also play the bag's /clock when topics does not list it",
-            read_only=True)).value
-        self.delay = self.declare_parameter('delay', 0.0, desc(
-            description='[s] pause before the first message', read_only=True,
-            dynamic_typing=True)).value
-        self.wait_subscribers = self.declare_parameter('wait_for_subscribers', 0.0, desc(
-            description='[s] wait up to this long for a subscriber on every topic',
-            read_only=True, dynamic_typing=True)).value
+        p = declare(self, PLAYER, 'player')
+        bag, self.rate, self.start_offset, self.loop, clock, self.delay = (p[k] for k in (
+            'bag', 'rate', 'start_offset', 'loop', 'clock', 'delay'))
+        self.wait_subscribers = p['wait_for_subscribers']
         if not bag:
             raise ConfigError('bag: no bag folder given (-p bag:=FOLDER)')
         if not (_number(self.rate) and self.rate > 0):
