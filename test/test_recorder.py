@@ -8,6 +8,7 @@ history, so that a writer never discards a sample the recorder has not acknowled
 then "bag count == published count" is exact on any machine load.
 """
 
+import random
 import re
 import signal
 import time
@@ -270,3 +271,80 @@ def test_refuses_to_overwrite(tmp_path, processes, rclpy_context):
     assert replaced.returncode == 0, output
     assert 'recording 1 topics into' in output and 'recorded 0 messages' in output
     assert {t: v.count for t, v in bag_info(old).topics.items()} == {'/clock': 0}
+
+
+class StatusListener:
+    """The recorder's status on /diagnostics, as a supervisor waiting for it sees it."""
+
+    def __init__(self, context):
+        self.node = Node('test_status_listener', context=context)
+        self.executor = SingleThreadedExecutor(context=context)
+        self.executor.add_node(self.node)
+        self.last = None
+        self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on_status,
+                                      topics.MONITOR_QOS)
+
+    def _on_status(self, msg):
+        for status in msg.status:
+            if status.name == STATUS_NAME:
+                self.last = {kv.key: kv.value for kv in status.values}
+
+    def wait_for(self, predicate, node_executor=None) -> dict:
+        deadline = time.monotonic() + MATCH_TIMEOUT
+        while time.monotonic() < deadline:
+            self.executor.spin_once(timeout_sec=0.05)
+            if node_executor is not None:
+                node_executor.spin_once(timeout_sec=0)
+            if self.last is not None and predicate(self.last):
+                return self.last
+        raise AssertionError(f'recorder status never matched: {self.last}')
+
+
+def test_status_counts_matched_publishers(tmp_path, processes, rclpy_context):
+    bag = tmp_path / 'bag'
+    rec = start_recorder(processes, bag, "topics:=['joint_states', 'controller/commands']")
+    listener = StatusListener(rclpy_context)
+    # Before any publisher: every recorded topic is listed with 0, and the bag.
+    first = listener.wait_for(lambda s: '/joint_states' in s)
+    assert first == {'/joint_states': '0', '/controller/commands': '0', 'bag': str(bag)}
+    # The counts rise as publishers (in two nodes) are matched.
+    one = Publisher(rclpy_context, {topics.JOINT_STATES: GRAPH_SPECS[topics.JOINT_STATES]})
+    listener.wait_for(lambda s: s['/joint_states'] == '1', one.executor)
+    other = Node('test_second_publisher', context=rclpy_context)
+    other.create_publisher(JointState, topics.JOINT_STATES, keep_all(topics.LOCKSTEP_QOS))
+    other.create_publisher(Float64MultiArray, topics.COMMANDS,
+                           keep_all(topics.LOCKSTEP_QOS))
+    status = listener.wait_for(lambda s: s['/joint_states'] == '2'
+                               and s['/controller/commands'] == '1', one.executor)
+    assert status['bag'] == str(bag)
+    # ... and fall when one goes away.
+    other.destroy_node()
+    listener.wait_for(lambda s: s['/joint_states'] == '1'
+                      and s['/controller/commands'] == '0', one.executor)
+    output = processes.stop(rec, signal.SIGINT)
+    assert rec.returncode == 0, output
+
+
+def test_sighup_and_repeated_signals_close_the_bag(tmp_path, processes, rclpy_context):
+    rng = random.Random(7)
+    mixed = [rng.choice([signal.SIGINT, signal.SIGTERM, signal.SIGHUP]) for _ in range(8)]
+    plans = {'hup': [signal.SIGHUP], 'hup_twice': [signal.SIGHUP, signal.SIGHUP],
+             'term_twice': [signal.SIGTERM, signal.SIGTERM], 'mixed': mixed}
+    recorders = {name: start_recorder(processes, tmp_path / name) for name in plans}
+    pub = Publisher(rclpy_context, {topics.JOINT_STATES: GRAPH_SPECS[topics.JOINT_STATES]})
+    pub.wait_matched(readers=len(plans))
+    for i in range(300):
+        pub.publish(topics.JOINT_STATES, i)
+    pub.wait_acked()
+    for name, sigs in plans.items():
+        for sig in sigs:
+            if recorders[name].poll() is None:
+                recorders[name].send_signal(sig)
+            time.sleep(rng.uniform(0.0, 0.3))
+    for name, proc in recorders.items():
+        out, _ = proc.communicate(timeout=30)
+        assert proc.returncode == 0 and 'Traceback' not in out, (name, out)
+        bag = tmp_path / name
+        assert (bag / 'metadata.yaml').is_file(), name
+        assert bag_info(bag).topics['/joint_states'].count == 300, name
+        assert recorded_counts(out) == counts(bag), name

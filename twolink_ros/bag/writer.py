@@ -94,7 +94,9 @@ class BagWriter:
         self._typestore = get_typestore(Stores.ROS2_JAZZY)
         self._writer = Writer(self.path, version=VERSION, storage_plugin=STORAGES[storage])
         self._writer.open()
-        if storage == 'sqlite3':
+        if storage == 'mcap':
+            self._writer.storage.bio.flush()  # the header: a kill now leaves an MCAP file
+        else:
             # Commits then cost no fsync: they protect against the death of the process
             # and a full disk, not a power cut (as rosbag2's default sqlite3 preset).
             self._writer.storage.conn.execute('PRAGMA synchronous = OFF')
@@ -176,6 +178,8 @@ class BagWriter:
 
     def _failed(self, err: Exception) -> BagWriteError:
         why = err.strerror if isinstance(err, OSError) and err.strerror else str(err)
+        if getattr(err, 'sqlite_errorname', '') == 'SQLITE_FULL':
+            why = 'No space left on device'  # the same words for both storages
         self.error = BagWriteError(f'bag {self.path}: {why[:1].lower()}{why[1:]}')
         return self.error
 

@@ -1,0 +1,236 @@
+"""
+Cut bags: bounded loss at SIGKILL, a full disk, and ``twolink bag reindex``.
+
+A recorder killed with SIGKILL, or stopped by a full disk, leaves a storage file
+without summary (MCAP) or metadata row (sqlite3) and no metadata.yaml. The recorder
+flushes every ``flush_interval``, so what is lost is bounded; ``twolink bag reindex``
+rebuilds the bag so that rosbags' Reader, the mcap SeekingReader, ``twolink play`` and
+``twolink report`` open it. The full-disk test mounts a 2 MiB tmpfs (root only).
+"""
+
+import contextlib
+import io
+import os
+from pathlib import Path
+import re
+import shutil
+import signal
+import subprocess
+import tempfile
+import time
+
+from mcap.reader import make_reader
+import pytest
+from rclpy.serialization import deserialize_message
+from rosbags.rosbag2 import Reader
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray, String
+from support import BIN
+from test_recorder import Publisher, start_recorder
+from test_report import short_scenario
+
+from twolink_ros.analysis.bag_series import read_bag, write_result_bag
+from twolink_ros.bag.reader import counts, raw_messages
+from twolink_ros.bag.reindex import reindex
+from twolink_ros.cli.main import main
+from twolink_ros.core.simulation import simulate
+from twolink_ros.ros import topics
+from twolink_ros.ros.recorder_node import BATCH, WRITE_FAILED
+
+FLUSH = 0.05  # [s] the recorder's default flush_interval
+# [s] what may sit between a publish and the recorder's write on a loaded machine
+# (DDS delivery, the recorder's turn on a busy CPU): the loss bound is FLUSH + this.
+SCHEDULING = 0.25
+RATE = 1000.0  # [Hz] publish rate of the SIGKILL test, the graph's
+EXIT_TIMEOUT = 30.0  # [s] a recorder stopping on its own (full disk) on a loaded machine
+
+
+def seeking_counts(bag: Path):
+    """Messages per topic as the mcap package's SeekingReader reads them (summary needed)."""
+    with next(bag.glob('*.mcap')).open('rb') as f:
+        reader = make_reader(f)
+        assert type(reader).__name__ == 'SeekingReader'
+        assert reader.get_summary() is not None
+        out = {}
+        for _, channel, _ in reader.iter_messages():
+            out[channel.topic] = out.get(channel.topic, 0) + 1
+        return out
+
+
+def rosbags_counts(bag: Path):
+    """Messages per topic as rosbags' Reader reads them (metadata.yaml needed)."""
+    with Reader(bag) as reader:
+        out = {}
+        for conn, _, _ in reader.messages():
+            out[conn.topic] = out.get(conn.topic, 0) + 1
+        return out
+
+
+def play(bag: Path, processes) -> str:
+    """``twolink play BAG`` to the end: its output (rc checked)."""
+    proc = processes.start(['twolink', 'play', str(bag), '--rate', '50'])
+    out, _ = proc.communicate(timeout=60)
+    assert proc.returncode == 0, out
+    return out
+
+
+def cut_short(bag: Path, fraction: float) -> Path:
+    """Make ``bag`` look killed: storage file cut at ``fraction``, no metadata.yaml."""
+    (bag / 'metadata.yaml').unlink()
+    file = next(p for p in bag.iterdir() if p.suffix in ('.mcap', '.db3'))
+    os.truncate(file, int(file.stat().st_size * fraction))
+    return file
+
+
+def test_cut_mcap_is_reindexed_for_every_reader(tmp_path, processes):
+    result = simulate(short_scenario(duration=2.0))  # 3 chunks of 1 MiB
+    full = write_result_bag(result, tmp_path / 'full')
+    bag = tmp_path / 'absmc_cut'
+    shutil.copytree(full, bag)
+    cut_short(bag, 0.75)  # inside the last chunk (rosbags writes 1 MiB chunks)
+    with pytest.raises(Exception):
+        Reader(bag).open()  # no metadata.yaml: what every reader needed
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        assert main(['bag', 'reindex', str(bag)]) == 0
+    line = buf.getvalue().strip()
+    assert '\n' not in line and str(bag) in line, line
+    assert 'a chunk of messages cut short' in line, line
+    got = counts(bag)
+    want = counts(full)
+    assert set(got) == set(want) and 0 < sum(got.values()) < sum(want.values())
+    # Each topic keeps a prefix of what was recorded, byte for byte, in order.
+    for topic, n in got.items():
+        assert f'{topic}: {n}' in line
+        recorded = [d for _, _, _, d in raw_messages(full, [topic])][:n]
+        assert [d for _, _, _, d in raw_messages(bag, [topic])] == recorded, topic
+    assert rosbags_counts(bag) == {t: n for t, n in got.items() if n}
+    assert seeking_counts(bag) == {t: n for t, n in got.items() if n}
+    total = sum(got.values())
+    assert f'played {total} messages' in play(bag, processes)
+    run = read_bag(bag)
+    assert not run.recovered and run.stamps > 0, run.summary()
+    out = tmp_path / 'report'
+    with contextlib.redirect_stdout(io.StringIO()):
+        assert main(['report', str(bag), '--out', str(out)]) == 0
+    # A complete bag is rebuilt unchanged; nothing lost.
+    before = counts(full)
+    done = reindex(full)
+    assert done.was_complete and not done.lost and done.counts == before
+    assert rosbags_counts(full) == {t: n for t, n in before.items() if n}
+
+
+def test_reindex_refuses_what_is_no_bag(tmp_path):
+    (tmp_path / 'notes').mkdir()
+    (tmp_path / 'notes' / 'x.txt').write_text('no bag')
+    (tmp_path / 'fake').mkdir()
+    (tmp_path / 'fake' / 'fake.mcap').write_bytes(b'not an mcap file at all')
+    for path, why in ((tmp_path / 'notes', 'expected one .mcap or .db3 file'),
+                      (tmp_path / 'fake', 'not an MCAP file'),
+                      (tmp_path / 'missing', 'not a bag folder')):
+        proc = subprocess.run([str(BIN / 'twolink'), 'bag', 'reindex', str(path)],
+                              capture_output=True, text=True, timeout=60)
+        assert proc.returncode == 2 and why in proc.stderr, proc.stderr
+        assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
+    assert not (tmp_path / 'fake' / 'metadata.yaml').exists()
+    assert (tmp_path / 'fake' / 'fake.mcap').read_bytes() == b'not an mcap file at all'
+
+
+@pytest.mark.parametrize('storage', ['mcap', 'sqlite3'])
+def test_sigkill_loses_at_most_the_flush_interval(storage, tmp_path, processes,
+                                                  rclpy_context):
+    bag = tmp_path / 'bag'
+    rec = start_recorder(processes, bag, f'storage:={storage}',
+                         "topics:=['joint_states', 'controller/commands']")
+    specs = {topics.JOINT_STATES: (JointState, topics.LOCKSTEP_QOS),
+             topics.COMMANDS: (Float64MultiArray, topics.LOCKSTEP_QOS)}
+    pub = Publisher(rclpy_context, specs)
+    pub.wait_matched(readers=1)
+    sent_at = []
+    t0 = time.monotonic()
+    i = 0
+    while time.monotonic() - t0 < 1.5:  # 1.5 s at the graph's rate, then SIGKILL
+        for name in specs:
+            pub.publish(name, i)
+        sent_at.append(time.monotonic())
+        i += 1
+        time.sleep(max(0.0, t0 + i / RATE - time.monotonic()))
+    killed_at = time.monotonic()
+    os.kill(rec.pid, signal.SIGKILL)
+    rec.wait(timeout=10)
+    assert not (bag / 'metadata.yaml').exists()
+    done = reindex(bag)
+    assert not done.was_complete
+    got = counts(bag)
+    assert got == done.counts
+    assert rosbags_counts(bag) == {t: n for t, n in got.items() if n}
+    if storage == 'mcap':
+        assert seeking_counts(bag) == {t: n for t, n in got.items() if n}
+    for topic in pub.sent:
+        n = got[topic]
+        stored = [d for _, _, _, d in raw_messages(bag, [topic])]
+        assert pub.decoded(topic, stored) == pub.sent[topic][:n], topic  # a prefix
+        # Everything published more than FLUSH + BATCH + SCHEDULING before the kill
+        # is in the bag.
+        unsaved = killed_at - sent_at[n - 1] if n else float('inf')
+        assert unsaved <= FLUSH + BATCH + SCHEDULING, (topic, n, len(sent_at), unsaved)
+    assert f'played {sum(got.values())} messages' in play(bag, processes)
+
+
+def _mount_tmpfs(path: Path, size: str) -> None:
+    subprocess.run(['mount', '-t', 'tmpfs', '-o', f'size={size}', 'tmpfs', str(path)],
+                   check=True, capture_output=True, timeout=30)
+
+
+def _can_mount() -> str:
+    if os.geteuid() != 0:
+        return 'needs root (mount -t tmpfs)'
+    with tempfile.TemporaryDirectory() as tmp:
+        try:
+            _mount_tmpfs(Path(tmp), '64k')
+        except (subprocess.CalledProcessError, FileNotFoundError) as err:
+            return f'cannot mount a tmpfs here: {err}'
+        subprocess.run(['umount', tmp], check=True, timeout=30)
+    return ''
+
+
+@pytest.mark.parametrize('storage', ['mcap', 'sqlite3'])
+def test_full_disk_one_line_exit_1_and_reindexable(storage, tmp_path, processes,
+                                                   rclpy_context):
+    why = _can_mount()
+    if why:
+        pytest.skip(why)
+    disk = tmp_path / 'disk'
+    disk.mkdir()
+    _mount_tmpfs(disk, '2m')
+    try:
+        bag = disk / 'bag'
+        rec = start_recorder(processes, bag, f'storage:={storage}', "topics:=['/fill']")
+        pub = Publisher(rclpy_context, {'/fill': (String, topics.LOCKSTEP_QOS)})
+        pub.wait_matched(readers=1)
+        payload = 'x' * 20_000
+        deadline = time.monotonic() + EXIT_TIMEOUT
+        sent = 0
+        while rec.poll() is None and time.monotonic() < deadline:
+            pub.pubs['/fill'].publish(String(data=f'{sent} {payload}'))
+            sent += 1
+            pub.executor.spin_once(timeout_sec=0.002)
+        output = processes.stop(rec)
+        assert rec.returncode == WRITE_FAILED, output
+        errors = [x for x in output.splitlines() if 'error' in x.lower()]
+        assert len(errors) == 1 and 'Traceback' not in output, output
+        line = errors[0]
+        assert f'bag {bag}:' in line and 'no space left on device' in line.lower(), line
+        saved = int(re.search(r'saved (\d+) messages', line).group(1))
+        assert f'/fill: {saved}' in line and 0 < saved < sent, line
+        assert not (bag / 'metadata.yaml').exists()
+        copy = tmp_path / 'bag'  # reindexing needs space for a copy: off the full disk
+        shutil.copytree(bag, copy)
+    finally:
+        subprocess.run(['umount', str(disk)], check=True, timeout=30)
+    done = reindex(copy)
+    # What the line called saved is there, in order (a partial last flush may add some).
+    assert done.counts['/fill'] >= saved, (done.summary(), line)
+    assert rosbags_counts(copy) == {'/fill': done.counts['/fill']}
+    data = [deserialize_message(d, String).data for _, _, _, d in raw_messages(copy)]
+    assert [x.split()[0] for x in data] == [str(k) for k in range(done.counts['/fill'])]
