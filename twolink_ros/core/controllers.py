@@ -200,6 +200,15 @@ class Controller:
         """Forget all controller state."""
         self._last_t = None
 
+    def skip_interval(self) -> None:
+        """
+        Integrate nothing up to the next update; the law's state (phi_hat) is kept.
+
+        For an interval whose command was not the law's: a gap in the input (safe
+        commands), or a command the node ramped in (as over a saturated period).
+        """
+        self._last_t = None
+
     def set_gains(self, gains) -> None:
         """Swap in new, already validated gains; state is kept (bumpless for phi_hat)."""
         if not isinstance(gains, type(self.gains)):

@@ -1,18 +1,19 @@
 """
 What a controller sends when it cannot compute a command it trusts, and input checks.
 
-Used by the controller node's watchdog (stale joint states or reference) and after a
-rejected input; kept here so it is tested without a graph.
+Used by the controller node's watchdog (stale joint states or reference), after a
+rejected input, and when control resumes (realtime re-acquisition: ``ReferenceGate``,
+``CommandRamp``); kept here so it is tested without a graph.
 """
 
 from dataclasses import dataclass
-from typing import Optional
+from typing import Optional, Sequence
 
 import numpy as np
 
 from twolink_ros.core.errors import InputError
 from twolink_ros.core.model import TwoLinkModel
-from twolink_ros.core.validate import choice, non_negative, positive
+from twolink_ros.core.validate import choice, integer, non_negative, positive
 
 SAFE_MODES = ('zero', 'gravity', 'damping')
 
@@ -34,7 +35,11 @@ class SafetyConfig:
     stale: a stale velocity held as a torque would drive the arm, not brake it).
     ``max_reference_jump`` [rad] bounds the change of the reference between consecutive
     messages; ``max_future_stamp`` [s] bounds how far ahead of the controller's clock a
-    stamp may be.
+    stamp may be, ``max_stamp_age`` [s] how far behind (realtime). Re-acquisition
+    (realtime): a reference that does not continue the one tracked is taken once
+    ``reacquire_samples`` messages in a row continue each other (``ReferenceGate``), and
+    whenever control resumes the command moves from the one last sent by at most
+    ``max_torque_step`` [N m] per joint and command (``CommandRamp``).
     """
 
     state_timeout: float = 0.02
@@ -43,11 +48,16 @@ class SafetyConfig:
     safe_damping: float = 0.5
     max_reference_jump: float = 0.2
     max_future_stamp: float = 0.5
+    max_stamp_age: float = 0.5
+    reacquire_samples: int = 5
+    max_torque_step: float = 0.05
 
     def __post_init__(self):
         for name in ('state_timeout', 'reference_timeout', 'max_reference_jump',
-                     'max_future_stamp'):
+                     'max_future_stamp', 'max_stamp_age', 'max_torque_step'):
             positive(name, getattr(self, name))
+        # One message alone never makes a jump acceptable: at least itself and one more.
+        integer('reacquire_samples', self.reacquire_samples, minimum=2)
         non_negative('safe_damping', self.safe_damping)
         choice('safe_mode', self.safe_mode, SAFE_MODES)
 
@@ -103,3 +113,105 @@ def check_magnitude(what: str, x: np.ndarray, bound: float = MAX_INPUT_MAGNITUDE
               else bool(np.all(np.abs(x) <= bound)))
     if not within:
         raise InputError(f'{what}: value beyond +-{bound:g} {x.tolist()}')
+
+
+class ReferenceGate:
+    """
+    Which reference messages the controller takes (realtime re-acquisition policy).
+
+    A message whose first point is within ``bound`` of the last accepted point continues
+    the tracked reference and is taken at once ('continue'). Any other message -- the
+    first ever, the first after a gap, a jump -- starts a candidate stream, or extends it
+    when its first point is within ``bound`` of the candidate's last point; the candidate
+    is taken when ``needed`` messages in a row did so ('reacquired'), and until then
+    nothing of it is used ('pending'). While a reference is tracked, a message that
+    starts a new candidate is a jump ('jump': the caller rejects it, ``error`` says why).
+    So a single spike is rejected and forgotten, and a reference that restarts elsewhere
+    or resumes after a gap is followed after ``needed`` messages, never compared for good
+    with a point from before the jump. Each message's points must continue each other
+    (``check_reference_jump``) before they are offered.
+    """
+
+    def __init__(self, needed: int, bound: float):
+        self.needed = needed
+        self.bound = bound
+        self.last = None        # last point of the last accepted message
+        self.tracking = False   # a reference is tracked (accepted, not lost since)
+        self.candidate = None   # last point of the candidate stream
+        self.count = 0          # its messages in a row
+        self.error = None       # InputError of the last 'jump'
+
+    def offer(self, first: Sequence[float], last: Sequence[float]) -> str:
+        """Offer a message by its first and last point; return what to do with it."""
+        if self.last is not None and self._within(self.last, first):
+            self._accept(last)
+            return 'continue'
+        if self.candidate is not None and self._within(self.candidate, first):
+            self.count += 1
+        else:
+            self.count = 1
+        self.candidate = list(last)
+        if self.count >= self.needed:
+            self._accept(last)
+            return 'reacquired'
+        if self.tracking and self.count == 1:
+            try:
+                check_reference_jump(self.last, np.asarray(first, dtype=float), self.bound)
+            except InputError as err:
+                self.error = InputError(f'{err}: re-acquiring after {self.needed} '
+                                        'consistent messages')
+            return 'jump'
+        return 'pending'
+
+    def broken(self) -> None:
+        """Forget the candidate: a rejected message breaks its row."""
+        self.candidate, self.count = None, 0
+
+    def lost(self) -> None:
+        """Mark the tracked reference stale: what comes next is acquired, not a jump."""
+        self.tracking = False
+
+    def _accept(self, last) -> None:
+        self.last = list(last)
+        self.tracking = True
+        self.candidate, self.count = None, 0
+
+    def _within(self, a, b) -> bool:
+        # NaN is never within (the points are checked finite before, still).
+        return all(abs(x - y) <= self.bound for x, y in zip(a, b))
+
+
+class CommandRamp:
+    """
+    Bounded ramp of the command when control resumes (realtime re-acquisition).
+
+    ``start()`` arms it (at start-up, after a safe command, after a re-acquired
+    reference); then each command of the law moves from the command last sent by at
+    most ``max_step`` [N m] per joint, until one is reached within that step, which ends
+    the ramp. ``sent(tau)`` records every command published, safe ones included.
+    """
+
+    def __init__(self, max_step: float, joints: int = 2):
+        self.max_step = max_step
+        self.last = [0.0] * joints   # nothing sent yet: the arm holds no command
+        self.active = True
+
+    def start(self) -> None:
+        """Arm the ramp from the last command sent."""
+        self.active = True
+
+    def sent(self, tau: Sequence[float]) -> None:
+        """Record the command just published."""
+        self.last = list(tau)
+
+    def limit(self, tau: Sequence[float]) -> tuple:
+        """Return (command to send, whether the ramp changed it) for the law's ``tau``."""
+        if not self.active:
+            return list(tau), False
+        step = self.max_step
+        reach = step * (1.0 + 1e-9)  # a law's command one step away is taken (round-off)
+        out = [t if abs(t - last) <= reach else (last + step if t > last else last - step)
+               for t, last in zip(tau, self.last)]
+        limited = out != list(tau)
+        self.active = limited
+        return out, limited
