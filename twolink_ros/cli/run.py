@@ -1,11 +1,25 @@
 """
 Run the node graph: one OS process per node, a bag of the run, and its report.
 
-Starts the recorder first (unless --no-bag) and waits until it subscribes, then the
-controller, disturbance injector, trajectory generator and plant, each as its own
-process with the same params file. The plant waits for its peers (discovery), runs the
-scenario and exits; then every other process is stopped by its PID. Ctrl-C stops them
-all cleanly. Exit code is non-zero, naming the node, if any node failed.
+Before any process starts, the params file and every option are checked (one line
+naming the field, exit 2), and the DDS domain is looked at: another graph's nodes there
+(a colleague's run, a leftover one) make the run refuse (exit 2) unless --isolated picks
+a free private domain or --domain-id names one. Then the recorder starts (unless
+--no-bag), the controller, disturbance injector, trajectory generator and plant, each its
+own process in its own process group with the same params file. The plant starts
+stepping only when `twolink run` tells it to: once the recorder has matched every
+publisher of the graph. The run ends when the plant is done; every other process is
+then stopped by its PID.
+
+Signals: SIGINT (Ctrl-C, once or repeatedly), SIGTERM (timeout, CI, docker stop) and
+SIGHUP stop every node (SIGINT, then SIGTERM, then SIGKILL, with bounded waits), the
+bag is closed, and the exit code is 130, 143 or 129. If `twolink run` itself is killed,
+the kernel sends each node SIGTERM (PR_SET_PDEATHSIG), so none outlives it.
+
+Exit codes: 0 done; 1 a node failed, was killed (named with its signal), stopped
+answering, or the run's inputs were not its own (another publisher on the graph's
+topics: no report is written then); 2 bad input or a busy domain; 128 + N interrupted by
+signal N.
 """
 
 import datetime
@@ -14,31 +28,47 @@ from pathlib import Path
 import signal
 import subprocess
 import sys
-
+import tempfile
 import time
 
+from twolink_ros import names
 from twolink_ros.core.config import load_scenario
-from twolink_ros.core.errors import TwolinkError
+from twolink_ros.core.errors import ConfigError, TwolinkError
+from twolink_ros.ros import stop
 import yaml
 
 BIN = Path(sys.executable).parent
+# Start order; the plant last, as it owns time. Stop order: the plant first, so nothing
+# publishes into a stopped node, the recorder last, so it sees everything.
 NODES = ('controller', 'disturbance', 'trajectory', 'plant')
+CONTROLLERS = ('absmc', 'computed_torque', 'smc', 'pd_gravity')
+STOP_WAITS = (10.0, 5.0, 5.0)  # [s] after SIGINT, SIGTERM, SIGKILL
+READY_TIMEOUT = 60.0  # [s] start-up of the nodes and DDS matching, on a loaded machine
+POLL = 0.1  # [s]
 
 
 def add_arguments(p):
     """Arguments of ``twolink run``."""
     p.add_argument('config', help='params file, e.g. config/paper.yaml')
-    p.add_argument('--duration', type=float, help='sim time to run [s] (default: config)')
-    p.add_argument('--bag', help='bag folder to write (default: runs/<timestamp>/bag)')
+    p.add_argument('--duration', type=float,
+                   help='sim time to run [s] (default: config; 0: until stopped)')
+    p.add_argument('--bag', help='bag folder to write (default: runs/<timestamp>/bag); '
+                                 'its logs and report go beside it, <bag>-logs and <bag>-report')
     p.add_argument('--no-bag', action='store_true', help='do not record')
     p.add_argument('--no-report', action='store_true', help='do not write the report')
-    p.add_argument('--controller', choices=['absmc', 'computed_torque', 'smc', 'pd_gravity'],
+    p.add_argument('--controller', choices=CONTROLLERS,
                    help='override the controller type of the config')
     p.add_argument('--compare', action='store_true',
                    help='run the scenario once per controller (ABSMC and every baseline), '
                         'record each, and write one comparison page')
     p.add_argument('--timeout', type=float, default=600.0,
                    help='give up after this many wall seconds [s]')
+    domain = p.add_mutually_exclusive_group()
+    domain.add_argument('--domain-id', type=int, metavar='N',
+                        help="ROS_DOMAIN_ID of the run (default: the environment's, or 0)")
+    domain.add_argument('--isolated', action='store_true',
+                        help='run on a free private domain (printed), so that parallel runs '
+                             'and other graphs cannot meet')
 
 
 class Graph:
@@ -46,40 +76,50 @@ class Graph:
 
     def __init__(self, log_dir: Path, env: dict):
         self.log_dir = log_dir
-        self.env = env
+        self.env = {**env, stop.SUPERVISOR_ENV: str(os.getpid())}
         self.procs = {}
+        self._logs = {}
+        self.reported = set()  # names whose end was already told
 
     def start(self, name: str, args: list):
         """Start console script ``name`` with ``args``; output goes to logs/<name>.log."""
         log = open(self.log_dir / f'{name}.log', 'w')
-        exe = BIN / name
-        self.procs[name] = (subprocess.Popen([str(exe), *args], stdout=log,
-                                             stderr=subprocess.STDOUT, env=self.env,
-                                             stdin=subprocess.DEVNULL), log)
+        self._logs[name] = log
+        # A process group of its own: a terminal's Ctrl-C reaches `twolink run` alone,
+        # which then stops the nodes in order (the recorder last).
+        self.procs[name] = subprocess.Popen(
+            [str(BIN / name), *args], stdout=log, stderr=subprocess.STDOUT, env=self.env,
+            stdin=subprocess.DEVNULL, process_group=0)
 
-    def failed(self):
-        """Names of processes that exited with a non-zero code."""
-        return [n for n, (p, _) in self.procs.items() if p.poll() not in (None, 0)]
+    def ended(self):
+        """Names of the processes that have exited, with their return codes."""
+        return {n: p.returncode for n, p in self.procs.items() if p.poll() is not None}
 
-    def stop(self, name: str, timeout: float = 10.0):
-        """SIGINT by PID, then SIGTERM, then SIGKILL if it will not stop."""
-        proc, log = self.procs[name]
-        for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
-            if proc.poll() is not None:
-                break
-            os.kill(proc.pid, sig)
-            try:
-                proc.wait(timeout=timeout)
-            except subprocess.TimeoutExpired:
-                continue
-        log.close()
+    def stopped(self):
+        """Return the names of the processes the kernel holds (SIGSTOP, a debugger)."""
+        return [n for n, p in self.procs.items() if p.poll() is None and _state(p.pid) in 'Tt']
 
     def stop_all(self):
-        """Stop every process, the recorder last so it sees everything."""
-        order = [n for n in self.procs if n != 'recorder'] + (
-            ['recorder'] if 'recorder' in self.procs else [])
+        """Stop every process in order: SIGINT, SIGTERM, SIGKILL, with bounded waits."""
+        order = [n for n in ('plant', 'controller', 'trajectory', 'disturbance', 'player')
+                 if n in self.procs] + [n for n in ('recorder',) if n in self.procs]
         for name in order:
-            self.stop(name)
+            proc = self.procs[name]
+            for sig, wait in zip((signal.SIGINT, signal.SIGTERM, signal.SIGKILL),
+                                 STOP_WAITS):
+                if proc.poll() is not None:
+                    break
+                try:
+                    proc.send_signal(sig)
+                    if sig != signal.SIGKILL and _state(proc.pid) in 'Tt':
+                        proc.send_signal(signal.SIGCONT)  # a stopped process cannot stop
+                    proc.wait(timeout=wait)
+                except (ProcessLookupError, subprocess.TimeoutExpired):
+                    continue
+                if sig != signal.SIGINT:
+                    print(f'{name} did not stop on SIGINT; sent {sig.name}', file=sys.stderr)
+        for log in self._logs.values():
+            log.close()
 
     def tail(self, name: str, lines: int = 5) -> str:
         """Last lines of a node's log."""
@@ -87,105 +127,359 @@ class Graph:
         return '\n'.join(text[-lines:])
 
 
-def _overrides(args, scenario, folder: Path) -> Path:
+def _state(pid: int) -> str:
+    # Field 3 of /proc/<pid>/stat: R, S, D, T (stopped), t (traced), Z, ...
+    try:
+        text = Path(f'/proc/{pid}/stat').read_text()
+    except OSError:
+        return '?'
+    return text[text.rindex(')') + 2]
+
+
+def exit_text(code: int) -> str:
+    """'exit 3' or 'killed by SIGKILL' for a return code of Popen."""
+    if code < 0:
+        try:
+            return f'killed by {signal.Signals(-code).name}'
+        except ValueError:
+            return f'killed by signal {-code}'
+    return f'exit {code}'
+
+
+class Interrupted(Exception):
+    """A stop signal arrived; the run ends with 128 + its number."""
+
+
+def _check_interrupt():
+    if stop.requested():
+        raise Interrupted()
+
+
+def _overrides(scenario, duration, controller, record) -> dict:
     # Node-specific entries of a params file beat `-p`, so overrides go in a second file.
-    plant = {'duration': args.duration if args.duration is not None else scenario.duration,
-             'wait_for_subscribers': 2 if args.record else 1}
+    plant = {'duration': duration if duration is not None else scenario.duration,
+             'wait_for_subscribers': 2 if record else 1}
+    if scenario.mode == 'lockstep':
+        plant['autostart'] = False  # started by us once the recorder has matched all
     body = {'plant': {'ros__parameters': plant}}
-    if args.controller:
-        body['controller'] = {'ros__parameters': {'type': args.controller}}
-    path = folder / 'overrides.yaml'
-    path.write_text(yaml.safe_dump(body))
-    return path
+    if controller:
+        body['controller'] = {'ros__parameters': {'type': controller}}
+    return body
 
 
-def _wait_for_recorder(graph: Graph, timeout: float = 30.0):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if graph.failed():
-            raise TwolinkError('recorder failed to start:\n' + graph.tail('recorder'))
-        if 'recording' in (graph.log_dir / 'recorder.log').read_text(errors='replace'):
+def _checked_scenario(config, body):
+    """Return the scenario of ``config`` with ``body`` on top, validated as the nodes do."""
+    with tempfile.NamedTemporaryFile('w', suffix='.yaml', prefix='twolink-run-') as f:
+        yaml.safe_dump(body, f)
+        f.flush()
+        return load_scenario(config, f.name)
+
+
+def _writable_folder(path: Path, what: str) -> None:
+    """Refuse (one line) a folder that exists or cannot be made where it is asked for."""
+    if path.exists() or path.is_symlink():
+        raise ConfigError(f'{what} {path}: already exists; nothing of an earlier run is '
+                          'overwritten, choose another')
+    parent = path.parent
+    while not parent.exists():
+        parent = parent.parent
+    if not parent.is_dir():
+        raise ConfigError(f'{what} {path}: {parent} is not a folder')
+    if not os.access(parent, os.W_OK | os.X_OK) or str(parent.resolve()).startswith(
+            ('/proc', '/sys')):
+        raise ConfigError(f'{what} {path}: cannot write in {parent}')
+
+
+def _layout(bag, out_dir, record):
+    """Folders of one run: (bag, logs, report); none of them may exist yet."""
+    if bag:
+        bag_path = Path(bag)
+        logs, report = (bag_path.with_name(bag_path.name + suffix) for suffix in
+                        ('-logs', '-report'))
+    else:
+        root = Path(out_dir) if out_dir else Path('runs') / datetime.datetime.now().strftime(
+            '%Y%m%d-%H%M%S')
+        if out_dir is None and root.exists():
+            root = root.with_name(root.name + f'-{os.getpid()}')
+        bag_path, logs, report = root / 'bag', root / 'logs', root / 'report'
+    for path, what in ((bag_path, '--bag'), (logs, 'log folder'), (report, 'report folder')):
+        if record or what == 'log folder':
+            _writable_folder(path, what)
+    return bag_path, logs, report
+
+
+def _domain(domain_id, isolated):
+    from twolink_ros.ros import watch
+    if isolated:
+        return watch.DomainWatch.free()
+    if domain_id is None:
+        text = os.environ.get('ROS_DOMAIN_ID', '').strip()
+        if text and not text.isdigit():
+            raise ConfigError(f'ROS_DOMAIN_ID={text!r}: not a domain id')
+        domain_id = int(text or 0)
+    if not 0 <= domain_id <= watch.MAX_DOMAIN_ID:
+        raise ConfigError(f'--domain-id {domain_id}: must be 0-{watch.MAX_DOMAIN_ID}')
+    return watch.DomainWatch(domain_id)
+
+
+def _expected_publishers(scenario, publish_tip: bool) -> dict:
+    """Absolute topic -> publishers of our own graph (lockstep and real time)."""
+    expected = {names.JOINT_STATES: 1, names.REFERENCE: 1, names.DISTURBANCE_TORQUE: 1,
+                names.COMMANDS: 1, names.CONTROLLER_STATE: 1, names.LUMPED_DISTURBANCE: 1}
+    if scenario.mode == 'lockstep':
+        expected[names.CLOCK] = 1
+    if publish_tip:
+        expected[names.DISTURBANCE_TIP] = 1
+    return {t if t.startswith('/') else '/' + t: n for t, n in expected.items()}
+
+
+class Progress:
+    """Sim time of total, steps/s and ETA on a TTY; one summary line otherwise."""
+
+    def __init__(self, duration: float, rate: float):
+        self.duration = duration
+        self.rate = rate
+        self.tty = sys.stderr.isatty()
+        self.start = None
+        self.last_ns = None
+        self.last_change = time.monotonic()
+
+    def update(self, sim_ns):
+        """Take the newest sim time; redraw the line on a TTY."""
+        now = time.monotonic()
+        if sim_ns is None:
             return
-        time.sleep(0.1)
-    raise TwolinkError(f'recorder not ready after {timeout:g} s:\n' + graph.tail('recorder'))
+        if self.start is None:
+            self.start = now
+        if sim_ns != self.last_ns:
+            self.last_ns, self.last_change = sim_ns, now
+        if self.tty:
+            print('\r' + self.text(now), end='', file=sys.stderr, flush=True)
+
+    def text(self, now=None) -> str:
+        """'t = 5.0 / 20.0 s, 1400 steps/s, ETA 11 s'."""
+        if self.start is None or self.last_ns is None:
+            return 'waiting for the first step'
+        t = self.last_ns * 1e-9
+        wall = max((now or time.monotonic()) - self.start, 1e-9)
+        speed = t * self.rate / wall
+        total = f' / {self.duration:g} s' if self.duration else ' s'
+        eta = ''
+        if self.duration and t > 0:
+            eta = f', ETA {max(self.duration - t, 0.0) * wall / t:.0f} s'
+        return f't = {t:.1f}{total}, {speed:.0f} steps/s{eta}'
+
+    def done(self):
+        """End the TTY line, or print the one summary line."""
+        if self.tty:
+            print(file=sys.stderr)
+        elif self.last_ns is not None and self.start is not None:
+            wall = max(self.last_change - self.start, 1e-9)
+            t = self.last_ns * 1e-9
+            print(f'run: t = {t:g} s of sim time in {wall:.1f} s wall '
+                  f'({t * self.rate / wall:.0f} steps/s)', file=sys.stderr)
 
 
 def run_graph(config, duration=None, bag=None, controller=None, timeout=600.0,
-              record=True, out_dir=None):
-    """Run the graph for ``config``; return (exit code, bag path or None, log folder)."""
-    args = type('Args', (), {'duration': duration, 'controller': controller, 'record': record})
-    scenario = load_scenario(config)
-    stamp = datetime.datetime.now().strftime('%Y%m%d-%H%M%S')
-    out = Path(out_dir) if out_dir else (Path(bag).parent if bag else Path('runs') / stamp)
-    bag_path = Path(bag) if bag else out / 'bag'
-    log_dir = out / (f'{bag_path.name}-logs' if bag else 'logs')
-    if bag is None and out_dir is None and out.exists():
-        out = out.with_name(out.name + f'-{os.getpid()}')
-        bag_path, log_dir = out / 'bag', out / 'logs'
-    log_dir.mkdir(parents=True, exist_ok=True)
-    if record and bag_path.exists():
-        raise TwolinkError(f'{bag_path}: already exists; choose another --bag')
-    overrides = _overrides(args, scenario, log_dir)
+              record=True, out_dir=None, domain_id=None, isolated=False):
+    """
+    Run the graph for ``config``; return (exit code, bag path or None, log folder, report).
+
+    ``report`` is the folder the report belongs in (beside the bag). Raises ConfigError
+    for bad input, before any process has started.
+    """
+    params = load_scenario(config)
+    body = _overrides(params, duration, controller, record)
+    scenario = _checked_scenario(config, body)
+    if scenario.duration == 0 and scenario.mode == 'lockstep':
+        print('duration 0: the run goes on until it is stopped (Ctrl-C)', file=sys.stderr)
+    if timeout is None or not timeout > 0:
+        raise ConfigError(f'--timeout {timeout}: must be > 0')
+    bag_path, log_dir, report_dir = _layout(bag, out_dir, record)
+    watch = _domain(domain_id, isolated)
+    try:
+        if isolated:
+            print(f'isolated: ROS_DOMAIN_ID={watch.domain_id}', file=sys.stderr)
+        others = watch.others()
+        if others:
+            raise ConfigError(
+                f'ROS_DOMAIN_ID {watch.domain_id} already has another graph: '
+                f'{"; ".join(others)}; stop it, or run with --isolated or --domain-id N')
+        log_dir.mkdir(parents=True)
+        overrides = log_dir / 'overrides.yaml'
+        overrides.write_text(yaml.safe_dump(body))
+        env = {**os.environ, 'ROS_DOMAIN_ID': str(watch.domain_id)}
+        graph = Graph(log_dir, env)
+        code = _run(graph, watch, scenario, config, overrides, bag_path if record else None,
+                    timeout)
+    finally:
+        watch.close()
+    return code, (bag_path if record else None), log_dir, report_dir
+
+
+def _run(graph, watch, scenario, config, overrides, bag_path, timeout) -> int:
     ros_args = ['--ros-args', '--params-file', str(Path(config).resolve()),
                 '--params-file', str(overrides.resolve())]
-    graph = Graph(log_dir, dict(os.environ))
-    code = 0
+    stop.install()
     try:
-        if record:
-            graph.start('recorder', ros_args + ['-p', f'bag:={bag_path.resolve()}'])
-            _wait_for_recorder(graph)
-        for name in NODES:
-            graph.start(name, ros_args)
-        code = _supervise(graph, timeout, scenario if duration is None else None,
-                          duration if duration is not None else scenario.duration)
-    except KeyboardInterrupt:
-        print('\ninterrupted: stopping every node', file=sys.stderr)
-        code = 130
+        try:
+            _check_interrupt()
+            expected = _expected_publishers(scenario, _publishes_tip(config))
+            watch.follow_clock()
+            if bag_path is not None:
+                watch.follow_recorder()
+                graph.start('recorder', ros_args + ['-p', f'bag:={bag_path.resolve()}'])
+                _wait(graph, watch, lambda: _recorder_subscribed(watch), 'the recorder')
+            for name in NODES:
+                graph.start(name, ros_args)
+            if scenario.mode == 'lockstep':
+                if bag_path is not None:
+                    _wait(graph, watch, lambda: _recorder_matched(watch, expected),
+                          'the recorder to match every publisher',
+                          lambda: _match_text(watch, expected))
+                _start_plant(graph, watch)
+            code = _supervise(graph, watch, scenario, expected, timeout)
+        except Interrupted:
+            code = 128 + stop.first_signal()
+            print(f'\n{stop.first_signal().name}: stopping every node', file=sys.stderr)
+        finally:
+            graph.stop_all()
     finally:
-        graph.stop_all()
-    failed = [n for n in graph.failed() if n != 'plant' or code == 0]
-    if failed and code == 0:
-        for name in failed:
-            print(f'node {name} failed:\n{graph.tail(name)}', file=sys.stderr)
-        code = 1
-    return code, (bag_path if record else None), log_dir
+        _default_signals()
+    ended = graph.ended()
+    if code == 0:
+        failed = {n: c for n, c in ended.items() if c != 0 and n not in graph.reported}
+        for name, rc in failed.items():
+            print(f'node {name} failed ({exit_text(rc)}):\n{graph.tail(name)}',
+                  file=sys.stderr)
+        if failed:
+            code = 1
+    if bag_path is not None and not (bag_path / 'metadata.yaml').is_file():
+        print(f'{bag_path}: the bag was not closed (no metadata.yaml); '
+              f'`twolink bag reindex {bag_path}` recovers what was written', file=sys.stderr)
+    return code
 
 
-def _supervise(graph: Graph, timeout: float, scenario, duration: float) -> int:
-    plant, _ = graph.procs['plant']
-    start = time.monotonic()
+def _default_signals():
+    # After the graph: Ctrl-C interrupts the report as in any command.
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    for sig in (signal.SIGTERM, signal.SIGHUP):
+        signal.signal(sig, signal.SIG_DFL)
+
+
+def _publishes_tip(config) -> bool:
+    from twolink_ros.core.config import read_params_files
+    return bool(read_params_files(config).get('disturbance', {}).get('publish_tip', False))
+
+
+def _recorder_subscribed(watch) -> bool:
+    topics = [t if t.startswith('/') else '/' + t for t in names.TYPES]
+    return all(any(i.node_name == 'recorder' for i in
+                   watch.node.get_subscriptions_info_by_topic(t)) for t in topics)
+
+
+def _recorder_matched(watch, expected) -> bool:
+    return all(watch.recorder_matches.get(t, 0) >= n for t, n in expected.items())
+
+
+def _match_text(watch, expected) -> str:
+    short = [f'{t} {watch.recorder_matches.get(t, 0)}/{n}' for t, n in expected.items()
+             if watch.recorder_matches.get(t, 0) < n]
+    return 'recorder matched: ' + (', '.join(short) or 'all')
+
+
+def _wait(graph, watch, ready, what, detail=None):
+    deadline = time.monotonic() + READY_TIMEOUT
+    while not ready():
+        _check_interrupt()
+        _check_early_exit(graph)
+        if time.monotonic() > deadline:
+            extra = f' ({detail()})' if detail else ''
+            raise RunFailed(f'gave up waiting for {what} after {READY_TIMEOUT:g} s{extra}; '
+                            f'logs in {graph.log_dir}')
+        watch.spin(POLL)
+
+
+def _check_early_exit(graph):
+    for name, rc in graph.ended().items():
+        graph.reported.add(name)
+        raise RunFailed(f'node {name} stopped before the run ({exit_text(rc)}):\n'
+                        f'{graph.tail(name)}')
+
+
+class RunFailed(TwolinkError):
+    """The graph did not get going: a node ended early, or a wait timed out (exit 1)."""
+
+
+def _start_plant(graph, watch):
+    deadline = time.monotonic() + READY_TIMEOUT
     while True:
-        code = plant.poll()
-        if code is not None:
-            if code != 0:
-                print(f'node plant failed (exit {code}):\n{graph.tail("plant")}',
+        _check_interrupt()
+        _check_early_exit(graph)
+        try:
+            watch.start_plant('/plant/start', timeout=1.0)
+            return
+        except TimeoutError:
+            if time.monotonic() > deadline:
+                raise RunFailed(f'the plant did not offer /plant/start within '
+                                f'{READY_TIMEOUT:g} s; logs in {graph.log_dir}') from None
+
+
+def _supervise(graph, watch, scenario, expected, timeout) -> int:
+    progress = Progress(scenario.duration, scenario.plant.rate)
+    start = time.monotonic()
+    next_check = start + 1.0
+    told_stopped = set()
+    stall_told = None
+    try:
+        while True:
+            _check_interrupt()
+            ended = graph.ended()
+            if 'plant' in ended:
+                rc = ended['plant']
+                graph.reported.add('plant')
+                if rc != 0:
+                    print(f'\nnode plant failed ({exit_text(rc)}):\n{graph.tail("plant")}',
+                          file=sys.stderr)
+                    return 1
+                return 0
+            if ended:
+                name, rc = next(iter(ended.items()))
+                graph.reported.add(name)
+                print(f'\nnode {name} stopped during the run ({exit_text(rc)}):\n'
+                      f'{graph.tail(name)}', file=sys.stderr)
+                return 1
+            now = time.monotonic()
+            for name in graph.stopped():
+                if name not in told_stopped:
+                    told_stopped.add(name)
+                    print(f'\nnode {name} (pid {graph.procs[name].pid}) is stopped (SIGSTOP?) '
+                          'and does not answer; the run waits for it', file=sys.stderr)
+            told_stopped &= set(graph.stopped())
+            if now >= next_check:
+                next_check = now + 1.0
+                extra = watch.foreign_publishers(expected)
+                if extra and scenario.mode == 'lockstep':
+                    print(f'\nanother graph on ROS_DOMAIN_ID {watch.domain_id}: '
+                          f'{"; ".join(extra)}; the run is stopped and no report is written',
+                          file=sys.stderr)
+                    return 1
+            silent = now - progress.last_change
+            if progress.start is not None and silent > 5.0 and stall_told is None:
+                stall_told = progress.last_ns
+                who = ', '.join(graph.stopped()) or 'no process is stopped; see plant.log'
+                print(f'\nno progress for {silent:.0f} s at {progress.text(now)} ({who})',
+                      file=sys.stderr)
+            if stall_told is not None and progress.last_ns != stall_told:
+                stall_told = None
+            if now - start > timeout:
+                print(f'\ntimeout after {timeout:g} s; plant log:\n{graph.tail("plant")}',
                       file=sys.stderr)
                 return 1
-            return 0
-        early = [n for n in graph.failed() if n != 'plant']
-        others = [n for n, (p, _) in graph.procs.items() if n != 'plant' and p.poll() is not None]
-        if early or others:
-            for name in others:
-                print(f'node {name} stopped during the run:\n{graph.tail(name)}',
-                      file=sys.stderr)
-            return 1
-        if time.monotonic() - start > timeout:
-            print(f'timeout after {timeout:g} s; plant log:\n{graph.tail("plant")}',
-                  file=sys.stderr)
-            return 1
-        _progress(graph, duration)
-        time.sleep(0.2)
-
-
-def _progress(graph: Graph, duration: float):
-    if not sys.stderr.isatty():
-        return
-    last = graph.tail('plant', 1)
-    if 't = ' in last:
-        print(f'\r{last.split("]: ")[-1][:70]:70s}', end='', file=sys.stderr, flush=True)
-
-
-CONTROLLERS = ('absmc', 'computed_torque', 'smc', 'pd_gravity')
+            watch.spin(POLL)
+            progress.update(watch.sim_time_ns)
+    finally:
+        progress.done()
 
 
 def run_comparison(args) -> int:
@@ -193,11 +487,13 @@ def run_comparison(args) -> int:
     from twolink_ros.cli.compare import write_comparison
     root = Path(args.bag) if args.bag else Path('runs') / (
         datetime.datetime.now().strftime('%Y%m%d-%H%M%S') + '-compare')
+    _writable_folder(root, '--bag')
     bags = {}
-    for kind in CONTROLLERS:
-        print(f'{kind}: running the graph', file=sys.stderr)
-        code, bag, logs = run_graph(args.config, args.duration, None, kind, args.timeout,
-                                    out_dir=root / kind)
+    for i, kind in enumerate(CONTROLLERS, 1):
+        print(f'[{i}/{len(CONTROLLERS)}] {kind}: running the graph', file=sys.stderr)
+        code, bag, logs, _ = run_graph(args.config, args.duration, None, kind, args.timeout,
+                                       out_dir=root / kind, domain_id=args.domain_id,
+                                       isolated=args.isolated)
         if code != 0:
             print(f'{kind}: the run failed; logs in {logs}', file=sys.stderr)
             return code
@@ -211,23 +507,30 @@ def run_comparison(args) -> int:
 
 def run(args) -> int:
     """``twolink run``: the graph, the bag, the report."""
+    try:
+        return _run_command(args)
+    except RunFailed as err:
+        print(f'twolink run: {err}', file=sys.stderr)
+        return 1
+
+
+def _run_command(args) -> int:
     if args.compare:
         if args.no_bag or args.controller:
             raise TwolinkError('--compare records every controller; it takes neither '
                                '--no-bag nor --controller')
         return run_comparison(args)
-    code, bag, logs = run_graph(args.config, args.duration, args.bag, args.controller,
-                                args.timeout, record=not args.no_bag)
+    code, bag, logs, report_dir = run_graph(
+        args.config, args.duration, args.bag, args.controller, args.timeout,
+        record=not args.no_bag, domain_id=args.domain_id, isolated=args.isolated)
     print(f'logs: {logs}')
     if bag is not None:
         print(f'bag: {bag}')
     if code == 0 and bag is not None and not args.no_report:
-        try:
-            from twolink_ros.cli.report import write_report
-        except ImportError:
-            return code
-        report_dir = bag.parent / 'report'
+        from twolink_ros.cli.report import write_report
         write_report(bag, report_dir, label=args.controller or load_scenario(
             args.config).controller.kind, config=args.config)
         print(f'report: {report_dir}')
+    elif code != 0 and bag is not None:
+        print('no report: the run did not complete', file=sys.stderr)
     return code

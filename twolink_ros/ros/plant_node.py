@@ -28,6 +28,7 @@ publishes (``clocked.own_clock_topic``), not by a subscription to itself.
 """
 
 import array
+import sys
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -39,6 +40,7 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
+from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
 from twolink_ros.core.errors import InputError
@@ -46,6 +48,7 @@ from twolink_ros.core.params import joints_from_params, PLANT, plant_from_params
 from twolink_ros.core.plant import PlantSimulator
 from twolink_ros.core.windows import SampleWindow
 from twolink_ros.ros import conversions as conv
+from twolink_ros.ros import stop
 from twolink_ros.ros import topics
 from twolink_ros.ros.clocked import own_clock_topic
 from twolink_ros.ros.node_main import run, spin_until_done, tick_loop
@@ -179,6 +182,7 @@ class PlantNode(Node):
         self.wait_disturbance = p['disturbance_input']
         self.wait_tip = p['tip_wrench_input']
         self.wait_subscribers = p['wait_for_subscribers']
+        self._start_requested = p['autostart']
         clock_rate = p['clock_rate']
         self.clock_every = (max(1, int(round(self.config.rate / clock_rate)))
                             if clock_rate > 0 else 1)
@@ -232,6 +236,8 @@ class PlantNode(Node):
                                    'injector to connect')
             # Wall-clock timers: sim time stands still until the plant starts it.
             self._start_timer = self.create_timer(0.05, self._try_start, clock=steady)
+            if not self._start_requested:
+                self.create_service(Trigger, '~/start', self._on_start_request)
             self._watch_timer = self.create_timer(1.0, self._report_silent_inputs,
                                                   clock=steady)
             if self.clock_every > 1:
@@ -262,7 +268,13 @@ class PlantNode(Node):
             return
         if self.mode == 'lockstep':
             if self.command is not None:
-                self._reject(InputError(f'second command for step {self.k}'))
+                # Lockstep has one command per step: a second one means another
+                # controller on this domain (another graph), and every step after this
+                # would be computed from inputs nobody chose. Stop, loudly.
+                self._abort(f'a second command for step {self.k} (t = '
+                            f'{self._stamp() * 1e-9:.3f} s): another controller publishes '
+                            f'on {self.sub_command.topic_name}; '
+                            + self._publishers_text(self._command_topics()))
                 return
             self.command = tau
             self._maybe_advance()
@@ -359,8 +371,20 @@ class PlantNode(Node):
             missing.append('a subscriber on /clock')
         return missing
 
+    def _on_start_request(self, request, response):
+        # autostart false: a supervisor starts the run once its own checks pass
+        # (twolink run: the recorder has matched every publisher).
+        self._start_requested = True
+        missing = self._missing_connections()
+        response.success = True
+        response.message = ('starting' if not missing else
+                            'starting once there is ' + ', '.join(missing))
+        return response
+
     def _try_start(self):
         missing = self._missing_connections()
+        if not self._start_requested:
+            missing.append('a call of ~/start (autostart is false)')
         if missing:
             now = time.monotonic()
             if now - self._last_warn > 5.0:
@@ -461,8 +485,42 @@ class PlantNode(Node):
                                f'{took}, rejected inputs: {self.counters["rejected_inputs"]}')
         self.done = True
 
+    def _command_topics(self):
+        return [s.topic_name for s in (self.sub_command, self.sub_joint_command) if s]
+
+    def _publishers_text(self, topic_names) -> str:
+        nodes = sorted(f'{i.node_namespace.rstrip("/")}/{i.node_name}' for name in topic_names
+                       for i in self.get_publishers_info_by_topic(name))
+        return 'publishers: ' + (', '.join(nodes) or 'none')
+
+    def _abort(self, reason: str) -> None:
+        """Stop a lockstep run whose inputs are not the graph's own (exit code 1)."""
+        if self.done:
+            return
+        self.get_logger().error(f'lockstep run stopped: {reason}')
+        print(f'[plant] error: lockstep run stopped: {reason}', file=sys.stderr, flush=True)
+        self.exit_code = 1
+        self.done = True
+
+    def _check_single_publishers(self) -> None:
+        # One graph per domain: each lockstep input has exactly one publisher.
+        inputs = [self._command_topics()]
+        if self.wait_disturbance:
+            inputs.append([self.sub_disturbance.topic_name])
+        if self.wait_tip:
+            inputs.append([self.sub_tip.topic_name])
+        for topic_names in inputs:
+            if sum(self.count_publishers(name) for name in topic_names) > 1:
+                self._abort(f'{" / ".join(topic_names)} has more than one publisher '
+                            f'(another graph on this ROS_DOMAIN_ID?); '
+                            + self._publishers_text(topic_names))
+                return
+
     def _report_silent_inputs(self):
         if self._waiting_since is None or self.done:
+            return
+        self._check_single_publishers()
+        if self.done:
             return
         waited = time.monotonic() - self._waiting_since
         if waited < self.input_timeout:
@@ -594,7 +652,10 @@ class PlantNode(Node):
         (a recorder, a test) has not acknowledged yet is lost when the writer goes away
         with the process.
         """
-        if not self.done or not self.context.ok():
+        if stop.requested() and self._waiting_since is not None:
+            self.get_logger().info(f'stopped by {stop.first_signal().name} at step {self.k} '
+                                   f'(t = {self._stamp() * 1e-9:g} s)')
+        if not self.done or self.exit_code or not self.context.ok():
             return
         deadline = time.monotonic() + ACK_TIMEOUT
         for pub in (self.pub_state, self.pub_clock, self.pub_truth,
