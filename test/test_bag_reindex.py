@@ -90,6 +90,10 @@ def test_cut_mcap_is_reindexed_for_every_reader(tmp_path, processes):
     cut_short(bag, 0.75)  # inside the last chunk (rosbags writes 1 MiB chunks)
     with pytest.raises(Exception):
         Reader(bag).open()  # no metadata.yaml: what every reader needed
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err):
+        assert main(['bag', 'info', str(bag)]) == 2
+    assert f'twolink bag reindex {bag}' in err.getvalue()
     buf = io.StringIO()
     with contextlib.redirect_stdout(buf):
         assert main(['bag', 'reindex', str(bag)]) == 0
@@ -110,6 +114,11 @@ def test_cut_mcap_is_reindexed_for_every_reader(tmp_path, processes):
     assert f'played {total} messages' in play(bag, processes)
     run = read_bag(bag)
     assert not run.recovered and run.stamps > 0, run.summary()
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        assert main(['bag', 'info', str(bag)]) == 0
+    assert f'/joint_states  sensor_msgs/msg/JointState  {got["/joint_states"]}' in \
+        buf.getvalue()
     out = tmp_path / 'report'
     with contextlib.redirect_stdout(io.StringIO()):
         assert main(['report', str(bag), '--out', str(out)]) == 0

@@ -10,7 +10,7 @@ import pytest
 
 from twolink_ros.analysis import paper, tables
 from twolink_ros.cli.main import main
-from twolink_ros.cli.sim import Progress
+from twolink_ros.cli.progress import Progress
 from twolink_ros.core.config import load_scenario
 from twolink_ros.core.metrics import compute_metrics
 from twolink_ros.core.simulation import SimResult, simulate
@@ -177,19 +177,77 @@ def test_bad_config_from_a_real_process_has_no_traceback(tmp_path):
     assert len(proc.stderr.strip().splitlines()) == 1 and 'lam' in proc.stderr
 
 
-def test_progress_writes_one_line_to_its_stream():
-    class Stream(list):
-        def write(self, text):
-            self.append(text)
+class _Stream(list):
+    def __init__(self, tty):
+        super().__init__()
+        self.tty = tty
 
-        def flush(self):
-            pass
-    stream = Stream()
-    progress = Progress(stream)
-    progress(500, 1001)
+    def write(self, text):
+        self.append(text)
+
+    def flush(self):
+        pass
+
+    def isatty(self):
+        return self.tty
+
+
+def test_progress_on_a_terminal_shows_sim_time_rate_and_eta_on_one_line():
+    stream = _Stream(tty=True)
+    progress = Progress('twolink sim', 0.001, stream=stream, interval=0.0)
+    progress(0, 20001)
+    progress(10000, 20001)
+    text = ''.join(stream)
+    assert '\n' not in text and '10 of 20 s sim (50 %)' in text, text
+    assert 'steps/s' in text and 'ETA' in text, text
+    progress.done()
+    last = ''.join(stream).split('\r')[-1]
+    assert last.count('\n') == 1 and '20 s sim (20000 steps) in' in last, last
+
+
+def test_progress_off_a_terminal_is_one_summary_line():
+    stream = _Stream(tty=False)
+    progress = Progress('twolink sweep', 0.001, lanes=63, stream=stream)
+    for k in range(0, 5001, 200):
+        progress(k, 5001)
+    assert stream == []
     progress.done()
     text = ''.join(stream)
-    assert '50 %' in text and '\n' not in text
+    assert text.count('\n') == 1 and text.endswith('\n'), stream
+    assert text.startswith('twolink sweep: 5 s sim (5000 steps)') and '(63 lanes)' in text
+
+
+def test_sim_in_a_terminal_shows_progress_with_eta(config):
+    """A real pseudo-terminal on stderr: the redrawn line, then the summary."""
+    import os
+    import pty
+    main_fd, child_fd = pty.openpty()
+    proc = subprocess.Popen([sys.executable, '-m', 'twolink_ros.cli.main', 'sim', str(config),
+                             '--json', '--duration', '3'], cwd=ROOT, stderr=child_fd,
+                            stdout=subprocess.DEVNULL)
+    os.close(child_fd)
+    chunks = []
+    while True:
+        try:
+            data = os.read(main_fd, 4096)
+        except OSError:  # EIO: the child closed the terminal
+            break
+        if not data:
+            break
+        chunks.append(data)
+    os.close(main_fd)
+    assert proc.wait(timeout=120) == 0
+    text = b''.join(chunks).decode()
+    assert 'of 3 s sim' in text and 'steps/s, ETA' in text, text
+    assert '3 s sim (3000 steps) in' in text, text
+
+
+def test_sim_off_a_terminal_prints_one_summary_line(config):
+    proc = subprocess.run([sys.executable, '-m', 'twolink_ros.cli.main', 'sim', str(config),
+                           '--json'], capture_output=True, text=True, cwd=ROOT, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith('twolink sim: 1 s sim (1000 steps) in'), lines
 
 
 def test_paper_regimes_of_a_run_without_disturbance(expected):
