@@ -15,10 +15,20 @@ watchdog).
 realtime: computes on every joint state with the newest reference message, at the
 point valid at the state's stamp (its last point held past its end); a watchdog on the
 steady clock sends the safe command while joint_states or the reference are older than
-their timeout, and says so; fresh data resumes control.
+their timeout, and says so. Re-acquisition: the first fresh joint state resumes control;
+a reference that jumped, or resumed after a gap, is taken once ``reacquire_samples``
+messages in a row continue each other (``core.safety.ReferenceGate``); whenever control
+resumes (start-up included) the command ramps from the last one sent by at most
+``max_torque_step`` per command (``core.safety.CommandRamp``), and the law integrates
+nothing over the interval (``skip_interval``). The inputs are subscribed best-effort
+(``topics.input_qos``): reliable and best-effort publishers both match; the params file
+may override it (``qos_overrides.<topic>.subscription.reliability``).
+lockstep: one graph's plant and trajectory feed the controller; a second publisher on
+joint_states or reference, or a second, different joint state for one stamp, means two
+graphs share the domain: the node stops with exit code 1 and says why on one line.
 
 Every input is checked where it enters (names, lengths, finiteness, stamp order,
-future stamps, reference jumps); a rejected message is logged (throttled) and counted,
+future and old stamps, reference jumps); a rejected message is logged (throttled) and counted,
 never used. Every command is saturated at ``torque_limit`` and is finite.
 Gains can be changed live (``ros2 param set``); gains that violate eq. (56), are
 non-positive or non-finite are refused with the reason and the old gains stay.
@@ -26,13 +36,17 @@ non-positive or non-finite are refused with the reason and the old gains stay.
 
 import array
 import math
+import sys
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 import numpy as np
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
+from rclpy.event_handler import SubscriptionEventCallbacks
+from rclpy.exceptions import InvalidParameterTypeException
 from rclpy.node import Node
+from rclpy.qos_overriding_options import InvalidQosOverridesError
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory
@@ -42,7 +56,8 @@ from twolink_ros.core.errors import ConfigError, InputError
 from twolink_ros.core.params import (CONTROLLER, controller_from_params, gains_from_params,
                                      joints_from_params, safety_from_params)
 from twolink_ros.core.references import ReferenceSample
-from twolink_ros.core.safety import check_magnitude, check_reference_jump, safe_torque
+from twolink_ros.core.safety import (check_magnitude, check_reference_jump, CommandRamp,
+                                     ReferenceGate, safe_torque)
 from twolink_ros.core.windows import SampleWindow
 from twolink_ros.names import STATE_FIELDS
 from twolink_ros.ros import conversions as conv
@@ -50,7 +65,11 @@ from twolink_ros.ros import topics
 from twolink_ros.ros.node_main import run
 from twolink_ros.ros.parameters import current, declare, plain
 
-COUNTERS = ('steps', 'rejected_inputs', 'saturated_steps', 'safe_commands', 'stale_events')
+COUNTERS = ('steps', 'rejected_inputs', 'saturated_steps', 'safe_commands', 'stale_events',
+            'reacquisitions')
+# lockstep: joint states of this many computed stamps are kept to tell a repeated one
+# from a second, different one (a second graph's plant) for the same stamp.
+RECENT_STATES = 64
 
 
 class ControllerNode(Node):
@@ -68,6 +87,8 @@ class ControllerNode(Node):
         self.controller = make_controller(self.config)
         self.command_format = p['command_format']
         qos = topics.control_qos(self.mode)
+        self.done = False       # node_main: stop spinning (lockstep: a second graph)
+        self.exit_code = 0
         msg_type = Float64MultiArray if self.command_format == 'float64_multi_array' \
             else JointState
         self.pub_command = self.create_publisher(msg_type, topics.COMMANDS_PRIVATE, qos)
@@ -75,12 +96,12 @@ class ControllerNode(Node):
                                                topics.monitor_qos(self.mode))
         self.pub_diagnostics = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS,
                                                      topics.MONITOR_QOS)
-        self.create_subscription(JointState, topics.JOINT_STATES, self.on_joint_state, qos)
+        self._subscribe(JointState, topics.JOINT_STATES, self.on_joint_state)
         # The command and state messages are built once and refilled each step.
         self._command_msg = conv.command(np.zeros(len(self.joints)), self.joints)
         self._state_msg = conv.controller_state(
             0, self.joints, **{f: np.zeros(len(self.joints)) for f in STATE_FIELDS})
-        self.create_subscription(JointTrajectory, topics.REFERENCE, self.on_reference, qos)
+        self._subscribe(JointTrajectory, topics.REFERENCE, self.on_reference)
 
         self.states = {}        # lockstep: stamp ns -> (q, v)
         self.references = {}    # lockstep: stamp ns -> ReferenceSample, in stamp order
@@ -93,6 +114,10 @@ class ControllerNode(Node):
         self.stale = None       # what is stale, or None
         self.counters = dict.fromkeys(COUNTERS, 0)
         self.last_error = None
+        self.recent_states = {}  # lockstep: stamp ns -> (q, v) lists of computed stamps
+        self.gate = ReferenceGate(self.safety.reacquire_samples,
+                                  self.safety.max_reference_jump)
+        self.ramp = CommandRamp(self.safety.max_torque_step, len(self.joints))
         self.last_e1 = np.zeros(2)
         self._window = {'rejected': 0, 'saturated': 0, 'max_e1': np.zeros(2)}
 
@@ -107,9 +132,62 @@ class ControllerNode(Node):
                                f'{self.mode}; commands ({self.command_format}) on '
                                f'{self.pub_command.topic_name}')
 
+    def _subscribe(self, msg_type, topic, callback):
+        """Subscribe an input: QoS of ``topics.input_qos``, overridable (ROS convention)."""
+        events = None
+        if self.mode == 'lockstep':
+            events = SubscriptionEventCallbacks(
+                matched=lambda info: self._on_matched(topic, info))
+        try:
+            return self.create_subscription(
+                msg_type, topic, callback, topics.input_qos(self.mode),
+                qos_overriding_options=topics.input_overrides(), event_callbacks=events)
+        except (InvalidParameterTypeException, InvalidQosOverridesError, RuntimeError,
+                AttributeError, TypeError, ValueError, AssertionError) as err:
+            # rclpy's message for a bad qos_overrides.* value; one line, exit 2.
+            raise ConfigError(f'controller.qos_overrides of {self.resolve_topic_name(topic)}'
+                              f': {err}') from None
+
+    def _on_matched(self, topic, info):
+        # lockstep: exactly one publisher (the plant, the trajectory node) feeds an input.
+        if info.current_count > 1:
+            names = sorted(f'{i.node_namespace.rstrip("/")}/{i.node_name}' for i in
+                           self.get_publishers_info_by_topic(self.resolve_topic_name(topic)))
+            self._fail(f'{info.current_count} publishers on '
+                       f'{self.resolve_topic_name(topic)} (another graph on this '
+                       f'ROS_DOMAIN_ID?); publishers: {", ".join(names)}')
+
+    def _fail(self, reason):
+        """Stop the node with exit code 1 (node_main), the reason on one line."""
+        if self.done:
+            return
+        self.done, self.exit_code = True, 1
+        # As the plant does (its _abort): the log, and one line for `twolink run`.
+        self.get_logger().error(f'lockstep run stopped: {reason}')
+        print(f'[controller] error: lockstep run stopped: {reason}', file=sys.stderr,
+              flush=True)
+
+    def _new_lockstep_state(self, stamp, q, v) -> bool:
+        """Return True for a state to use; ignore a repeat; fail on a second, different one."""
+        state = (q.tolist(), v.tolist())
+        pending = self.states.get(stamp)
+        seen = ((pending[0].tolist(), pending[1].tolist()) if pending is not None
+                else self.recent_states.get(stamp))
+        if seen is None and (self.last_stamp is None or stamp > self.last_stamp):
+            return True
+        if seen == state:
+            return False  # the same sample again: nothing new
+        before = f'q {seen[0]}' if seen is not None else 'a state already computed'
+        self._fail(f'a second, different joint state for stamp {stamp} ns (q {state[0]} '
+                   f'after {before}) on {self.resolve_topic_name(topics.JOINT_STATES)} '
+                   '(another graph on this ROS_DOMAIN_ID?)')
+        return False
+
     # --- callbacks check and store -----------------------------------------------------
     def on_joint_state(self, msg: JointState):
         """Check and cache the measured state; compute when its reference is here."""
+        if self.done:
+            return
         try:
             js = conv.read_joint_state(msg, self.joints)
             for field in ('position', 'velocity'):
@@ -122,8 +200,9 @@ class ControllerNode(Node):
             return
         q, v = js['position'], js['velocity']
         if self.mode == 'lockstep':
-            self.states[stamp] = (q, v)
-            self._compute_ready()
+            if self._new_lockstep_state(stamp, q, v):
+                self.states[stamp] = (q, v)
+                self._compute_ready()
             return
         self.last_state, self.last_state_stamp = (q, v), stamp
         self.state_rx = time.monotonic()
@@ -132,18 +211,41 @@ class ControllerNode(Node):
 
     def on_reference(self, msg: JointTrajectory):
         """Check and cache every point by stamp (lockstep) or the window (realtime)."""
+        if self.done:
+            return
+        realtime = self.mode == 'realtime'
         try:
             stamps, ref = conv.read_trajectory(msg, self.joints)
             for field, x in ref.items():
                 check_magnitude(f'reference.{field}', x)
-            check_reference_jump(self.last_reference_q, ref['positions'],
-                                 self.safety.max_reference_jump)
+            positions = ref['positions']
+            if realtime:
+                stamps = self._check_realtime_reference(msg, stamps, positions)
+            else:
+                check_reference_jump(self.last_reference_q, positions,
+                                     self.safety.max_reference_jump)
         except InputError as err:
+            if realtime:
+                self.gate.broken()
             self._reject(err)
             return
-        self.last_reference_q = ref['positions'][-1]
+        if realtime:
+            tracked_before = self.gate.last is not None
+            verdict = self.gate.offer(positions[0].tolist(), positions[-1].tolist())
+            if verdict == 'jump':
+                self._reject(self.gate.error)
+            if verdict in ('jump', 'pending'):
+                return  # not used: the tracked reference, if any, stays until its timeout
+            if verdict == 'reacquired':
+                self.counters['reacquisitions'] += tracked_before
+                self.get_logger().info(
+                    f'reference {"re-" if tracked_before else ""}acquired: '
+                    f'{self.gate.needed} consistent messages in a row; ramping the command '
+                    f'in (<= {self.safety.max_torque_step:g} N m per command)')
+                self._resume()
+        self.last_reference_q = positions[-1]
         samples = [ReferenceSample(*rows) for rows in
-                   zip(ref['positions'], ref['velocities'], ref['accelerations'])]
+                   zip(positions, ref['velocities'], ref['accelerations'])]
         if self.mode == 'lockstep':
             # Points of steps already computed can never be used.
             last = -1 if self.last_stamp is None else self.last_stamp
@@ -153,6 +255,21 @@ class ControllerNode(Node):
             self.latest_reference = SampleWindow(stamps, samples)
             self.reference_rx = time.monotonic()
 
+    def _check_realtime_reference(self, msg, stamps, positions):
+        """Check a realtime reference window; return its stamps (a zero stamp: now)."""
+        # The window's own points must continue each other; its first point is judged
+        # against the tracked reference by the gate (re-acquisition policy).
+        check_reference_jump(None, positions, self.safety.max_reference_jump)
+        now = self.get_clock().now().nanoseconds
+        if msg.header.stamp.sec == 0 and msg.header.stamp.nanosec == 0:
+            # ROS convention (joint_trajectory_controller): a zero stamp means "start now".
+            stamps = [now + s for s in stamps]
+        age = now - stamps[-1]
+        if age > self.safety.max_stamp_age * 1e9:
+            raise InputError(f'reference ends {age * 1e-9:.3f} s ago (> max_stamp_age '
+                             f'{self.safety.max_stamp_age:g} s)')
+        return stamps
+
     def _check_realtime_stamp(self, stamp):
         if self.last_state_stamp is not None and stamp <= self.last_state_stamp:
             raise InputError(f'joint_states stamp {stamp} ns is not after the last one '
@@ -160,6 +277,9 @@ class ControllerNode(Node):
         ahead = stamp - self.get_clock().now().nanoseconds
         if ahead > self.safety.max_future_stamp * 1e9:
             raise InputError(f'joint_states stamp is {ahead * 1e-9:.3f} s in the future')
+        if -ahead > self.safety.max_stamp_age * 1e9:
+            raise InputError(f'joint_states stamp is {-ahead * 1e-9:.3f} s old (> '
+                             f'max_stamp_age {self.safety.max_stamp_age:g} s)')
 
     # --- one place computes ------------------------------------------------------------
     def _compute_ready(self):
@@ -192,7 +312,17 @@ class ControllerNode(Node):
             self._reject(InputError('non-finite control signal: controller state reset'))
             return
         self.last_stamp = stamp
-        self._publish_command(stamp, out.tau)  # first: the plant waits for it
+        tau = out.tau
+        if self.mode == 'lockstep':
+            recent = self.recent_states
+            recent[stamp] = (q.tolist(), v.tolist())
+            if len(recent) > RECENT_STATES:
+                del recent[next(iter(recent))]  # oldest first
+        else:
+            tau, ramped = self.ramp.limit(tau.tolist())
+            if ramped:  # the law's command was not applied: no adaptation over it
+                self.controller.skip_interval()
+        self._publish_command(stamp, tau)  # first: the plant waits for it
         self.counters['steps'] += 1
         if out.saturated.any():
             self.counters['saturated_steps'] += 1
@@ -205,12 +335,15 @@ class ControllerNode(Node):
         if self.mode == 'realtime' and self.pub_state.get_subscription_count() == 0:
             return  # volatile in realtime: a sample nobody reads is dropped by DDS anyway
         self.pub_state.publish(conv.fill_controller_state(
-            self._state_msg, stamp, **{f: getattr(out, f) for f in STATE_FIELDS}))
+            self._state_msg, stamp, **{**{f: getattr(out, f) for f in STATE_FIELDS},
+                                       'tau': tau}))
 
     def _publish_command(self, stamp, tau):
-        values = tau.tolist()
+        values = tau.tolist() if hasattr(tau, 'tolist') else list(tau)
         if not all(map(math.isfinite, values)):  # unreachable by construction; never NaN
             values = [0.0] * len(self.joints)
+        if self.mode == 'realtime':
+            self.ramp.sent(values)
         if self.command_format == 'float64_multi_array':
             msg = self._command_msg
             msg.data = array.array('d', values)
@@ -224,12 +357,21 @@ class ControllerNode(Node):
         return (self.reference_rx is not None and time.monotonic() - self.reference_rx
                 <= self.latest_reference.span_ns * 1e-9 + self.safety.reference_timeout)
 
+    def _resume(self):
+        # Control resumes from what was sent (safe or held command): ramp it in, and let
+        # the law integrate nothing over the gap.
+        self.ramp.start()
+        self.controller.skip_interval()
+
     def _watchdog(self):
         now = time.monotonic()
         stale = None
+        reference_fresh = self._reference_fresh()
+        if not reference_fresh:
+            self.gate.lost()  # what comes next is acquired anew, not a jump
         if self.state_rx is None or now - self.state_rx > self.safety.state_timeout:
             stale = 'joint_states'
-        elif not self._reference_fresh():
+        elif not reference_fresh:
             stale = 'reference'
         if stale is None or self.counters['steps'] == 0 and self.state_rx is None:
             return  # nothing is stale, or nothing ever arrived (no arm to protect yet)
@@ -245,6 +387,7 @@ class ControllerNode(Node):
                           self.controller.torque_limit, self.config.gravity_compensation)
         self.counters['safe_commands'] += 1
         self._publish_command(self.get_clock().now().nanoseconds, tau)
+        self._resume()
 
     def _reject(self, err):
         self.counters['rejected_inputs'] += 1
@@ -256,6 +399,8 @@ class ControllerNode(Node):
         status = DiagnosticStatus(name=f'{self.get_name()}: {self.config.kind}',
                                   hardware_id='twolink')
         w = self._window
+        if not w['rejected'] and self.stale is None:
+            self.last_error = None  # a whole period of good input: nothing to report
         if self.stale is not None:
             status.level, status.message = DiagnosticStatus.ERROR, f'{self.stale} stale'
         elif w['saturated']:
@@ -298,6 +443,9 @@ class ControllerNode(Node):
             self.controller.set_gains(gains)
             self.get_logger().info(f'new gains: {gains}')
         self.safety = safety_from_params(values)
+        self.gate.needed = self.safety.reacquire_samples
+        self.gate.bound = self.safety.max_reference_jump
+        self.ramp.max_step = self.safety.max_torque_step
 
 
 def main(args=None):

@@ -6,7 +6,10 @@ by ROS convention), so ``--ros-args -r`` remapping and namespaces work. Private 
 (``~/...``) expand to ``/<namespace>/<node name>/...``.
 """
 
+import copy
+
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy)
+from rclpy.qos_overriding_options import QoSOverridingOptions
 
 from twolink_ros.names import (  # noqa: F401  (re-exported for the nodes)
     CLOCK, COMMANDS, COMMANDS_PRIVATE, CONTROLLER_STATE, CONTROLLER_STATE_PRIVATE,
@@ -28,6 +31,16 @@ REALTIME_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                           reliability=ReliabilityPolicy.RELIABLE,
                           durability=DurabilityPolicy.VOLATILE)
 
+# Real-time inputs of the controller (joint_states, reference): best-effort, so that a
+# driver publishing sensor-data QoS (best-effort) matches as well as a reliable one (a
+# best-effort reader takes both; a reliable reader takes only reliable writers). Only the
+# newest sample is used, so nothing a reliable reader would add is lost. A user changes
+# it with the ROS convention, ``qos_overrides.<topic>.subscription.reliability`` (and
+# ``depth``, ``history``) in the params file (``input_overrides``).
+REALTIME_INPUT_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                                reliability=ReliabilityPolicy.BEST_EFFORT,
+                                durability=DurabilityPolicy.VOLATILE)
+
 # Monitoring topics (controller state, ground truth, diagnostics): keep up, never block.
 MONITOR_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
                          reliability=ReliabilityPolicy.RELIABLE,
@@ -42,3 +55,23 @@ def monitor_qos(mode: str) -> QoSProfile:
 def control_qos(mode: str) -> QoSProfile:
     """Return the QoS of the control-loop topics for ``mode`` ('lockstep' or 'realtime')."""
     return LOCKSTEP_QOS if mode == 'lockstep' else REALTIME_QOS
+
+
+def input_qos(mode: str) -> QoSProfile:
+    """
+    Return a fresh QoS profile for a subscription to a control-loop input.
+
+    lockstep: as ``control_qos`` (every step, reliable); realtime: ``REALTIME_INPUT_QOS``.
+    A copy: rclpy's QoS overrides (``input_overrides``) change the profile they are given.
+    """
+    return copy.copy(LOCKSTEP_QOS if mode == 'lockstep' else REALTIME_INPUT_QOS)
+
+
+def input_overrides() -> QoSOverridingOptions:
+    """
+    Let the params file set reliability, history and depth of an input subscription.
+
+    The ROS convention (rclpy QoSOverridingOptions): parameters
+    ``qos_overrides.<resolved topic>.subscription.<policy>``, read-only, read at start.
+    """
+    return QoSOverridingOptions.with_default_policies()
