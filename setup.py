@@ -20,6 +20,8 @@ setup(
         (f'share/{PACKAGE}/config', glob('config/*.yaml')),
         (f'share/{PACKAGE}/launch', glob('launch/*.launch.py')),
         (f'share/{PACKAGE}/urdf', glob('urdf/*.urdf')),
+        (f'share/{PACKAGE}/rviz', glob('rviz/*.rviz')),
+        (f'share/{PACKAGE}/layouts', glob('layouts/*.json') + glob('layouts/*.xml')),
     ],
     install_requires=['setuptools'],
     zip_safe=True,
