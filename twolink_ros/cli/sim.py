@@ -6,19 +6,33 @@ peak torque in N m, ...) and the paper's numbers side by side: "without disturba
 over the steps before the disturbance onset, "with disturbance" over the full run.
 With --out, also writes the time series (series.csv, one column per signal and joint,
 units in the header), the paper's Figs. 5-11 as PNG, metrics.json and report.md.
-Progress goes to stderr when it is a terminal.
+Progress (sim time of total, steps/s, ETA) goes to stderr when it is a terminal, one
+summary line otherwise.
+
+Memory: the run keeps every series of every step, about 512 B per step (1 KB with
+--out; twolink_ros/core/budget.py). A run that would need more than the limit (half
+the available memory, or --max-memory / $TWOLINK_MAX_MEMORY) is refused before it
+starts, with the estimate and the longest --duration that fits (exit 2); so is an
+--out whose series.csv (about 450 B per step) would not fit on its disk. Ctrl-C exits
+130, SIGTERM 143, with one line.
 """
 
 from dataclasses import replace
 import json
-import sys
+import time
 
 from twolink_ros.analysis import paper, tables
+from twolink_ros.cli.progress import interruptible, Progress
 from twolink_ros.cli.report import metrics_dict, write_outputs
-from twolink_ros.core.config import load_scenario
+from twolink_ros.core import budget
+from twolink_ros.core.config import load_scenario, require_finite_run
 from twolink_ros.core.controllers import GAINS
 from twolink_ros.core.errors import ConfigError
 from twolink_ros.core.simulation import simulate
+
+# Runs longer than this many steps time a short calibration first, for the estimate.
+CALIBRATE_ABOVE = 100_000
+CALIBRATION_STEPS = 300
 
 
 def add_arguments(p):
@@ -32,6 +46,9 @@ def add_arguments(p):
                    help='override the run length plant.duration [s]')
     p.add_argument('--out', metavar='DIR',
                    help='folder for series.csv, the figures, metrics.json and report.md')
+    p.add_argument('--max-memory', metavar='SIZE',
+                   help='refuse a run whose estimate exceeds SIZE (e.g. 2G, 500M; default '
+                   f'${budget.ENV} or half the available memory)')
 
 
 def run(args) -> int:
@@ -41,11 +58,46 @@ def run(args) -> int:
         if not args.duration > 0.0:
             raise ConfigError(f'--duration: must be > 0 s, got {args.duration}')
         scenario = replace(scenario, duration=args.duration)
+    require_finite_run(scenario)
+    check_budget(scenario, args)
     out_dir = tables.prepare_out_dir(args.out) if args.out else None
-    progress = Progress(sys.stderr) if sys.stderr.isatty() else None
+    progress = Progress('twolink sim', 1.0 / scenario.plant.rate)
+    return interruptible('twolink sim', lambda: _simulate_and_report(
+        args, scenario, out_dir, progress), progress)
+
+
+def check_budget(scenario, args) -> None:
+    """Refuse (BudgetError) a run whose memory, or series.csv, would not fit."""
+    steps = scenario.steps
+    limit = budget.memory_limit(args.max_memory)
+    need = budget.sim_bytes(steps, outputs=bool(args.out))
+    if limit is not None and need > limit.size:
+        fit = limit.size // (budget.sim_bytes(0, outputs=bool(args.out))) - 1
+        budget.check_memory(
+            need, limit, f'the run of {steps + 1} steps ({scenario.duration:g} s at '
+            f'{scenario.plant.rate:g} Hz)',
+            f'shorten the run to --duration {max(fit, 1) / scenario.plant.rate:.6g} s or less'
+            + (' (or drop --out)' if args.out else ''),
+            seconds=_calibrate(scenario, args.controller, steps))
+    if args.out:
+        budget.check_disk(args.out, (steps + 1) * budget.CSV_BYTES_PER_STEP,
+                          f'--out: series.csv of {steps + 1} steps',
+                          'shorten --duration or write --out to a larger disk')
+
+
+def _calibrate(scenario, controller, steps):
+    """Seconds the run will take, from timing a short one (None for short runs)."""
+    if steps <= CALIBRATE_ABOVE:
+        return None
+    short = replace(scenario, duration=CALIBRATION_STEPS / scenario.plant.rate)
+    start = time.perf_counter()
+    simulate(short, controller)
+    return (time.perf_counter() - start) * steps / CALIBRATION_STEPS
+
+
+def _simulate_and_report(args, scenario, out_dir, progress) -> int:
     result = simulate(scenario, args.controller, progress=progress)
-    if progress is not None:
-        progress.done()
+    progress.done()
     joints = tuple(scenario.joints)
     evaluation = paper.evaluate(result, joints)
     notes = paper.scenario_notes(replace(scenario, controller=replace(
@@ -80,20 +132,3 @@ def run(args) -> int:
         print(f'\nWrote {len(files)} files to {out_dir}/:')
         print(tables.bullet_list(f.name for f in files))
     return 0
-
-
-class Progress:
-    """``simulate`` progress callback printing a percentage on one terminal line."""
-
-    def __init__(self, stream):
-        self.stream = stream
-
-    def __call__(self, k: int, n: int) -> None:
-        """Show step ``k`` of ``n``."""
-        pct = 100 * k // max(n - 1, 1)
-        print(f'\rsimulating {pct:3d} % (step {k} of {n - 1})', end='', file=self.stream,
-              flush=True)
-
-    def done(self) -> None:
-        """Clear the progress line."""
-        print('\r' + ' ' * 48 + '\r', end='', file=self.stream, flush=True)

@@ -13,6 +13,14 @@ stays small), and "ok" when both joints' max |e1| after the settle time is at mo
 --threshold (default 0.05 rad = 10 % of the paper's 0.5 rad amplitude) and the state
 stayed finite. RK4 uses --substeps per control period (default 1: on the
 paper scenario it changes q by < 1e-5 rad against 10 substeps, see BENCHMARKS.md).
+
+Memory does not grow with --duration (the batch keeps running metrics per point, not
+series): about 6 KB per grid point (twolink_ros/core/budget.py). A grid above the limit
+(half the available memory, or --max-memory / $TWOLINK_MAX_MEMORY) is refused before
+anything is allocated, with the estimate (exit 2). Before a run estimated at more than
+10 s, one line gives the estimate; progress (sim time of total, steps/s, ETA) is shown
+on a terminal, one summary line otherwise. Ctrl-C (also to the whole process group)
+exits 130, SIGTERM 143, with one line; the worker processes are stopped with it.
 """
 
 import csv
@@ -26,6 +34,8 @@ import time
 
 import numpy as np
 
+from twolink_ros.cli.progress import interruptible, Progress
+from twolink_ros.core import budget
 from twolink_ros.core.batch import Lanes, simulate_batch
 from twolink_ros.core.config import load_scenario
 from twolink_ros.core.errors import ConfigError
@@ -38,6 +48,11 @@ AXES = {
     'k2': ('ABSMC k2', ('k2',)),
 }
 DEFAULT_AXES = {'mass_scale': (0.5, 2.0, 7), 'pulse': (0.0, 2.0, 9)}
+# Estimate the time first (short timed run) above this many lane-steps; say it above
+# ANNOUNCE_S seconds.
+CALIBRATE_ABOVE = 2_000_000
+CALIBRATION = (1024, 20)  # lanes, steps
+ANNOUNCE_S = 10.0
 
 
 def add_arguments(p):
@@ -64,10 +79,14 @@ def add_arguments(p):
                    help='processes (default: the CPUs available to this process)')
     p.add_argument('--out', help='folder for sweep.csv, sweep.json and sweep.png')
     p.add_argument('--json', action='store_true', help='print the results as JSON')
-    p.add_argument('--quiet', action='store_true', help='no progress bar')
+    p.add_argument('--quiet', action='store_true', help='no estimate, no progress')
+    p.add_argument('--max-memory', metavar='SIZE',
+                   help='refuse a grid whose estimate exceeds SIZE (e.g. 2G, 500M; default '
+                   f'${budget.ENV} or half the available memory)')
 
 
-def _parse_range(flag: str, values) -> np.ndarray:
+def _parse_range(flag: str, values):
+    """Return (start, stop, n) of ``START STOP N``; nothing is allocated yet."""
     try:
         start, stop = float(values[0]), float(values[1])
         n = float(values[2])
@@ -76,17 +95,23 @@ def _parse_range(flag: str, values) -> np.ndarray:
                           f'got {" ".join(values)}') from None
     if not (math.isfinite(start) and math.isfinite(stop)):
         raise ConfigError(f'{flag}: START and STOP must be finite')
-    if n != int(n) or n < 1:
+    if not math.isfinite(n) or n != int(n) or n < 1:
         raise ConfigError(f'{flag}: N must be an integer >= 1, got {values[2]}')
-    return np.linspace(start, stop, int(n))
+    return start, stop, int(n)
+
+
+def parse_ranges(args):
+    """Return {axis name: (start, stop, n)} of the given ranges (or the default grid)."""
+    given = {name: getattr(args, name) for name in AXES if getattr(args, name) is not None}
+    if not given:
+        given = {name: [str(v) for v in rng] for name, rng in DEFAULT_AXES.items()}
+    return {name: _parse_range('--' + name.replace('_', '-'), v) for name, v in given.items()}
 
 
 def build_grid(args, scenario):
     """Build (axes {name: values}, grid shape, Lanes) from the parsed arguments."""
-    given = {name: getattr(args, name) for name in AXES if getattr(args, name) is not None}
-    if not given:
-        given = {name: [str(v) for v in rng] for name, rng in DEFAULT_AXES.items()}
-    axes = {name: _parse_range('--' + name.replace('_', '-'), v) for name, v in given.items()}
+    axes = {name: np.linspace(start, stop, n)
+            for name, (start, stop, n) in parse_ranges(args).items()}
     fr = scenario.plant.friction
     if 'friction_scale' in axes and not (np.any(fr.viscous) or np.any(fr.coulomb)):
         raise ConfigError('--friction-scale: the config has no friction to scale '
@@ -108,25 +133,73 @@ def run(args) -> int:
     duration = scenario.duration if args.duration is None else args.duration
     if not math.isfinite(duration) or duration <= args.settle:
         raise ConfigError(f'--duration: {duration} s must exceed --settle {args.settle} s')
+    if not (math.isfinite(args.settle) and args.settle >= 0.0):
+        raise ConfigError(f'--settle: must be finite and >= 0 s, got {args.settle}')
     if not (math.isfinite(args.threshold) and args.threshold > 0.0):
         raise ConfigError(f'--threshold: must be > 0, got {args.threshold}')
     if args.substeps < 1:
         raise ConfigError(f'--substeps: must be >= 1, got {args.substeps}')
-    workers = args.workers or len(os.sched_getaffinity(0))
+    workers = len(os.sched_getaffinity(0)) if args.workers is None else args.workers
     if workers < 1:
         raise ConfigError(f'--workers: must be >= 1, got {workers}')
-    axes, shape, lanes = build_grid(args, scenario)
     kind = args.controller or scenario.controller.kind
-    if 'k2' in axes and kind != 'absmc':
+    ranges = parse_ranges(args)
+    if 'k2' in ranges and kind != 'absmc':
         raise ConfigError(f'--k2: only ABSMC has k2 (controller is {kind})')
-    bar = None if args.quiet else _ProgressBar(f'sweep {len(lanes)} points')
+    points = math.prod(n for _, _, n in ranges.values())
+    steps = int(round(duration * scenario.plant.rate))
+    budget.check_memory(budget.batch_bytes(points), budget.memory_limit(args.max_memory),
+                        f'the grid of {points} points',
+                        'use fewer points (smaller N in the ranges; the duration does not '
+                        'matter)')
+    axes, shape, lanes = build_grid(args, scenario)
+    seconds = _estimate_seconds(scenario, lanes, kind, args.substeps, duration, workers)
+    if not args.quiet and seconds is not None and seconds > ANNOUNCE_S:
+        print(f'twolink sweep: {points} points x {steps + 1} steps on {workers} worker(s): '
+              f'about {budget.format_seconds(seconds)}, '
+              f'{budget.format_bytes(budget.batch_bytes(points))}; Ctrl-C stops it',
+              file=sys.stderr, flush=True)
+    bar = Progress('twolink sweep', 1.0 / scenario.plant.rate, lanes=len(lanes),
+                   enabled=not args.quiet)
+    return interruptible('twolink sweep', lambda: _sweep_and_report(
+        args, scenario, axes, shape, lanes, kind, duration, workers, bar), bar)
+
+
+def _estimate_seconds(scenario, lanes, kind, substeps, duration, workers):
+    """
+    Wall time of the sweep from a short timed batch of the same law (None if small).
+
+    Per step, the cost of a chunk grows linearly with its lanes above a thousand
+    (vectorised), and the chunks run side by side on the workers.
+    """
+    steps = int(round(duration * scenario.plant.rate))
+    if len(lanes) * steps <= CALIBRATE_ABOVE:
+        return None
+    chunk = math.ceil(len(lanes) / min(workers, len(lanes)))
+    m = min(chunk, CALIBRATION[0])
+
+    def per_step(size):
+        start = time.perf_counter()
+        simulate_batch(scenario, lanes.take(slice(0, size)), controller=kind,
+                       substeps=substeps, settle=0.0,
+                       duration=CALIBRATION[1] / scenario.plant.rate, workers=1)
+        return (time.perf_counter() - start) / (CALIBRATION[1] + 1)
+
+    big = per_step(m)
+    if chunk > m:  # a fixed cost per step plus a cost per lane: two sizes give both
+        small = per_step(m // 4)
+        big += max(big - small, 0.0) / (m - m // 4) * (chunk - m)
+    return big * (steps + 1)
+
+
+def _sweep_and_report(args, scenario, axes, shape, lanes, kind, duration, workers,
+                      bar) -> int:
     start = time.perf_counter()
     result = simulate_batch(scenario, lanes, controller=kind, substeps=args.substeps,
                             settle=args.settle, duration=duration, workers=workers,
                             progress=bar)
     seconds = time.perf_counter() - start
-    if bar is not None:
-        bar.done()
+    bar.done()
     rows = _rows(axes, shape, result, args.threshold)
     report = {
         'config': str(args.config), 'controller': kind, 'duration': duration,
@@ -299,40 +372,3 @@ def _edges(centres: np.ndarray) -> np.ndarray:
         return np.array([centres[0] - 0.5, centres[0] + 0.5])
     mid = 0.5 * (centres[1:] + centres[:-1])
     return np.concatenate([[2 * centres[0] - mid[0]], mid, [2 * centres[-1] - mid[-1]]])
-
-
-class _ProgressBar:
-    """``progress(k, n)`` callback: a redrawn bar on a terminal, else a line per 10 %."""
-
-    def __init__(self, label: str, width: int = 30, stream=None):
-        self.label, self.width = label, width
-        self.stream = sys.stderr if stream is None else stream
-        self.tty = self.stream.isatty()
-        self.start = time.perf_counter()
-        self.last_draw = -1.0
-        self.last_decile = -1
-
-    def __call__(self, k: int, n: int) -> None:
-        """Report step k of n (throttled: 10 redraws/s on a terminal)."""
-        frac = min(k / max(n - 1, 1), 1.0)
-        now = time.perf_counter()
-        elapsed = now - self.start
-        if self.tty:
-            if now - self.last_draw < 0.1 and frac < 1.0:
-                return
-            self.last_draw = now
-            fill = int(round(frac * self.width))
-            eta = f'{elapsed * (1.0 - frac) / frac:5.1f} s' if frac > 0 else '   -- '
-            print(f'\r{self.label} [{"#" * fill}{"." * (self.width - fill)}] '
-                  f'{100 * frac:5.1f} %  {elapsed:6.1f} s  eta {eta}', end='',
-                  file=self.stream, flush=True)
-        elif int(10 * frac) > self.last_decile:
-            self.last_decile = int(10 * frac)
-            print(f'{self.label}: {10 * self.last_decile:3d} %  {elapsed:6.1f} s',
-                  file=self.stream, flush=True)
-
-    def done(self) -> None:
-        """Report 100 % (and end the line on a terminal)."""
-        self(1, 2)
-        if self.tty:
-            print(file=self.stream, flush=True)

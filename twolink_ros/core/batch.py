@@ -21,9 +21,14 @@ Only running metrics are kept unless ``record=True`` (memory n x B x 2 per serie
 The reference is shared by all lanes; so are the non-pulse parts of the disturbance.
 """
 
+from contextlib import contextmanager
+import ctypes
 from dataclasses import dataclass, field, replace
 import itertools
 import multiprocessing
+import os
+import signal
+import threading
 from typing import Callable, Dict, Optional, Tuple
 
 import numpy as np
@@ -202,11 +207,18 @@ class BatchResult:
 
 
 class _Shared:
-    """Per-step inputs common to all lanes: reference and non-pulse disturbance."""
+    """
+    Per-step inputs common to all lanes, for steps k0 <= k < k1 (index j = k - k0).
 
-    def __init__(self, scenario: Scenario, n: int):
+    Reference and non-pulse disturbance. The loop makes one window of ``SHARED_WINDOW``
+    steps at a time, so its memory does not grow with the run length.
+    """
+
+    def __init__(self, scenario: Scenario, k0: int, k1: int):
         period_ns = scenario.plant.period_ns
-        self.t = np.array([k * period_ns * 1e-9 for k in range(n)])
+        self.k0, self.k1 = k0, k1
+        n = k1 - k0
+        self.t = np.array([_t(k, period_ns) for k in range(k0, k1)], dtype=float)
         refs = [scenario.reference.sample(tk) for tk in self.t]
         self.q_d = np.array([r.q for r in refs], dtype=float).reshape(n, 2)
         self.v_d = np.array([r.v for r in refs], dtype=float).reshape(n, 2)
@@ -219,6 +231,14 @@ class _Shared:
         self.pulse_on = np.array([pulse.start <= tk < pulse.start + pulse.width
                                   for tk in self.t])
         self.tip = np.array([tip.value(tk) for tk in self.t], dtype=float).reshape(n, 2)
+
+
+SHARED_WINDOW = 4096
+
+
+def _t(k, period_ns: int):
+    """Time of step k [s] (int or int array), as ``simulation.stamp_ns`` stamps it."""
+    return k * period_ns * 1e-9
 
 
 def simulate_batch(scenario: Scenario, lanes: Lanes, controller: Optional[str] = None,
@@ -295,27 +315,72 @@ def _run_chunk(args, progress=None):
         return _Loop(scenario, lanes, kind, substeps, settle, tolerance, False).run(progress)
 
 
+def _worker_init(parent: int) -> None:
+    """
+    Signals in a worker: the parent alone handles them.
+
+    A terminal's Ctrl-C goes to the whole process group: the worker ignores SIGINT
+    (no KeyboardInterrupt traceback from it), and dies on the SIGTERM of the parent's
+    ``Pool.terminate`` or of the kernel when the parent dies (PR_SET_PDEATHSIG).
+    """
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    try:
+        ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGTERM, 0, 0, 0)
+    except (AttributeError, OSError):  # not Linux: Pool.terminate still stops them
+        return
+    if os.getppid() != parent:  # the parent died before the request: stop now
+        os._exit(1)
+
+
+_PR_SET_PDEATHSIG = 1
+
+
 def _run_parallel(scenario, lanes, kind, substeps, settle, tolerance, workers, progress):
     """
     Split the lanes into ``workers`` chunks and run them at once.
 
     The first chunk runs in this process (and reports progress), the others in forked
-    processes; the results are joined in lane order.
+    processes; the results are joined in lane order. On any exception here (Ctrl-C,
+    SIGTERM turned into an exception by the caller) the workers are terminated and
+    reaped before it passes on, with further SIGINT/SIGTERM ignored meanwhile.
     """
     bounds = np.linspace(0, len(lanes), min(workers, len(lanes)) + 1).astype(int)
     chunks = [(scenario, lanes.take(slice(a, b)), kind, substeps, settle, tolerance)
               for a, b in zip(bounds[:-1], bounds[1:])]
     ctx = multiprocessing.get_context('fork')
-    with ctx.Pool(len(chunks) - 1) as pool:
+    pool = ctx.Pool(len(chunks) - 1, initializer=_worker_init, initargs=(os.getpid(),))
+    try:
         rest = pool.map_async(_run_chunk, chunks[1:])
         first = _run_chunk(chunks[0], progress)
         parts = [first] + rest.get()
+        pool.close()
+        pool.join()
+    except BaseException:
+        with _signals_ignored():
+            pool.terminate()
+            pool.join()
+        raise
     join = {name: np.concatenate([getattr(p, name) for p in parts]) for name in (
         'max_abs_error', 'max_error_after_settle', 'rms_error_after_settle',
         'convergence_time', 'peak_torque', 'saturated_fraction', 'torque_variation',
         'phi_hat_final', 'finite')}
     return BatchResult(lanes=lanes, controller=kind, substeps=substeps, settle=settle,
                        tolerance=tolerance, steps=parts[0].steps, **join)
+
+
+@contextmanager
+def _signals_ignored():
+    """Ignore SIGINT and SIGTERM in the block (main thread only), then restore them."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    saved = {sig: signal.signal(sig, signal.SIG_IGN) for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for sig, handler in saved.items():
+            signal.signal(sig, signal.SIG_DFL if handler is None else handler)
 
 
 class _Loop:
@@ -362,8 +427,9 @@ class _Loop:
         """Step every lane through the scenario; metrics (and series) per lane."""
         sc, B = self.scenario, len(self.lanes)
         n = sc.steps + 1
-        shared = _Shared(sc, n)
-        dt = sc.plant.period_ns * 1e-9
+        period_ns = sc.plant.period_ns
+        shared = _Shared(sc, 0, min(SHARED_WINDOW, n))
+        dt = period_ns * 1e-9
         X = np.empty((4, B))
         X[:2] = np.asarray(sc.plant.initial_position)[:, None]
         X[2:] = np.asarray(sc.plant.initial_velocity)[:, None]
@@ -382,9 +448,12 @@ class _Loop:
                   if self.record else {})
         tol = self.tolerance
         for k in range(n):
-            tk = shared.t[k]
+            if k == shared.k1:
+                shared = _Shared(sc, k, min(k + SHARED_WINDOW, n))
+            j = k - shared.k0
+            tk = shared.t[j]
             S, C = np.sin(X[:2]), np.cos(X[:2])
-            E1, tau, phi_hat = law(k, tk, X, S, C, shared, ctrl_state)
+            E1, tau, phi_hat = law(j, tk, X, S, C, shared, ctrl_state)  # j: in the window
             if self.torque_limit is not None:
                 lim = self.torque_limit
                 sat = np.abs(tau) > lim
@@ -409,17 +478,17 @@ class _Loop:
                                     ('phi_hat', phi_hat), ('e1', E1)):
                     series[name][k] = value
             if k + 1 < n:
-                if shared.pulse_on[k]:
-                    tau_d = self.pulse_amp + shared.tau_d_others[k][:, None]
+                if shared.pulse_on[j]:
+                    tau_d = self.pulse_amp + shared.tau_d_others[j][:, None]
                 else:
-                    tau_d = shared.tau_d_others[k][:, None]
-                h_e = self.tip_const + shared.tip[k]
+                    tau_d = shared.tau_d_others[j][:, None]
+                h_e = self.tip_const + shared.tip[j]
                 X = self._rk4(X, S, C, tau, tau_d, h_e, dt)
             if progress is not None and k % 200 == 0:
                 progress(k, n)
-        conv = np.where(last_out < 0, shared.t[0],
+        conv = np.where(last_out < 0, _t(0, period_ns),
                         np.where(last_out + 1 >= n, np.inf,
-                                 shared.t[np.minimum(last_out + 1, n - 1)]))
+                                 _t(np.minimum(last_out + 1, n - 1), period_ns)))
         if settle_n:
             rms = np.sqrt(settle_sq / settle_n)
         else:
@@ -431,13 +500,13 @@ class _Loop:
             max_error_after_settle=settle_max.T.copy(), rms_error_after_settle=rms.T.copy(),
             convergence_time=conv.T.copy(), peak_torque=peak.T.copy(),
             saturated_fraction=(sat_count / n).T.copy(),
-            torque_variation=(variation / max(shared.t[-1] - shared.t[0], 1e-12)).T.copy(),
+            torque_variation=(variation / max(_t(n - 1, period_ns), 1e-12)).T.copy(),
             phi_hat_final=ctrl_state['phi_hat'].T.copy(),
             finite=np.all(np.isfinite(X), axis=0), steps=sc.steps)
         if self.record:
             out.series = {name: value.transpose(0, 2, 1).copy()
                           for name, value in series.items()}
-            out.series['t'] = shared.t
+            out.series['t'] = _t(np.arange(n), period_ns)
         return out
 
     # -- plant ------------------------------------------------------------------------

@@ -64,9 +64,10 @@ def simulate(scenario: Scenario, controller: Optional[str] = None,
     plant = PlantSimulator(scenario.plant)
     period_ns = scenario.plant.period_ns
     n = scenario.steps + 1
-    rows = {name: [None] * n for name in _STEP_FIELDS}
-    rq, rv, rqd, rvd, rad, rtau, rtd, rtip, rph, re1, re2, rs = (
-        rows[name] for name in _STEP_FIELDS)
+    # One float array per series from the start (budget.SIM_BYTES_PER_STEP); the per-step
+    # arrays wait in a short list and are copied in per chunk (cheaper than row writes).
+    store = np.empty((len(_STEP_FIELDS), n, 2))
+    chunk = []
     t = np.zeros(n)
     sample_ref, sample_dist = scenario.reference.sample, scenario.disturbance.sample
     for k in range(n):
@@ -76,15 +77,16 @@ def simulate(scenario: Scenario, controller: Optional[str] = None,
         tau_d, tip_force = sample_dist(tk)
         out = ctrl.update(tk, q, v, ref)
         t[k] = tk
-        rq[k], rv[k], rqd[k], rvd[k], rad[k] = q, v, ref.q, ref.v, ref.a
-        rtau[k], rtd[k], rtip[k] = out.tau, tau_d, tip_force
-        rph[k], re1[k], re2[k], rs[k] = out.phi_hat, out.e1, out.e2, out.s
+        chunk.append((q, v, ref.q, ref.v, ref.a, out.tau, tau_d, tip_force, out.phi_hat,
+                      out.e1, out.e2, out.s))
+        if len(chunk) == _CHUNK or k + 1 == n:
+            _flush(store, k + 1 - len(chunk), chunk)
         if k + 1 < n:
             dt = (stamp_ns(k + 1, period_ns) - stamp_ns(k, period_ns)) * 1e-9
             plant.step(tk, dt, out.tau, tau_d, tip_force)
         if progress is not None and k % 1000 == 0:
             progress(k, n)
-    rec = {name: _stack(rows[name]) for name in _STEP_FIELDS}
+    rec = dict(zip(_STEP_FIELDS, store))
     rec['phi'] = plant._lumped_disturbance_series(rec['q'], rec['v'], rec['tau_d'],
                                                   rec['tip_force'])
     rec['tip'] = plant.model.tip_position(rec['q'].T).T.reshape(n, 2)
@@ -97,6 +99,11 @@ _STEP_FIELDS = ('q', 'v', 'q_d', 'v_d', 'a_d', 'tau', 'tau_d', 'tip_force', 'phi
                 'e1', 'e2', 's')
 
 
-def _stack(rows) -> np.ndarray:
-    """List of n values of shape (2,) -> float array (n, 2)."""
-    return np.array(rows, dtype=float).reshape(len(rows), 2)
+_CHUNK = 1024  # steps collected before they are copied into the series
+
+
+def _flush(store: np.ndarray, k0: int, chunk: list) -> None:
+    """Copy the step tuples of ``chunk`` into ``store[:, k0:]`` (fields, steps, 2); empty it."""
+    store[:, k0:k0 + len(chunk)] = np.array(chunk, dtype=float).reshape(
+        len(chunk), len(_STEP_FIELDS), 2).transpose(1, 0, 2)
+    chunk.clear()

@@ -1,0 +1,286 @@
+"""
+Bounded memory and time: estimates before allocating, refusals, signals during a sweep.
+
+Every command runs as a real process under an address-space limit (``RLIMIT_AS``) so
+that a regression fails with MemoryError instead of starving the machine; the limits
+the refusals are tested against are small ``--max-memory`` / $TWOLINK_MAX_MEMORY values,
+never a real allocation of the refused size. Signals are real: SIGINT and SIGTERM to the
+sweep alone and to its whole process group (as a terminal sends Ctrl-C), and SIGKILL;
+the worker processes are found in /proc and must all be gone afterwards.
+"""
+
+import os
+from pathlib import Path
+import resource
+import shutil
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from support import ProcessGroup
+from twolink_ros.core import budget
+
+ROOT = Path(__file__).resolve().parents[1]
+PAPER = ROOT / 'config' / 'paper.yaml'
+ADDRESS_SPACE = 3 << 30  # per process; today's code hit MemoryError under it, not 24 GB
+
+
+def _limit_address_space():
+    resource.setrlimit(resource.RLIMIT_AS, (ADDRESS_SPACE, ADDRESS_SPACE))
+
+
+def twolink(*args, env=None, timeout=120):
+    """Run ``twolink ARGS`` under the address-space limit; (rc, stdout, stderr)."""
+    proc = subprocess.run([sys.executable, '-m', 'twolink_ros.cli.main', *map(str, args)],
+                          cwd=ROOT, env={**os.environ, **(env or {})}, capture_output=True,
+                          text=True, timeout=timeout, preexec_fn=_limit_address_space)
+    return proc.returncode, proc.stdout, proc.stderr
+
+
+def one_line_error(rc, err, *words):
+    assert rc == 2, err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and 'Traceback' not in err, err
+    for word in words:
+        assert word in lines[0], lines[0]
+    return lines[0]
+
+
+# -- the budget itself ------------------------------------------------------------------
+
+@pytest.mark.parametrize('text, size', [('2G', 2 << 30), ('512M', 512 << 20),
+                                        ('1.5GB', 3 << 29), ('800MiB', 800 << 20),
+                                        ('100k', 100 << 10), ('123456', 123456)])
+def test_parse_size(text, size):
+    assert budget.parse_size('--max-memory', text) == size
+
+
+@pytest.mark.parametrize('text', ['', 'G', 'lots', '-1G', '0', 'nanM', 'infG', '2X'])
+def test_parse_size_refuses_naming_the_flag(text):
+    with pytest.raises(budget.BudgetError, match='--max-memory'):
+        budget.parse_size('--max-memory', text)
+
+
+def test_available_memory_is_the_smallest_source(tmp_path):
+    meminfo = tmp_path / 'meminfo'
+    meminfo.write_text('MemTotal:       16000000 kB\nMemAvailable:    8000000 kB\n')
+    cgroup = tmp_path / 'cg'
+    cgroup.mkdir()
+    assert budget.available_memory(meminfo, cgroup) == (8000000 * 1024, 'MemAvailable')
+    (cgroup / 'memory.max').write_text('3000000000\n')
+    (cgroup / 'memory.current').write_text('1000000000\n')
+    assert budget.available_memory(meminfo, cgroup) == (2000000000, 'the cgroup memory.max')
+    (cgroup / 'memory.max').write_text('max\n')
+    assert budget.available_memory(meminfo, cgroup)[1] == 'MemAvailable'
+    assert budget.available_memory(tmp_path / 'none', tmp_path / 'none') == (None, '')
+
+
+def test_limit_flag_wins_over_environment_over_default():
+    env = {budget.ENV: '300M'}
+    assert budget.memory_limit('1G', env) == budget.Limit(1 << 30, '--max-memory')
+    assert budget.memory_limit(None, env) == budget.Limit(300 << 20, budget.ENV)
+    free, _ = budget.available_memory()
+    default = budget.memory_limit(None, {})
+    assert default.size == int(budget.FRACTION * free) and 'half of' in default.source
+
+
+def test_check_memory_says_estimate_limit_and_how_to_shrink():
+    limit = budget.Limit(100 << 20, '--max-memory')
+    budget.check_memory(100 << 20, limit, 'the run', 'shorten it')
+    budget.check_memory(1 << 50, None, 'the run', 'shorten it')  # limit unknown: no check
+    with pytest.raises(budget.BudgetError) as err:
+        budget.check_memory(3 << 30, limit, 'the run', 'shorten it', seconds=7200.0)
+    text = str(err.value)
+    assert '\n' not in text
+    for word in ('3 GB', '2 h', '100 MB', '--max-memory', 'shorten it', budget.ENV):
+        assert word in text, text
+
+
+def test_estimates_scale_with_the_run():
+    assert budget.sim_bytes(999) == 1000 * budget.SIM_BYTES_PER_STEP
+    assert budget.sim_bytes(999, outputs=True) == 1000 * budget.SIM_OUT_BYTES_PER_STEP
+    # The sweep keeps metrics, not series: the run length does not count.
+    assert budget.batch_bytes(63, 10 ** 9) == budget.batch_bytes(63, 10) == 63 * 6144
+    assert budget.batch_bytes(2, 9, record=True) > budget.batch_bytes(2, 9)
+
+
+# -- twolink sim ------------------------------------------------------------------------
+
+def test_sim_of_a_million_seconds_is_refused_with_the_estimate():
+    """The issue's case: 1e9 steps were 24 GB and the OOM killer; now one line, exit 2."""
+    rc, out, err = twolink('sim', PAPER, '--duration', '1e6', timeout=60)
+    line = one_line_error(rc, err, 'would need about', 'GB', '--duration', '--max-memory')
+    assert out == '' and 'limit' in line
+
+
+def test_sim_above_max_memory_is_refused_with_the_duration_that_fits():
+    rc, _, err = twolink('sim', PAPER, '--duration', '1000', '--max-memory', '10M')
+    line = one_line_error(rc, err, '1000001 steps', '10 MB (--max-memory)', 'about')
+    fits = float(line.split('--duration ')[1].split(' s')[0])
+    assert 0.5 * 10e6 / budget.SIM_BYTES_PER_STEP / 1000 < fits < 1000
+    # The hint is true: the suggested duration runs under the same limit.
+    rc, out, err = twolink('sim', PAPER, '--duration', str(fits), '--max-memory', '10M',
+                           '--json', timeout=300)
+    assert rc == 0, err
+
+
+def test_sim_limit_from_the_environment():
+    rc, _, err = twolink('sim', PAPER, '--duration', '1e5', env={budget.ENV: '50M'})
+    one_line_error(rc, err, budget.ENV, '50 MB')
+
+
+def test_sim_bad_max_memory_is_one_line():
+    rc, _, err = twolink('sim', PAPER, '--max-memory', 'lots')
+    one_line_error(rc, err, '--max-memory', 'lots')
+
+
+def test_sim_out_larger_than_the_free_disk_is_refused(tmp_path):
+    free = shutil.disk_usage(tmp_path).free
+    steps = 2 * free // budget.CSV_BYTES_PER_STEP
+    memory = budget.format_bytes(4 * budget.sim_bytes(steps, outputs=True)).replace(' ', '')
+    out = tmp_path / 'out'
+    rc, _, err = twolink('sim', PAPER, '--duration', steps / 1000.0, '--out', out,
+                         '--max-memory', memory.rstrip('B'))
+    one_line_error(rc, err, 'series.csv', 'free in', '--duration')
+    assert not out.exists()
+
+
+# -- twolink sweep: sizes and arguments ----------------------------------------------------
+
+@pytest.mark.parametrize('n', ['1000000', '1e20'])
+def test_huge_grid_is_refused_before_allocating(n):
+    rc, out, err = twolink('sweep', PAPER, '--mass-scale', '0.5', '1000', n, '--max-memory',
+                           '1G', timeout=60)
+    one_line_error(rc, err, 'points', 'fewer points', '--max-memory')
+    assert out == ''
+
+
+def test_issue_grid_under_the_default_limit_is_refused_or_bounded():
+    """``--mass-scale 0.5 1000 1000000`` in a 3 GB address space: refused, not swapped."""
+    rc, _, err = twolink('sweep', PAPER, '--mass-scale', '0.5', '1000', '1000000',
+                         timeout=60)
+    one_line_error(rc, err, '1000000 points', 'limit')
+
+
+@pytest.mark.parametrize('extra, word', [
+    (['--mass-scale', '0.5', '1', 'nan'], '--mass-scale'),
+    (['--pulse', '0', '1', 'inf'], '--pulse'),
+    (['--k2', '1', '2', '-1'], '--k2'),
+    (['--settle', 'nan', '--duration', '4'], '--settle'),
+    (['--settle', '-1', '--duration', '4'], '--settle'),
+    (['--workers', '0'], '--workers'),
+    (['--max-memory', '0'], '--max-memory'),
+])
+def test_sweep_bad_arguments_are_one_line(extra, word):
+    rc, out, err = twolink('sweep', PAPER, '--quiet', *extra, timeout=60)
+    one_line_error(rc, err, word)
+    assert out == ''
+
+
+def test_sweep_of_a_million_seconds_runs_in_bounded_memory():
+    """Its memory does not grow with the duration; it says how long it would take."""
+    with _sweep('--duration', '1e6') as (proc, group):
+        _wait_for_workers(proc)
+        time.sleep(2.0)
+        assert proc.poll() is None, proc.stdout.read()
+        os.killpg(proc.pid, signal.SIGINT)
+        out = proc.communicate(timeout=30)[0]
+    assert proc.returncode == 130, out
+    lines = out.strip().splitlines()
+    assert 'points x 1000000001 steps' in lines[0] and 'about' in lines[0], out
+    assert 'Traceback' not in out, out
+
+
+# -- twolink sweep: signals ------------------------------------------------------------------
+
+@pytest.mark.parametrize('sig, to_group, code', [
+    (signal.SIGINT, True, 130), (signal.SIGINT, False, 130),
+    (signal.SIGTERM, True, 143), (signal.SIGTERM, False, 143)])
+def test_sweep_stops_on_a_signal_with_its_workers(sig, to_group, code):
+    """Ctrl-C in a terminal (SIGINT to the group), SIGINT or SIGTERM by PID."""
+    with _sweep('--duration', '200', '--workers', '2') as (proc, group):
+        workers = _wait_for_workers(proc)
+        time.sleep(1.0)
+        (os.killpg if to_group else os.kill)(proc.pid, sig)
+        out = proc.communicate(timeout=30)[0]
+        assert proc.returncode == code, out
+        assert 'Traceback' not in out and 'KeyboardInterrupt' not in out, out
+        name = signal.Signals(sig).name
+        assert out.strip().splitlines()[-1].startswith(
+            f'twolink sweep: interrupted by {name} at '), out
+        assert _alive(workers, timeout=5.0) == [], out
+
+
+def test_sigkilled_sweep_leaves_no_worker():
+    with _sweep('--duration', '200', '--workers', '2') as (proc, group):
+        workers = _wait_for_workers(proc)
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.communicate(timeout=30)
+        assert _alive(workers, timeout=5.0) == []
+
+
+class _sweep:
+    """``twolink sweep`` in its own session (a process group, as a terminal job)."""
+
+    def __init__(self, *args):
+        self.args = args
+        self.group = ProcessGroup()
+        self.workers = []
+
+    def __enter__(self):
+        self.proc = self.group.start(
+            [sys.executable, '-m', 'twolink_ros.cli.main', 'sweep', str(PAPER), *self.args],
+            start_new_session=True, preexec_fn=_limit_address_space)
+        self.proc.workers = self.workers
+        return self.proc, self.group
+
+    def __exit__(self, *exc):
+        for pid in self.workers:  # a regression must not leave them computing
+            try:
+                os.kill(pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+        self.group.stop_all()
+
+
+def _children(pid):
+    """Return the PIDs of the children of ``pid``, from /proc/<pid>/task/*/children."""
+    found = []
+    for task in Path(f'/proc/{pid}/task').glob('*'):
+        try:
+            found += [int(c) for c in (task / 'children').read_text().split()]
+        except OSError:
+            pass
+    return found
+
+
+def _wait_for_workers(proc, timeout=60.0):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline and proc.poll() is None:
+        kids = _children(proc.pid)
+        if kids:
+            proc.workers += kids
+            return kids
+        time.sleep(0.05)
+    raise AssertionError(f'no worker process appeared (rc {proc.poll()}): '
+                         f'{proc.stdout.read() if proc.poll() is not None else ""}')
+
+
+def _alive(pids, timeout):
+    """Return the PIDs of ``pids`` still running (not zombies) after up to ``timeout`` s."""
+    deadline = time.monotonic() + timeout
+    while True:
+        alive = []
+        for pid in pids:
+            try:
+                state = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()[0]
+            except OSError:
+                continue
+            if state != 'Z':
+                alive.append(pid)
+        if not alive or time.monotonic() > deadline:
+            return alive
+        time.sleep(0.05)

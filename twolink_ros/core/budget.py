@@ -1,0 +1,206 @@
+"""
+Memory a run will need, checked before it allocates: refuse early instead of swapping.
+
+An offline run keeps its results in memory: ``simulate`` every series of every step
+(``SimResult``), the batch only running metrics per lane. The figures below are bytes
+per step and per lane measured by ``bench/bench_budget.py`` (BENCHMARKS.md, "Memory
+and time budget"), rounded up; an estimate is their product with the run's size.
+
+The limit is ``--max-memory`` when given, else the environment variable
+``TWOLINK_MAX_MEMORY``, else half of what the machine can give this process now: the
+smallest of MemAvailable (/proc/meminfo), the cgroup's memory.max less memory.current,
+and the address-space limit (``ulimit -v``) less the address space in use. A run above
+the limit is refused with one line (``BudgetError``, exit 2) that gives the estimate and
+how to shrink the run.
+"""
+
+from dataclasses import dataclass
+import math
+import os
+from pathlib import Path
+import resource
+import shutil
+from typing import Mapping, Optional
+
+from twolink_ros.core.errors import TwolinkError
+
+# ``twolink sim``: peak bytes per control step (SimResult 248 B: t and 15 series of 2
+# floats, plus the paper evaluation's temporaries); with --out also series.csv's table
+# and the figures. ``CSV_BYTES_PER_STEP``: one row of series.csv (31 columns, %.12g).
+SIM_BYTES_PER_STEP = 512
+SIM_OUT_BYTES_PER_STEP = 1024
+CSV_BYTES_PER_STEP = 448
+# ``twolink sweep``: peak bytes per lane (grid point): the batch loop's (2, B) arrays
+# and, dominating, the rows, table and JSON report of the command. Independent of the
+# run length: the batch keeps running metrics, not series.
+SWEEP_BYTES_PER_LANE = 6144
+# ``simulate_batch(record=True)``: the q, v, tau, phi_hat and e1 series (2 floats per
+# lane-step each), written once and copied once to the (n, B, 2) layout.
+BATCH_RECORD_BYTES_PER_LANE_STEP = 2 * 5 * 16
+# Default share of the available memory: the rest stays for the other programs.
+FRACTION = 0.5
+ENV = 'TWOLINK_MAX_MEMORY'
+
+_UNITS = {'': 1, 'K': 1 << 10, 'M': 1 << 20, 'G': 1 << 30, 'T': 1 << 40}
+
+
+class BudgetError(TwolinkError):
+    """A run would need more memory (or disk) than the limit; the message says how much."""
+
+
+@dataclass(frozen=True)
+class Limit:
+    """A memory limit in bytes and where it comes from (for the message)."""
+
+    size: int
+    source: str
+
+
+def parse_size(name: str, text) -> int:
+    """
+    Bytes of a size such as ``2G``, ``512M``, ``1.5GB``, ``800MiB`` or ``1000000``.
+
+    Suffixes K, M, G, T are powers of 1024, with or without a trailing B or iB.
+    Raises BudgetError naming ``name`` for anything else or a size <= 0.
+    """
+    raw = str(text).strip()
+    body = raw.upper()
+    for tail in ('IB', 'B'):
+        if body.endswith(tail) and len(body) > len(tail):
+            body = body[:-len(tail)]
+            break
+    unit = body[-1:] if body[-1:] in _UNITS else ''
+    number = body[:-1] if unit else body
+    try:
+        value = float(number) * _UNITS[unit]
+    except ValueError:
+        value = math.nan
+    if not (math.isfinite(value) and value >= 1):
+        raise BudgetError(f'{name}: expected a size such as 2G, 512M or a byte count, '
+                          f'got {raw!r}')
+    return int(value)
+
+
+def available_memory(meminfo='/proc/meminfo', cgroup='/sys/fs/cgroup'):
+    """
+    Return (bytes, what) this process can still allocate, or (None, '') if unknown.
+
+    The smallest of MemAvailable, the cgroup v2 limit less its usage, and RLIMIT_AS
+    less this process's address space (VmSize).
+    """
+    found = []
+    info = _read_kb_fields(meminfo)
+    if 'MemAvailable' in info:
+        found.append((info['MemAvailable'], 'MemAvailable'))
+    limit, used = _read_int(Path(cgroup, 'memory.max')), _read_int(Path(cgroup, 'memory.current'))
+    if limit is not None and used is not None:
+        found.append((max(limit - used, 0), 'the cgroup memory.max'))
+    soft, _ = resource.getrlimit(resource.RLIMIT_AS)
+    if soft != resource.RLIM_INFINITY:
+        size = _read_kb_fields('/proc/self/status').get('VmSize', 0)
+        found.append((max(soft - size, 0), 'ulimit -v'))
+    return min(found) if found else (None, '')
+
+
+def memory_limit(value: Optional[str] = None,
+                 environ: Optional[Mapping[str, str]] = None) -> Optional[Limit]:
+    """
+    Resolve the limit: ``value`` (--max-memory), else $TWOLINK_MAX_MEMORY, else default.
+
+    The default is FRACTION of ``available_memory()``; None when that is unknown (no
+    check then).
+    """
+    environ = os.environ if environ is None else environ
+    if value is not None:
+        return Limit(parse_size('--max-memory', value), '--max-memory')
+    if environ.get(ENV, '').strip():
+        return Limit(parse_size(ENV, environ[ENV]), ENV)
+    free, what = available_memory()
+    if free is None:
+        return None
+    return Limit(int(FRACTION * free), f'half of {what} {format_bytes(free)}')
+
+
+def sim_bytes(steps: int, outputs: bool = False) -> int:
+    """Peak bytes of ``twolink sim`` over ``steps`` control steps (with --out: outputs)."""
+    return (steps + 1) * (SIM_OUT_BYTES_PER_STEP if outputs else SIM_BYTES_PER_STEP)
+
+
+def batch_bytes(lanes: int, steps: int = 0, record: bool = False) -> int:
+    """Peak bytes of ``twolink sweep`` over ``lanes`` points (and the series with record)."""
+    total = lanes * SWEEP_BYTES_PER_LANE
+    if record:
+        total += lanes * (steps + 1) * BATCH_RECORD_BYTES_PER_LANE_STEP
+    return total
+
+
+def check_memory(need: int, limit: Optional[Limit], what: str, shrink: str,
+                 seconds: Optional[float] = None) -> None:
+    """
+    Raise BudgetError if ``need`` bytes exceed ``limit`` (no check when limit is None).
+
+    The message names the run (``what``), the estimate (and ``seconds`` when known),
+    the limit and its source, then ``shrink``: how to make the run fit.
+    """
+    if limit is None or need <= limit.size:
+        return
+    took = f', about {format_seconds(seconds)}' if seconds is not None else ''
+    raise BudgetError(f'{what} would need about {format_bytes(need)} of memory{took}, '
+                      f'above the limit {format_bytes(limit.size)} ({limit.source}); '
+                      f'{shrink}, or raise the limit with --max-memory SIZE or {ENV}')
+
+
+def check_disk(path, need: int, what: str, shrink: str) -> None:
+    """Raise BudgetError if ``need`` bytes exceed the free space where ``path`` would be."""
+    folder = Path(path).absolute()
+    while not folder.exists() and folder != folder.parent:
+        folder = folder.parent
+    try:
+        free = shutil.disk_usage(folder).free
+    except OSError:
+        return
+    if need > free:
+        raise BudgetError(f'{what} would be about {format_bytes(need)}, more than the '
+                          f'{format_bytes(free)} free in {folder}; {shrink}')
+
+
+def format_bytes(n: float) -> str:
+    """Return ``n`` bytes as e.g. '512 B', '3.4 MB', '2.1 TB' (powers of 1024)."""
+    for unit in ('B', 'KB', 'MB', 'GB', 'TB'):
+        if abs(n) < 1024 or unit == 'TB':
+            return f'{n:.0f} {unit}' if unit == 'B' else f'{n:.3g} {unit}'
+        n /= 1024
+
+
+def format_seconds(s: float) -> str:
+    """Return a duration as '42 s', '3.5 min', '2.8 h' or '11 days'."""
+    if not math.isfinite(s):
+        return 'forever'
+    for size, unit in ((86400, 'days'), (3600, 'h'), (60, 'min')):
+        if s >= 2 * size:
+            return f'{s / size:.2g} {unit}' if s / size < 10 else f'{s / size:.0f} {unit}'
+    return f'{s:.0f} s' if s >= 10 else f'{s:.2g} s'
+
+
+def _read_kb_fields(path) -> dict:
+    """'Name:  123 kB' lines of /proc files -> {name: bytes}."""
+    fields = {}
+    try:
+        with open(path) as f:
+            for line in f:
+                name, _, rest = line.partition(':')
+                parts = rest.split()
+                if len(parts) == 2 and parts[1] == 'kB' and parts[0].isdigit():
+                    fields[name] = int(parts[0]) * 1024
+    except OSError:
+        pass
+    return fields
+
+
+def _read_int(path: Path) -> Optional[int]:
+    """One integer file of the cgroup (None if absent or 'max')."""
+    try:
+        text = path.read_text().strip()
+    except OSError:
+        return None
+    return int(text) if text.isdigit() else None
