@@ -189,6 +189,16 @@ def test_report_md_states_the_differences(reported):
     assert 'smaller' in text or 'larger' in text
 
 
+def test_reused_out_is_refused_and_the_earlier_report_kept(reported, bag, capsys):
+    out, _ = reported
+    before = {p.name: p.stat().st_mtime_ns for p in out.iterdir()}
+    code = main(['report', str(bag), '--out', str(out)])
+    err = capsys.readouterr().err
+    assert code == 2 and len(err.strip().splitlines()) == 1, err
+    assert 'earlier run' in err and str(out) in err
+    assert {p.name: p.stat().st_mtime_ns for p in out.iterdir()} == before
+
+
 def test_report_errors_are_one_line(tmp_path, capsys):
     code = main(['report', str(tmp_path / 'none'), '--out', str(tmp_path / 'o')])
     err = capsys.readouterr().err

@@ -126,14 +126,27 @@ def read_csv(path) -> tuple:
     return header, np.loadtxt(path, delimiter=',', skiprows=1, ndmin=2)
 
 
+# What an output folder of ours holds; a folder with any of them holds an earlier run.
+OUTPUT_MARKER = '.twolink-output'
+_OUTPUT_PATTERNS = (OUTPUT_MARKER, '*.png', '*.md', 'metrics.json', 'series.csv')
+
+
 def prepare_out_dir(path) -> Path:
-    """Create ``path`` (and parents) and check it is writable; OutputError otherwise."""
+    """
+    Create ``path`` (and parents) and check it is writable; OutputError otherwise.
+
+    A folder that already holds the output of an earlier run is refused: its files
+    would be overwritten, or stale figures left mixed in with the new ones.
+    """
     path = Path(path)
+    if path.is_dir():
+        earlier = sorted({p.name for pattern in _OUTPUT_PATTERNS for p in path.glob(pattern)})
+        if earlier:
+            raise OutputError(f'--out {path}: holds an earlier run ({", ".join(earlier[:3])}'
+                              f'{", ..." if len(earlier) > 3 else ""}); choose a new folder')
     try:
         path.mkdir(parents=True, exist_ok=True)
-        probe = path / '.twolink-write-test'
-        probe.write_text('')
-        probe.unlink()
+        (path / OUTPUT_MARKER).write_text('written by twolink_ros\n')
     except OSError as err:
         raise OutputError(f'--out {path}: cannot create or write the folder '
                           f'({err.strerror or err})') from None

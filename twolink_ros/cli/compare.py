@@ -149,7 +149,6 @@ def write_comparison(bags: Mapping[str, object], out_dir, settle: float = SETTLE
     """
     if not bags:
         raise ConfigError('compare: no bags given')
-    out_dir = tables.prepare_out_dir(out_dir)
     runs = {label: read_bag(path, label=label, joints=joints) for label, path in bags.items()}
     names = {run.joints for run in runs.values()}
     if len(names) != 1:
