@@ -203,6 +203,14 @@ def _can_mount() -> str:
     return ''
 
 
+def fill(path: Path) -> None:
+    """Write ``path`` until the file system is full."""
+    with path.open('wb', buffering=0) as f:
+        with contextlib.suppress(OSError):
+            while True:
+                f.write(b'\0' * 4096)
+
+
 @pytest.mark.parametrize('storage', ['mcap', 'sqlite3'])
 def test_full_disk_one_line_exit_1_and_reindexable(storage, tmp_path, processes,
                                                    rclpy_context):
@@ -235,6 +243,13 @@ def test_full_disk_one_line_exit_1_and_reindexable(storage, tmp_path, processes,
         assert not (bag / 'metadata.yaml').exists()
         copy = tmp_path / 'bag'  # reindexing needs space for a copy: off the full disk
         shutil.copytree(bag, copy)
+        # A recorder that cannot even start on the full disk: one line, exit 2.
+        fill(disk / 'filler')
+        late = start_recorder(processes, disk / 'late', f'storage:={storage}')
+        out, _ = late.communicate(timeout=EXIT_TIMEOUT)
+        assert late.returncode == 2, out
+        assert out.strip().splitlines() == [
+            f'error: bag {disk / "late"}: no space left on device'], out
     finally:
         subprocess.run(['umount', str(disk)], check=True, timeout=30)
     done = reindex(copy)

@@ -215,6 +215,9 @@ class Salvage:
             # without a trace (rolled back), at most one flush interval of writing.
             self.complete = 'metadata' in tables and bool(
                 con.execute('SELECT COUNT(*) FROM metadata').fetchone()[0])
+            if not self.complete:
+                self.lost = ('what was not committed, if anything (rolled back, not '
+                             "countable: at most the recorder's last flush_interval)")
         finally:
             con.close()
 

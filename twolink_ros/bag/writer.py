@@ -93,13 +93,16 @@ class BagWriter:
         self.error: Optional[BagWriteError] = None
         self._typestore = get_typestore(Stores.ROS2_JAZZY)
         self._writer = Writer(self.path, version=VERSION, storage_plugin=STORAGES[storage])
-        self._writer.open()
-        if storage == 'mcap':
-            self._writer.storage.bio.flush()  # the header: a kill now leaves an MCAP file
-        else:
-            # Commits then cost no fsync: they protect against the death of the process
-            # and a full disk, not a power cut (as rosbag2's default sqlite3 preset).
-            self._writer.storage.conn.execute('PRAGMA synchronous = OFF')
+        try:
+            self._writer.open()
+            if storage == 'mcap':
+                self._writer.storage.bio.flush()  # the header: a kill now leaves an MCAP
+            else:
+                # Commits then cost no fsync: they protect against the death of the
+                # process and a full disk, not a power cut (rosbag2's default preset).
+                self._writer.storage.conn.execute('PRAGMA synchronous = OFF')
+        except (OSError, sqlite3.Error) as err:  # e.g. a full disk: cannot even start
+            raise ConfigError(str(self._failed(err))) from None
         # A map, not null: rosbag2's metadata reader expects custom_data to be a map.
         self._writer.set_custom_data('recorded_by', 'twolink_ros')
         self._connections: Dict[Tuple[str, str], Connection] = {}
