@@ -32,6 +32,7 @@ import tempfile
 import time
 
 from twolink_ros import names
+from twolink_ros.cli.progress import Progress
 from twolink_ros.core.config import load_scenario
 from twolink_ros.core.errors import ConfigError, TwolinkError
 from twolink_ros.ros import stop
@@ -233,53 +234,6 @@ def _expected_publishers(scenario, publish_tip: bool) -> dict:
     return {t if t.startswith('/') else '/' + t: n for t, n in expected.items()}
 
 
-class Progress:
-    """Sim time of total, steps/s and ETA on a TTY; one summary line otherwise."""
-
-    def __init__(self, duration: float, rate: float):
-        self.duration = duration
-        self.rate = rate
-        self.tty = sys.stderr.isatty()
-        self.start = None
-        self.last_ns = None
-        self.last_change = time.monotonic()
-
-    def update(self, sim_ns):
-        """Take the newest sim time; redraw the line on a TTY."""
-        now = time.monotonic()
-        if sim_ns is None:
-            return
-        if self.start is None:
-            self.start = now
-        if sim_ns != self.last_ns:
-            self.last_ns, self.last_change = sim_ns, now
-        if self.tty:
-            print('\r' + self.text(now), end='', file=sys.stderr, flush=True)
-
-    def text(self, now=None) -> str:
-        """'t = 5.0 / 20.0 s, 1400 steps/s, ETA 11 s'."""
-        if self.start is None or self.last_ns is None:
-            return 'waiting for the first step'
-        t = self.last_ns * 1e-9
-        wall = max((now or time.monotonic()) - self.start, 1e-9)
-        speed = t * self.rate / wall
-        total = f' / {self.duration:g} s' if self.duration else ' s'
-        eta = ''
-        if self.duration and t > 0:
-            eta = f', ETA {max(self.duration - t, 0.0) * wall / t:.0f} s'
-        return f't = {t:.1f}{total}, {speed:.0f} steps/s{eta}'
-
-    def done(self):
-        """End the TTY line, or print the one summary line."""
-        if self.tty:
-            print(file=sys.stderr)
-        elif self.last_ns is not None and self.start is not None:
-            wall = max(self.last_change - self.start, 1e-9)
-            t = self.last_ns * 1e-9
-            print(f'run: t = {t:g} s of sim time in {wall:.1f} s wall '
-                  f'({t * self.rate / wall:.0f} steps/s)', file=sys.stderr)
-
-
 def run_graph(config, duration=None, bag=None, controller=None, timeout=600.0,
               record=True, out_dir=None, domain_id=None, isolated=False):
     """
@@ -426,11 +380,13 @@ def _start_plant(graph, watch):
 
 
 def _supervise(graph, watch, scenario, expected, timeout) -> int:
-    progress = Progress(scenario.duration, scenario.plant.rate)
+    period = 1.0 / scenario.plant.rate
+    progress = Progress('run', period)
+    steps = scenario.steps
     start = time.monotonic()
     next_check = start + 1.0
     told_stopped = set()
-    stall_told = None
+    last_ns, last_change, stall_told = None, start, False
     try:
         while True:
             _check_interrupt()
@@ -464,20 +420,20 @@ def _supervise(graph, watch, scenario, expected, timeout) -> int:
                           f'{"; ".join(extra)}; the run is stopped and no report is written',
                           file=sys.stderr)
                     return 1
-            silent = now - progress.last_change
-            if progress.start is not None and silent > 5.0 and stall_told is None:
-                stall_told = progress.last_ns
+            if watch.sim_time_ns != last_ns:
+                last_ns, last_change, stall_told = watch.sim_time_ns, now, False
+                k = int(round(last_ns * 1e-9 / period))
+                progress(k, steps + 1 if steps else k + 1)
+            elif last_ns is not None and now - last_change > 5.0 and not stall_told:
+                stall_told = True
                 who = ', '.join(graph.stopped()) or 'no process is stopped; see plant.log'
-                print(f'\nno progress for {silent:.0f} s at {progress.text(now)} ({who})',
-                      file=sys.stderr)
-            if stall_told is not None and progress.last_ns != stall_told:
-                stall_told = None
+                print(f'\nno progress for {now - last_change:.0f} s at t = '
+                      f'{last_ns * 1e-9:.3f} s ({who})', file=sys.stderr)
             if now - start > timeout:
                 print(f'\ntimeout after {timeout:g} s; plant log:\n{graph.tail("plant")}',
                       file=sys.stderr)
                 return 1
             watch.spin(POLL)
-            progress.update(watch.sim_time_ns)
     finally:
         progress.done()
 
