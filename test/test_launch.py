@@ -183,6 +183,14 @@ def _counts(bag):
     return counts(bag)
 
 
+def test_colcon_install_has_the_rviz_config_and_the_layouts(workspace):
+    share = workspace[1] / 'install' / 'twolink_ros' / 'share' / 'twolink_ros'
+    for path in ('rviz/twolink.rviz', 'layouts/twolink.foxglove.json',
+                 'layouts/twolink.plotjuggler.xml', 'urdf/twolink.urdf',
+                 'launch/paper.launch.py'):
+        assert (share / path).is_file(), path
+
+
 def test_show_args_describes_every_argument(workspace, tmp_path):
     setup, ws = workspace
     proc = subprocess.run(['bash', '-c', f'source {setup} && source {ws}/install/setup.bash '
