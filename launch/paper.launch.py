@@ -41,7 +41,6 @@ from launch_ros.substitutions import ExecutableInPackage
 
 PACKAGE = 'twolink_ros'
 GRAPH = ('plant', 'trajectory', 'disturbance', 'controller')
-CONTROLLERS = ('absmc', 'computed_torque', 'smc', 'pd_gravity')
 # What rviz:=true needs besides this package, and how to get it on Jazzy.
 VIEWERS = {'robot_state_publisher': 'ros-jazzy-robot-state-publisher',
            'rviz2': 'ros-jazzy-rviz2'}
@@ -102,18 +101,15 @@ def _fresh_bag():
 def _settings(context):
     """Resolve and check every argument against the params file (one-line errors)."""
     from twolink_ros.core.config import read_params_files, scenario_from_params
-    from twolink_ros.core.params import SCHEMAS
+    from twolink_ros.core.params import CONTROLLER_TYPES, MODES, SCHEMAS, STORAGES
 
     a = {name: LaunchConfiguration(name).perform(context) for name in ARGUMENTS}
     params_file = os.path.abspath(os.path.expanduser(a['params_file']))
     nodes = read_params_files(params_file)
-    if a['mode'] and a['mode'] not in ('lockstep', 'realtime'):
-        raise ValueError(f"mode:={a['mode']}: expected lockstep or realtime")
-    if a['controller'] and a['controller'] not in CONTROLLERS:
-        raise ValueError(f"controller:={a['controller']}: expected one of "
-                         f"{', '.join(CONTROLLERS)}")
-    if a['storage'] not in ('mcap', 'sqlite3'):
-        raise ValueError(f"storage:={a['storage']}: expected mcap or sqlite3")
+    for name, options in (('mode', MODES), ('controller', CONTROLLER_TYPES),
+                          ('storage', STORAGES)):
+        if a[name] and a[name] not in options:
+            raise ValueError(f'{name}:={a[name]}: expected one of {", ".join(options)}')
     mode = a['mode'] or nodes['plant'].get('mode', 'lockstep')
     lockstep = mode == 'lockstep'
     if a['use_sim_time'] and _flag('use_sim_time', a['use_sim_time']) != lockstep:
