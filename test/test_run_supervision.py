@@ -22,6 +22,7 @@ from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray
 from support import BIN, ROOT
 from twolink_ros.analysis.bag_series import read_bag
+from twolink_ros.bag.reader import messages
 from twolink_ros.core.config import load_scenario
 from twolink_ros.core.simulation import simulate
 from twolink_ros.ros import topics
@@ -174,7 +175,8 @@ def test_busy_domain_refused_and_isolated_runs_equal_their_offline(tmp_path, run
     runs.append(second)
     out, err = second.communicate(timeout=60)
     assert second.returncode == 2, out + err
-    assert 'another graph' in err and '/controller' in err, err
+    # Discovery may not have seen every node yet; any one of them is named.
+    assert 'another graph' in err and any(f'/{n}' in err for n in GRAPH), err
     assert len(err.strip().splitlines()) == 1, err
     assert not (tmp_path / 'b-logs').exists()
     first.send_signal(signal.SIGINT)
@@ -200,6 +202,12 @@ def test_busy_domain_refused_and_isolated_runs_equal_their_offline(tmp_path, run
         offline = simulate(dataclasses.replace(load_scenario(config), duration=duration))
         np.testing.assert_allclose(run.result.q, offline.q, rtol=0, atol=1e-9)
         finals.append(offline.q[-1])
+        # The recorder had matched every publisher before the first step: the first
+        # state was received as it was sent, not replayed from the history seconds
+        # later (later ones may wait in its queue on a loaded machine).
+        lags = [log_ns - (m.header.stamp.sec * 10**9 + m.header.stamp.nanosec)
+                for _, log_ns, m in messages(tmp_path / f'iso-{name}', ['/joint_states'])]
+        assert len(lags) == offline.t.size and abs(lags[0]) < 0.25e9, lags[:5]
     assert np.abs(finals[0] - finals[1]).max() > 1e-9  # the gains did differ
 
 
