@@ -383,17 +383,20 @@ def test_state_stream_cut_resumes_with_a_bounded_ramp(loop):
 # --- over DDS: stamps and diagnostics on a lone controller ----------------------------
 
 class Feeder(Node):
-    """Publishes joint states and a reference to a lone controller; records its output."""
+    """
+    Publishes joint states and a reference to a lone controller; records its output.
 
-    def __init__(self, context):
-        super().__init__('reacquire_feeder', context=context)
-        self.pub_state = self.create_publisher(JointState, '/lone/joint_states',
-                                               topics.REALTIME_QOS)
-        self.pub_ref = self.create_publisher(JointTrajectory, '/lone/reference',
-                                             topics.REALTIME_QOS)
+    The controller's topics are ``<prefix>/joint_states``, ``<prefix>/reference`` and
+    ``<prefix>/commands`` (``remaps(prefix)``); the feeder publishes with ``qos``.
+    """
+
+    def __init__(self, context, prefix='/lone', qos=topics.REALTIME_QOS, name='feeder'):
+        super().__init__(f'reacquire_{name}', context=context)
+        self.pub_state = self.create_publisher(JointState, f'{prefix}/joint_states', qos)
+        self.pub_ref = self.create_publisher(JointTrajectory, f'{prefix}/reference', qos)
         self.commands = []     # (monotonic receive time, tau)
         self.diagnostics = []  # (monotonic receive time, {key: value}, message)
-        self.create_subscription(Float64MultiArray, '/lone/commands',
+        self.create_subscription(Float64MultiArray, f'{prefix}/commands',
                                  lambda m: self.commands.append((time.monotonic(),
                                                                  np.array(m.data))),
                                  topics.MONITOR_QOS)
@@ -426,21 +429,29 @@ class Feeder(Node):
         """Spin until ``predicate()`` or ``timeout`` s."""
         return spin_until(self.executor_, predicate, timeout)
 
+    def computed(self, since=0.0):
+        """Return the law's commands (not zero) received after ``since`` [monotonic s]."""
+        return [tau for t, tau in self.commands if t > since and np.any(tau != 0.0)]
+
+
+def remaps(prefix):
+    """Return the ``-r`` rules that put a controller's inputs and commands under ``prefix``."""
+    return ['-r', f'joint_states:={prefix}/joint_states', '-r', f'reference:={prefix}/reference',
+            '-r', f'/controller/commands:={prefix}/commands']
+
 
 @pytest.mark.parametrize('old', ['state', 'reference'])
 def test_old_stamps_rejected_and_diagnostics_clear_once_input_is_good(processes, rclpy_context,
                                                                       old):
     """Stamps 10 s old are rejected (max_stamp_age); 'last rejected input' clears after."""
     proc = processes.start(['controller', '--ros-args', '--params-file', str(REAL_ARM),
-                            '-r', 'joint_states:=/lone/joint_states',
-                            '-r', 'reference:=/lone/reference',
-                            '-r', '/controller/commands:=/lone/commands'])
+                            *remaps('/lone')])
     feeder = Feeder(rclpy_context)
     assert feeder.spin_until(lambda: feeder.pub_state.get_subscription_count() > 0 and
                              feeder.pub_ref.get_subscription_count() > 0, START_TIMEOUT)
     ages = {'state_age': 10.0} if old == 'state' else {'reference_age': 10.0}
     feeder.feed(2.5, **ages)
-    computed = [tau for _, tau in feeder.commands if np.any(tau != 0.0)]
+    computed = feeder.computed()
     assert not computed, f'{len(computed)} commands computed from 10 s old {old} stamps'
     reasons = {d['last rejected input'] for _, d, _ in feeder.diagnostics}
     assert any('max_stamp_age' in r for r in reasons), (reasons, processes.stop(proc))

@@ -8,6 +8,7 @@ by ROS convention), so ``--ros-args -r`` remapping and namespaces work. Private 
 
 import copy
 
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy)
 from rclpy.qos_overriding_options import QoSOverridingOptions
 
@@ -74,4 +75,12 @@ def input_overrides() -> QoSOverridingOptions:
     The ROS convention (rclpy QoSOverridingOptions): parameters
     ``qos_overrides.<resolved topic>.subscription.<policy>``, read-only, read at start.
     """
-    return QoSOverridingOptions.with_default_policies()
+    return QoSOverridingOptions.with_default_policies(callback=_check_overrides)
+
+
+def _check_overrides(qos: QoSProfile) -> SetParametersResult:
+    # rclpy checks the policy names; a depth rcl cannot take fails later with noise.
+    if qos.history == HistoryPolicy.KEEP_LAST and not 1 <= qos.depth <= 2**31 - 1:
+        return SetParametersResult(successful=False,
+                                   reason=f'depth must be >= 1 with keep_last, got {qos.depth}')
+    return SetParametersResult(successful=True)
