@@ -11,6 +11,7 @@ why. The checks of the launch file that need no ROS run always.
 """
 
 import ast
+import json
 import os
 from pathlib import Path
 import re
@@ -92,10 +93,12 @@ def workspace(tmp_path_factory):
 class Launch:
     """`ros2 launch twolink_ros paper.launch.py ARGS` in its own process group."""
 
-    def __init__(self, workspace, cwd, *args):
+    def __init__(self, workspace, cwd, *args, prefix=None):
         setup, ws = workspace
-        script = (f'source {setup} && source {ws}/install/setup.bash && exec ros2 launch '
-                  'twolink_ros paper.launch.py ' + ' '.join(args))
+        # prefix: one more install prefix on the ament index (as another sourced overlay).
+        extra = f' && export AMENT_PREFIX_PATH={prefix}:$AMENT_PREFIX_PATH' if prefix else ''
+        script = (f'source {setup} && source {ws}/install/setup.bash{extra} && exec ros2 '
+                  'launch twolink_ros paper.launch.py ' + ' '.join(args))
         env = {**os.environ, 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST',
                'PYTHONUNBUFFERED': '1'}
         # A session of its own: the process group a terminal's Ctrl-C goes to.
@@ -278,6 +281,55 @@ def test_namespace_controller_and_missing_viewers(workspace, tmp_path, launches)
         pytest.skip('rviz2 is installed here: the missing-viewer line is not shown')
     lines = [line for line in launch.output.splitlines() if 'rviz:=true needs' in line]
     assert len(lines) == 1 and 'apt install ros-jazzy-' in lines[0], launch.output[-3000:]
+
+
+# Stand-ins for robot_state_publisher and rviz2 (not built here): real rclpy nodes that
+# write their node name, command line and parameters to TWOLINK_VIEWER_OUT and exit 0.
+VIEWER = """#!/usr/bin/env python3
+import json, os, sys
+import rclpy
+from rclpy.node import Node
+rclpy.init(args=sys.argv)
+node = Node('viewer', automatically_declare_parameters_from_overrides=True)
+params = {name: p.value for name, p in node.get_parameters_by_prefix('').items()}
+with open(os.path.join(os.environ['TWOLINK_VIEWER_OUT'], node.get_name() + '.json'), 'w') as f:
+    json.dump({'namespace': node.get_namespace(), 'argv': sys.argv, 'params': params}, f)
+node.destroy_node()
+rclpy.try_shutdown()
+"""
+
+
+def _viewer_prefix(root: Path) -> Path:
+    """Make an install prefix with robot_state_publisher and rviz2 on its ament index."""
+    for package in ('robot_state_publisher', 'rviz2'):
+        marker = root / 'share' / 'ament_index' / 'resource_index' / 'packages' / package
+        marker.parent.mkdir(parents=True, exist_ok=True)
+        marker.write_text('')
+        (root / 'share' / package).mkdir(parents=True, exist_ok=True)
+        exe = root / 'lib' / package / package
+        exe.parent.mkdir(parents=True, exist_ok=True)
+        exe.write_text(VIEWER)
+        exe.chmod(0o755)
+    return root
+
+
+def test_rviz_starts_robot_state_publisher_and_rviz2_when_installed(workspace, tmp_path,
+                                                                    launches, monkeypatch):
+    out = tmp_path / 'viewers'
+    out.mkdir()
+    monkeypatch.setenv('TWOLINK_VIEWER_OUT', str(out))
+    launch = launches(workspace, tmp_path, 'rviz:=true', 'duration:=0.2', 'record:=false',
+                      prefix=_viewer_prefix(tmp_path / 'prefix'))
+    assert launch.wait() == 0, launch.output[-6000:]
+    assert 'rviz:=true needs' not in launch.output
+    rsp = json.loads((out / 'robot_state_publisher.json').read_text())
+    share = workspace[1] / 'install' / 'twolink_ros' / 'share' / 'twolink_ros'
+    assert rsp['params']['robot_description'] == (share / 'urdf' / 'twolink.urdf').read_text()
+    assert rsp['params']['use_sim_time'] is True  # lockstep: the plant's /clock
+    rviz = json.loads((out / 'rviz2.json').read_text())
+    config = Path(rviz['argv'][rviz['argv'].index('-d') + 1])
+    assert config == share / 'rviz' / 'twolink.rviz' and config.is_file()
+    assert rviz['params']['use_sim_time'] is True
 
 
 def test_bad_argument_is_one_line_before_any_node_starts(workspace, tmp_path, launches):
