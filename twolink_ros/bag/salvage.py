@@ -179,8 +179,8 @@ class Salvage:
         for mode in modes:
             try:
                 con = sqlite3.connect(f'file:{self.file}?mode={mode}', uri=True)
-                tables = {r[0] for r in con.execute("SELECT name FROM sqlite_master "
-                                                    "WHERE type = 'table'")}
+                tables = {r[0] for r in con.execute(
+                    'SELECT name FROM sqlite_master WHERE type = ?', ('table',))}
                 break
             except sqlite3.Error as err:
                 error = err
