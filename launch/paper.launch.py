@@ -224,4 +224,6 @@ def _viewers(share, s):
                  parameters=[{'robot_description': urdf, **sim_time}]),
             Node(package='rviz2', executable='rviz2', name='rviz2', namespace='', output='screen',
                  arguments=['-d', os.path.join(share, 'rviz', 'twolink.rviz')],
+                 # The config names /robot_description; in a namespace it is /NS/...
+                 remappings=[('/robot_description', 'robot_description')],
                  parameters=[sim_time])]

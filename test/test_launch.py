@@ -330,6 +330,7 @@ def test_rviz_starts_robot_state_publisher_and_rviz2_when_installed(workspace, t
     config = Path(rviz['argv'][rviz['argv'].index('-d') + 1])
     assert config == share / 'rviz' / 'twolink.rviz' and config.is_file()
     assert rviz['params']['use_sim_time'] is True
+    assert '/robot_description:=robot_description' in rviz['argv']  # follows a namespace
 
 
 def test_bad_argument_is_one_line_before_any_node_starts(workspace, tmp_path, launches):
