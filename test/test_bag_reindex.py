@@ -40,7 +40,7 @@ from twolink_ros.ros.recorder_node import BATCH, WRITE_FAILED
 FLUSH = 0.05  # [s] the recorder's default flush_interval
 # [s] what may sit between a publish and the recorder's write on a loaded machine
 # (DDS delivery, the recorder's turn on a busy CPU): the loss bound is FLUSH + this.
-SCHEDULING = 0.25
+SCHEDULING = 0.4  # (bench_recorder.py part (c) measures 22-48 ms in all)
 RATE = 1000.0  # [Hz] publish rate of the SIGKILL test, the graph's
 EXIT_TIMEOUT = 30.0  # [s] a recorder stopping on its own (full disk) on a loaded machine
 

@@ -304,9 +304,10 @@ def test_status_counts_matched_publishers(tmp_path, processes, rclpy_context):
     bag = tmp_path / 'bag'
     rec = start_recorder(processes, bag, "topics:=['joint_states', 'controller/commands']")
     listener = StatusListener(rclpy_context)
-    # Before any publisher: every recorded topic is listed with 0, and the bag.
-    first = listener.wait_for(lambda s: '/joint_states' in s)
-    assert first == {'/joint_states': '0', '/controller/commands': '0', 'bag': str(bag)}
+    # Before any publisher: every recorded topic is listed with 0, and the bag (waited
+    # for: an earlier test's publishers may take a moment to leave the graph).
+    listener.wait_for(lambda s: s == {'/joint_states': '0', '/controller/commands': '0',
+                                      'bag': str(bag)})
     # The counts rise as publishers (in two nodes) are matched.
     one = Publisher(rclpy_context, {topics.JOINT_STATES: GRAPH_SPECS[topics.JOINT_STATES]})
     listener.wait_for(lambda s: s['/joint_states'] == '1', one.executor)
