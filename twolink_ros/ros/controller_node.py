@@ -89,6 +89,8 @@ class ControllerNode(Node):
         qos = topics.control_qos(self.mode)
         self.done = False       # node_main: stop spinning (lockstep: a second graph)
         self.exit_code = 0
+        self.foreign = None     # lockstep: (topic, since) of a second publisher on an input
+        self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         msg_type = Float64MultiArray if self.command_format == 'float64_multi_array' \
             else JointState
         self.pub_command = self.create_publisher(msg_type, topics.COMMANDS_PRIVATE, qos)
@@ -121,7 +123,7 @@ class ControllerNode(Node):
         self.last_e1 = np.zeros(2)
         self._window = {'rejected': 0, 'saturated': 0, 'max_e1': np.zeros(2)}
 
-        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        steady = self._steady
         if self.mode == 'realtime':
             period = min(self.safety.state_timeout, self.safety.reference_timeout) / 4.0
             self.create_timer(period, self._watchdog, clock=steady)
@@ -150,12 +152,22 @@ class ControllerNode(Node):
 
     def _on_matched(self, topic, info):
         # lockstep: exactly one publisher (the plant, the trajectory node) feeds an input.
-        if info.current_count > 1:
-            names = sorted(f'{i.node_namespace.rstrip("/")}/{i.node_name}' for i in
-                           self.get_publishers_info_by_topic(self.resolve_topic_name(topic)))
-            self._fail(f'{info.current_count} publishers on '
-                       f'{self.resolve_topic_name(topic)} (another graph on this '
-                       f'ROS_DOMAIN_ID?); publishers: {", ".join(names)}')
+        if info.current_count > 1 and self.foreign is None:
+            # Nothing more is computed; the names of the publishers' nodes may come a
+            # little after the match: the report waits for them (at most 1 s).
+            self.foreign = (self.resolve_topic_name(topic), time.monotonic())
+            self._foreign_timer = self.create_timer(0.05, self._report_foreign,
+                                                    clock=self._steady)
+
+    def _report_foreign(self):
+        topic, since = self.foreign
+        names = sorted(f'{i.node_namespace.rstrip("/")}/{i.node_name}'
+                       for i in self.get_publishers_info_by_topic(topic))
+        if any('_UNKNOWN_' in n for n in names) and time.monotonic() - since < 1.0:
+            return
+        self._foreign_timer.cancel()
+        self._fail(f'{len(names)} publishers on {topic} (another graph on this '
+                   f'ROS_DOMAIN_ID?); publishers: {", ".join(names)}')
 
     def _fail(self, reason):
         """Stop the node with exit code 1 (node_main), the reason on one line."""
@@ -186,7 +198,7 @@ class ControllerNode(Node):
     # --- callbacks check and store -----------------------------------------------------
     def on_joint_state(self, msg: JointState):
         """Check and cache the measured state; compute when its reference is here."""
-        if self.done:
+        if self.done or self.foreign:
             return
         try:
             js = conv.read_joint_state(msg, self.joints)
@@ -211,7 +223,7 @@ class ControllerNode(Node):
 
     def on_reference(self, msg: JointTrajectory):
         """Check and cache every point by stamp (lockstep) or the window (realtime)."""
-        if self.done:
+        if self.done or self.foreign:
             return
         realtime = self.mode == 'realtime'
         try:
