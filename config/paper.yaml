@@ -3,6 +3,8 @@
 # and to the offline simulation with `twolink sim config/paper.yaml`.
 # Values the paper states are marked (paper); every other value is our choice, with
 # the reason next to it. docs/PAPER.md reports how the results depend on them.
+# Node sections are `/**/<node>` so they apply in any namespace (-r __ns:=/arm, or
+# launch's PushRosNamespace); a later `<node>:` section or file overrides them.
 /**:
   ros__parameters:
     joints: [joint1, joint2]
@@ -10,7 +12,7 @@
     rate: 1000.0              # 1 kHz control rate: what torque-controlled arms run at
     use_sim_time: true        # lockstep: every node follows the plant's /clock
 
-plant:
+/**/plant:
   ros__parameters:
     clock_rate: 100.0         # lockstep: /clock every 10 steps; the sources publish windows
                               # ahead, so nothing waits on it (BENCHMARKS.md, lockstep graph)
@@ -34,7 +36,7 @@ plant:
       I2: 0.016
       g: 9.81
 
-trajectory:
+/**/trajectory:
   ros__parameters:
     points_per_message: 100   # a window of 100 periods per message, published ahead
     type: sine
@@ -44,7 +46,7 @@ trajectory:
       phase: [0.0, 0.0]
       offset: [0.0, 0.0]
 
-disturbance:
+/**/disturbance:
   ros__parameters:
     points_per_message: 100   # as the trajectory
     torque:
@@ -53,7 +55,7 @@ disturbance:
         width: 0.1            # the paper's "0.5 delta(t)" has no width; 100 control periods
         amplitude: [0.5, 0.5] # 0.5 N m on both joints (paper: 0.5)
 
-controller:
+/**/controller:
   ros__parameters:
     type: absmc
     absmc:

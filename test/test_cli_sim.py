@@ -29,6 +29,7 @@ def write_config(path: Path, duration=DURATION, pulse=PULSE, **changes) -> Path:
     ``changes`` maps 'node.dotted.name' to a value, e.g. {'controller.absmc.k2': -1}.
     """
     tree = yaml.safe_load(PAPER.read_text())
+    tree = {key.replace('/**/', ''): value for key, value in tree.items()}  # /**/plant
     tree['plant']['ros__parameters']['duration'] = duration
     tree['disturbance']['ros__parameters']['torque']['pulse']['start'] = pulse
     for name, value in changes.items():

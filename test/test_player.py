@@ -166,7 +166,7 @@ def test_bad_arguments_exit_with_one_line(tmp_path, processes):
                     'is not a bag folder'),
         'topic': (['player', '--ros-args', '-p', f'bag:={bag}', '-p', "topics:=['/nope']"],
                   "['/nope'] not in bag"),
-        'rate': (['twolink', 'play', str(bag), '--rate', '0'], 'rate: 0.0 must be'),
+        'rate': (['twolink', 'play', str(bag), '--rate', '0'], 'player.rate: must be > 0'),
     }
     procs = {name: processes.start(args) for name, (args, _) in cases.items()}
     for name, proc in procs.items():

@@ -76,8 +76,9 @@ def rcl_scalar(value: str, quoted: bool = False):
 class _Events:
     """The YAML event stream of one document, read as rcl reads it."""
 
-    def __init__(self, text: str, where: str, section: str = ''):
+    def __init__(self, text: str, where: str, section: str = '', lines: bool = True):
         self.where = where
+        self.lines = lines  # name the line in messages (a file, not a -p value)
         self.section = section  # node section being read, for the messages
         # Parsed in full first: a syntax error anywhere is reported as such.
         self.events = iter(list(yaml.parse(text, Loader=yaml.SafeLoader)))
@@ -91,7 +92,8 @@ class _Events:
 
     def fail(self, why: str):
         line = self.event.start_mark.line + 1 if self.event is not None else 1
-        raise ConfigError(f'{self.where}: line {line}: {why}')
+        where = f'{self.where}: line {line}' if self.lines else self.where
+        raise ConfigError(f'{where}: {why}')
 
     def value(self, name: str):
         """Read one parameter value: a scalar or a list of scalars of one type."""
@@ -146,8 +148,16 @@ def parse_params_text(text: str, where: str) -> List[Tuple[str, Dict[str, Any]]]
         if not isinstance(ev.step(), yaml.StreamEndEvent):
             ev.fail('expected one YAML document')
     except yaml.YAMLError as err:
-        raise ConfigError(f'{where}: not valid YAML ({" ".join(str(err).split())})') from None
+        raise ConfigError(f'{where}: not valid YAML ({_yaml_problem(err)})') from None
     return sections
+
+
+def _yaml_problem(err: yaml.YAMLError) -> str:
+    mark = getattr(err, 'problem_mark', None)
+    problem = getattr(err, 'problem', None)
+    if mark is None or problem is None:
+        return ' '.join(str(err).split())
+    return f'line {mark.line + 1}, column {mark.column + 1}: {problem}'
 
 
 def _node_level(ev: _Events, path: List[str], sections) -> None:
@@ -197,13 +207,13 @@ def _prepend(first, rest):
     yield from rest
 
 
-def parse_param_value(text: str, where: str):
+def parse_param_value(text: str, where: str, name: str):
     """Return the value of a ``-p name:=value`` rule as rcl reads it."""
     try:
-        ev = _Events(text, where)
+        ev = _Events(text, where, lines=False)
         ev.step()
         ev.step()  # stream start, document start
-        value = ev.value(where)
+        value = ev.value(name)
         ev.step()
     except (yaml.YAMLError, StopIteration):
         raise ConfigError(f'{where}: {text!r} is not a parameter value') from None
@@ -238,30 +248,36 @@ def read_params_sections(path) -> List[Tuple[str, Dict[str, Any]]]:
 
 @dataclass(frozen=True)
 class NodeName:
-    """Where a section's node name points: a namespace pattern and a node name or ``*``."""
+    """
+    A section's node name as rcl and rclpy match it against a node's full name.
 
-    namespace: str  # '/**' (any) or an absolute namespace
-    node: str       # a node name or '*'
+    Tokens between slashes are names, ``*`` (one token) or ``**`` (any number of
+    tokens); a name without a leading slash is absolute (``plant`` is ``/plant``).
+    """
+
+    section: str
+    node: str      # the last token: a node name, or '*' / '**' (any node)
+    regex: Any
 
     @classmethod
     def parse(cls, section: str, where: str = '') -> 'NodeName':
-        """Split ``section`` as rcl does (``/**``, ``/**/x``, ``/ns/x``, ``x``)."""
-        if section == '/**':
-            return cls('/**', '*')
-        name = section if section.startswith('/') else '/' + section
-        namespace, _, node = name.rpartition('/')
-        namespace = namespace or '/'
-        tokens = [t for t in namespace.split('/') if t]
-        ok = (node == '*' or _NAME.match(node)) and (
-            namespace == '/**' or all(_NAME.match(t) for t in tokens))
-        if not ok or '//' in name:
-            hint = ' (write /** for every node)' if '*' in section else ''
-            raise ConfigError(f'{where}{section}: not a node name rcl accepts{hint}')
-        return cls(namespace, node)
+        """Check ``section`` as rcl does (``/**``, ``/**/x``, ``/ns/x``, ``x``)."""
+        tokens = (section if section.startswith('/') else '/' + section).split('/')[1:]
+        if not all(t in ('*', '**') or _NAME.match(t) for t in tokens):
+            raise ConfigError(f'{where}{section}: not a node name rcl accepts (names of '
+                              f'letters, digits and _, or * and ** between slashes)')
+        regex = ''.join('(/[^/]+)*' if t == '**' else '/[^/]+' if t == '*' else '/' + t
+                        for t in tokens)
+        return cls(section, tokens[-1], re.compile(regex))
+
+    @property
+    def any_node(self) -> bool:
+        """Tell whether the section may apply to any node name."""
+        return self.node in ('*', '**')
 
     def matches(self, namespace: str, node: str) -> bool:
         """Tell whether this section applies to node ``node`` in ``namespace``."""
-        return (self.node in ('*', node)) and self.namespace in ('/**', namespace)
+        return self.regex.fullmatch(namespace.rstrip('/') + '/' + node) is not None
 
 
 def check_section(section: str, flat: Dict[str, Any], where: str,
@@ -277,7 +293,7 @@ def check_section(section: str, flat: Dict[str, Any], where: str,
     names = {n: n for n in schema.NODE_SCHEMAS}
     if own is not None:
         names[own[1]] = own[0]
-    if target.node == '*':
+    if target.any_node:
         known = {s.name for specs in schema.NODE_SCHEMAS.values() for s in specs}
         for key in flat:
             if key not in known and not schema.ros_builtin(key):
@@ -317,7 +333,8 @@ def node_values(merged: Dict[str, Dict[str, Any]], section: str, node: str = '',
     values: Dict[str, Any] = {}
     for name, flat in merged.items():
         if NodeName.parse(name).matches(namespace, node or section):
-            values.update({k: v for k, v in flat.items() if k in known})
+            values.update({k: v for k, v in flat.items()
+                           if k in known or schema.ros_builtin(k)})
     return values
 
 
@@ -453,26 +470,29 @@ def check_node_arguments(argv: Sequence[str], node_name: str) -> Dict[str, Any]:
             elif key == '__ns':
                 namespace = '/' + rule[1].strip('/')
     own = (node_name, name) if node_name in schema.NODE_SCHEMAS else None
-    lists = []
+    files, rules = [], []
     for flag, arg in pairs:
         if flag == '--params-file':
             sections = parse_params_text(read_text(arg), arg)
             for section, flat in sections:
                 check_section(section, flat, arg, own)
-            lists.append(sections)
+            files.append(sections)
+            rules.append(sections)
         elif flag in ('-p', '--param'):
             rule, sep, text = arg.partition(':=')
             target, _, key = rule.rpartition(':')
             if not sep or not key:
                 raise ConfigError(f'{flag} {arg}: expected name:=value')
-            value = parse_param_value(text, f'{flag} {arg}')
+            value = parse_param_value(text, f'{flag} {arg}', key)
             section = target or '/**'
             check_section(section, {key: value}, f'{flag} {arg}', own)
-            lists.append([(section, {key: value})])
-    merged = merge_sections(*lists)
+            rules.append([(section, {key: value})])
+    # The files as `twolink sim` reads them; the -p rules reach this process's node only.
+    merged = merge_sections(*files)
     for other in schema.NODE_SCHEMAS:
         if other != node_name:
             schema.validate_node(other, node_values(merged, other, other, namespace))
     if own is None:
         return {}
+    merged = merge_sections(*rules)
     return schema.validate_node(node_name, node_values(merged, node_name, name, namespace))

@@ -336,7 +336,9 @@ def check(spec: ParamSpec, value: Any, section: str) -> Any:
         return boolean(name, value)
     if kind == 'string':
         if not isinstance(value, str):
-            raise ConfigError(f'{name}: expected a string, got {value!r}')
+            hint = (' (YAML on/off/yes/no/y/n are bools: quote the word)'
+                    if isinstance(value, bool) else '')
+            raise ConfigError(f'{name}: expected a string, got {value!r}{hint}')
         return choice(name, value, spec.choices) if spec.choices else value
     if kind.endswith('_array'):
         if not isinstance(value, (list, tuple)):

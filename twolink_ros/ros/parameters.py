@@ -68,9 +68,9 @@ def as_declared(kinds: Dict[str, str], parameters: List[Parameter]) -> List[Para
     return out
 
 
-def coerce_overrides(node: Node, schema: List[ParamSpec]) -> None:
+def coerce_overrides(node: Node, schema: List[ParamSpec]) -> Dict[str, Any]:
     """
-    Convert the node's integer overrides for double parameters to doubles.
+    Convert the node's integer overrides for double parameters to doubles; return them.
 
     rclpy applies the --params-file / -p values at declare_parameter without the
     pre-set callbacks, and a DOUBLE descriptor refuses YAML ``10`` (an INTEGER). rclpy
@@ -79,13 +79,17 @@ def coerce_overrides(node: Node, schema: List[ParamSpec]) -> None:
     """
     overrides = node._parameter_overrides
     kinds = {spec.name: spec.kind for spec in schema}
-    for p in as_declared(kinds, [overrides[n] for n in kinds if n in overrides]):
+    converted = as_declared(kinds, [overrides[n] for n in kinds if n in overrides])
+    for p in converted:
         overrides[p.name] = p
+    return {p.name: plain(p.value) for p in converted}
 
 
 def declare(node: Node, schema: List[ParamSpec], section: str) -> Dict[str, Any]:
     """Declare every entry of ``schema`` on ``node``; return the values as a flat dict."""
-    coerce_overrides(node, schema)
+    given = coerce_overrides(node, schema)
+    # Our checks first, so a bad value is refused with the message `twolink sim` gives.
+    with_defaults(schema, {k: v for k, v in given.items() if v is not None}, section)
     # Later sets (ros2 param set / load, set_parameters) get the same conversion.
     node.add_pre_set_parameters_callback(
         partial(as_declared, {spec.name: spec.kind for spec in schema}))
