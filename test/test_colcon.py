@@ -40,6 +40,10 @@ def test_launch_file_starts_every_graph_node():
     graph = next(n for n in ast.walk(tree) if isinstance(n, ast.Assign)
                  and getattr(n.targets[0], 'id', '') == 'GRAPH')
     names = set(ast.literal_eval(graph.value)) | {'recorder'}
-    setup = (ROOT / 'setup.py').read_text()
+    tree = ast.parse((ROOT / 'setup.py').read_text())
+    nodes = next(n for n in ast.walk(tree) if isinstance(n, ast.Assign)
+                 and getattr(n.targets[0], 'id', '') == 'NODES')
+    installed = set(ast.literal_eval(nodes.value))
+    from twolink_ros.ros import entry
     for name in names:
-        assert f"'{name}': 'twolink_ros.ros." in setup, name
+        assert name in installed and callable(getattr(entry, name, None)), name
