@@ -99,7 +99,7 @@ def recorded_counts(output: str):
 def recorder_statuses(bag):
     """Return the recorder statuses on /diagnostics in ``bag``; fail on any other status."""
     out = []
-    for _, _, _, data in raw_messages(bag, ['/diagnostics']):
+    for _, _, _, data in raw_messages(bag, [topics.DIAGNOSTICS]):
         for status in deserialize_message(data, DiagnosticArray).status:
             assert status.name == STATUS_NAME, status
             out.append({kv.key: kv.value for kv in status.values})
@@ -142,8 +142,8 @@ def test_records_every_message_mcap_and_sqlite3(tmp_path, processes, rclpy_conte
         assert set(info.topics) == {'/' + n.lstrip('/') for n in DEFAULT_TOPICS}
         expected = {t: len(pub.sent.get(t, [])) for t in info.topics}
         # The recorders' own status messages are on /diagnostics; nothing else is.
-        expected['/diagnostics'] = statuses = len(recorder_statuses(bag))
-        assert statuses == info.topics['/diagnostics'].count
+        expected[topics.DIAGNOSTICS] = statuses = len(recorder_statuses(bag))
+        assert statuses == info.topics[topics.DIAGNOSTICS].count
         assert {t: v.count for t, v in info.topics.items()} == expected
         assert counts(bag) == expected  # the storage file agrees with metadata.yaml
         assert recorded_counts(output) == expected
@@ -169,8 +169,8 @@ def test_records_every_message_mcap_and_sqlite3(tmp_path, processes, rclpy_conte
     ns_topics = bag_info(ns_bag).topics
     assert {'/arm/joint_states', '/arm/controller/commands', '/clock',
             '/diagnostics'} <= set(ns_topics)
-    assert not any(v.count for t, v in ns_topics.items() if t != '/diagnostics')
-    assert len(recorder_statuses(ns_bag)) == ns_topics['/diagnostics'].count
+    assert not any(v.count for t, v in ns_topics.items() if t != topics.DIAGNOSTICS)
+    assert len(recorder_statuses(ns_bag)) == ns_topics[topics.DIAGNOSTICS].count
 
 
 def test_signal_mid_stream_leaves_complete_bag(tmp_path, processes, rclpy_context):
@@ -281,7 +281,7 @@ class StatusListener:
         self.executor = SingleThreadedExecutor(context=context)
         self.executor.add_node(self.node)
         self.last = None
-        self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on_status,
+        self.node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, self._on_status,
                                       topics.MONITOR_QOS)
 
     def _on_status(self, msg):
