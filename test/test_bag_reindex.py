@@ -94,6 +94,10 @@ def test_cut_mcap_is_reindexed_for_every_reader(tmp_path, processes):
     with contextlib.redirect_stderr(err):
         assert main(['bag', 'info', str(bag)]) == 2
     assert f'twolink bag reindex {bag}' in err.getvalue()
+    refused = processes.start(['twolink', 'play', str(bag)])
+    out, _ = refused.communicate(timeout=60)
+    assert refused.returncode == 2 and f'run `twolink bag reindex {bag}`' in out, out
+    assert len(out.strip().splitlines()) == 1, out
     buf = io.StringIO()
     with contextlib.redirect_stdout(buf):
         assert main(['bag', 'reindex', str(bag)]) == 0

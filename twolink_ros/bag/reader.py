@@ -10,6 +10,7 @@ from rosbags.rosbag2.errors import ReaderError
 from rosbags.typesys import get_typestore, Stores
 from ruamel.yaml import YAML
 
+from twolink_ros.bag.salvage import storage_files
 from twolink_ros.core.errors import ConfigError
 
 
@@ -43,6 +44,9 @@ class BagInfo:
 def _open(path) -> Reader:
     path = Path(path)
     if not (path / 'metadata.yaml').is_file():
+        if storage_files(path) and path.is_dir():
+            raise ConfigError(f'bag {path} has no metadata.yaml (recording cut short?): '
+                              f'run `twolink bag reindex {path}`')
         raise ConfigError(f'{path} is not a bag folder (no metadata.yaml)')
     try:
         reader = Reader(path)

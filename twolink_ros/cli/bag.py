@@ -11,8 +11,6 @@ It needs free space for one copy of the storage file. Exit codes: 0 done, 2 not 
 (or no space: the line says why).
 """
 
-from pathlib import Path
-
 from twolink_ros.core.errors import ConfigError
 
 
@@ -36,10 +34,7 @@ def run(args) -> int:
         print(f'reindexed {done.summary()}')
         return 0
     from twolink_ros.bag.reader import bag_info
-    if Path(args.bag).is_dir() and not (Path(args.bag) / 'metadata.yaml').exists():
-        raise ConfigError(f'{args.bag}: no metadata.yaml (a cut bag?): run '
-                          f'`twolink bag reindex {args.bag}`')
-    info = bag_info(args.bag)
+    info = bag_info(args.bag)  # a cut bag: one line that says to reindex it
     print(f'{info.path}: {info.storage}, metadata version {info.version}, '
           f'{info.message_count} messages, {info.duration_ns * 1e-9:.3f} s')
     for topic in sorted(info.topics.values(), key=lambda t: t.name):
