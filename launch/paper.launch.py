@@ -12,7 +12,7 @@ its own process, all reading the same params file; the recorder writes a fresh b
 
 How it ends. In lockstep the run is over when the plant finishes: the recorder is then
 stopped (SIGINT: it writes what it holds and closes the bag), the report of the bag is
-written next to it (``<bag>_report``, as `twolink report` does), and the launch shuts
+written next to it (``<bag>-report``, as `twolink report` does), and the launch shuts
 down. In real time the plant runs until Ctrl-C (``duration`` 0) or for ``duration:=S``
 wall seconds, then ends the same way. Ctrl-C stops every node with exit code 0 and the
 bag closed; the report is then not started (launch starts nothing once it is shutting
@@ -38,6 +38,7 @@ from launch.events.process import SignalProcess
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node, PushRosNamespace
 from launch_ros.substitutions import ExecutableInPackage
+from twolink_ros.names import report_folder
 
 PACKAGE = 'twolink_ros'
 GRAPH = ('plant', 'trajectory', 'disturbance', 'controller')
@@ -60,7 +61,7 @@ ARGUMENTS = {
                 'directory, as ros2 bag record does)'),
     'storage': ('mcap', 'bag storage: mcap or sqlite3'),
     'overwrite': ('false', 'replace an existing bag folder (never anything that is not a bag)'),
-    'report': ('true', "write the paper's figures and metrics of the bag into <bag>_report "
+    'report': ('true', "write the paper's figures and metrics of the bag into <bag>-report "
                        'once the recording is closed (needs record)'),
     'namespace': ('', 'namespace of every node and relative topic (empty: none)'),
     'use_sim_time': ('', "empty: true in lockstep (the plant's /clock), false in realtime; "
@@ -92,7 +93,7 @@ def _fresh_bag():
     """rosbag2_<date>-<time> as ros2 bag record names it; a suffix if it exists already."""
     base = time.strftime('rosbag2_%Y_%m_%d-%H_%M_%S')
     name, n = base, 1
-    while os.path.exists(name) or os.path.exists(name + '_report'):
+    while os.path.exists(name) or os.path.exists(report_folder(name)):
         n += 1
         name = f'{base}_{n}'
     return os.path.abspath(name)
@@ -191,7 +192,7 @@ def _on_exit(action, then):
 
 def _after_recording(context, s):
     """Write the report of the closed bag, then end the launch."""
-    out = s['bag'] + '_report'
+    out = str(report_folder(s['bag']))
     if not s['report']:
         return [Shutdown(reason='the run is over')]
     if context.is_shutdown:

@@ -22,6 +22,7 @@ import time
 
 import pytest
 from support import ROOT
+from twolink_ros.names import report_folder
 
 LAUNCH_FILE = ROOT / 'launch' / 'paper.launch.py'
 GRAPH = ('recorder', 'plant', 'trajectory', 'disturbance', 'controller')
@@ -215,7 +216,7 @@ def test_lockstep_launch_ends_with_the_run_bag_and_report(workspace, tmp_path, l
     counts = _counts(bag)
     assert counts['/joint_states'] == 2001, counts  # duration:=2.0 at 1 kHz, k = 0 .. 2000
     assert counts['/controller/commands'] == 2001, counts
-    report = tmp_path / (bag.name + '_report')
+    report = report_folder(bag)
     assert (report / 'report.md').is_file() and (report / 'metrics.json').is_file()
     # The recorder stopped after the plant (the bag holds the whole run), the report
     # after the recorder.

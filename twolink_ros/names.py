@@ -6,6 +6,8 @@ which must run without ROS) both read them from here. Names are relative to the
 graph's namespace except /clock and /diagnostics, which are global by ROS convention.
 """
 
+from pathlib import Path
+
 CLOCK = '/clock'
 DIAGNOSTICS = '/diagnostics'
 JOINT_STATES = 'joint_states'
@@ -37,3 +39,9 @@ TYPES = {
 # Quantities of the controller state message, one entry per joint each, named
 # '<joint>/<quantity>'.
 STATE_FIELDS = ('e1', 'e2', 's', 'phi_hat', 'tau')
+
+
+def report_folder(bag) -> Path:
+    """Return where the report of ``bag`` lives by default: ``<bag>-report`` beside it."""
+    bag = Path(bag)
+    return bag.with_name(bag.name + '-report')

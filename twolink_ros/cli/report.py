@@ -15,13 +15,15 @@ from typing import List, Optional
 
 from twolink_ros.analysis import paper, plots, tables
 from twolink_ros.analysis.bag_series import BagRun, read_bag
+from twolink_ros.names import report_folder
 
 
 def add_arguments(p):
     """Arguments of ``twolink report``."""
     p.add_argument('bag', help='rosbag2 bag folder (or its .mcap/.db3 file)')
-    p.add_argument('--out', required=True, metavar='DIR',
-                   help='folder for report.md, metrics.json, series.csv and the figures')
+    p.add_argument('--out', metavar='DIR',
+                   help='folder for report.md, metrics.json, series.csv and the figures '
+                        '(default: <bag>-report beside the bag; never one of an earlier run)')
     p.add_argument('--config', metavar='YAML',
                    help='params file the bag was recorded with (for the notes only)')
     p.add_argument('--label', default=None,
@@ -31,7 +33,8 @@ def add_arguments(p):
 
 def run(args) -> int:
     """Read the bag, write the report, print where the files are."""
-    report = write_report(args.bag, args.out, label=args.label, config=args.config)
+    out = args.out if args.out else report_folder(args.bag)
+    report = write_report(args.bag, out, label=args.label, config=args.config)
     if args.json:
         print(report.metrics_path.read_text(), end='')
         return 0

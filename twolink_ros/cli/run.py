@@ -35,6 +35,7 @@ from twolink_ros import names
 from twolink_ros.cli.progress import Progress
 from twolink_ros.core.config import load_scenario
 from twolink_ros.core.errors import ConfigError, TwolinkError
+from twolink_ros.names import report_folder
 from twolink_ros.ros import stop
 import yaml
 
@@ -195,8 +196,7 @@ def _layout(bag, out_dir, record):
     """Folders of one run: (bag, logs, report); none of them may exist yet."""
     if bag:
         bag_path = Path(bag)
-        logs, report = (bag_path.with_name(bag_path.name + suffix) for suffix in
-                        ('-logs', '-report'))
+        logs, report = bag_path.with_name(bag_path.name + '-logs'), report_folder(bag_path)
     else:
         root = Path(out_dir) if out_dir else Path('runs') / datetime.datetime.now().strftime(
             '%Y%m%d-%H%M%S')
