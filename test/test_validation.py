@@ -357,6 +357,31 @@ def test_twolink_sim_bad_file_one_line_exit_2(tmp_path):
         assert len(lines) == 1 and str(path) in lines[0], (case, proc.stderr)
 
 
+@pytest.mark.parametrize('body, text', [
+    (node('/**/plant', 'duration: 0.0'), 'plant.duration: an offline run needs a duration > 0'),
+    (node('contoller', 'type: smc'), 'contoller: unknown node section (did you mean controller?)'),
+    (node('controller', 'safety:\n  safe_mode: brake'), 'controller.safety.safe_mode'),
+])
+def test_twolink_sim_bad_config_one_line_exit_2(tmp_path, body, text):
+    """`twolink sim` refuses what a node refuses, and a run without end, in one line."""
+    path = write(tmp_path, PAPER.read_text() + body, 'config.yaml')
+    proc = subprocess.run([str(BIN / 'twolink'), 'sim', str(path), '--out', str(tmp_path)],
+                          cwd=ROOT, capture_output=True, text=True, timeout=120)
+    lines = proc.stderr.strip().splitlines()
+    assert proc.returncode == 2 and len(lines) == 1 and text in lines[0], proc.stderr
+
+
+def test_rclpy_builtins_allowed(tmp_path):
+    """Parameters every rclpy node owns may be set in any section."""
+    path = write(tmp_path, node('/**/controller', 'use_sim_time: true\n'
+                                'qos_overrides:\n  /joint_states:\n    subscription:\n'
+                                '      reliability: best_effort\n'
+                                'start_type_description_service: false'))
+    assert load_scenario(PAPER, path).controller.kind == 'absmc'
+    values = read_params_files(path)['controller']
+    assert values['qos_overrides./joint_states.subscription.reliability'] == 'best_effort'
+
+
 NODE_CASES = [
     ('missing', lambda d: ['--params-file', str(d / 'missing.yaml')], 'missing.yaml'),
     ('binary', lambda d: ['--params-file', str(bad_files(d)['binary'])], 'binary.yaml'),
