@@ -210,7 +210,7 @@ def test_sweep_stops_on_a_signal_with_its_workers(sig, to_group, code):
         assert 'Traceback' not in out and 'KeyboardInterrupt' not in out, out
         name = signal.Signals(sig).name
         assert out.strip().splitlines()[-1].startswith(
-            f'twolink sweep: interrupted by {name} at '), out
+            f'twolink sweep: interrupted by {name}'), out
         assert _alive(workers, timeout=5.0) == [], out
 
 

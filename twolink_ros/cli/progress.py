@@ -67,6 +67,8 @@ class Progress:
 
     def where(self) -> str:
         """Return 'at 7.5 of 20 s sim' for the interruption line."""
+        if self.n <= 1:
+            return 'before the first step'
         return f'at {self.k * self.period:.6g} of {(self.n - 1) * self.period:.6g} s sim'
 
 
