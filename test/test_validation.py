@@ -317,7 +317,7 @@ def bad_files(tmp_path):
     loop.symlink_to(loop)
     return {
         'binary': binary, 'nul': nul, 'missing': tmp_path / 'missing.yaml',
-        'unreadable': loop, 'directory': tmp_path,
+        'unreadable': loop, 'directory': tmp_path, 'device': Path('/dev/zero'),
         'broken': write(tmp_path, 'plant:\n  ros__parameters: [unclosed\n', 'broken.yaml'),
         'empty': write(tmp_path, '', 'empty.yaml'),
         'tab': write(tmp_path, 'plant:\n\tros__parameters: {}\n', 'tab.yaml'),

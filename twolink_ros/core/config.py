@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import math
 from pathlib import Path
 import re
+import stat
 from typing import Any, Dict, List, Optional, Sequence, Tuple
 
 from twolink_ros.core import params as schema
@@ -28,6 +29,7 @@ from twolink_ros.core.validate import non_negative
 import yaml
 
 PARAMS_KEY = 'ros__parameters'
+MAX_FILE_SIZE = 64 * 2 ** 20  # [bytes] far above any params file; a guard, not a limit
 # rcl parse.c get_value(): the plain scalars that are bools.
 _TRUE = {'Y', 'y', 'yes', 'Yes', 'YES', 'true', 'True', 'TRUE', 'on', 'On', 'ON'}
 _FALSE = {'N', 'n', 'no', 'No', 'NO', 'false', 'False', 'FALSE', 'off', 'Off', 'OFF'}
@@ -224,6 +226,15 @@ def read_text(path) -> str:
     """Return the text of a params file, or raise one ConfigError naming the file."""
     path = Path(path)
     try:
+        info = path.stat()
+        if stat.S_ISDIR(info.st_mode):
+            raise IsADirectoryError()
+        if not stat.S_ISREG(info.st_mode):
+            # A device or a FIFO would be read without end (/dev/zero).
+            raise ConfigError(f'{path}: cannot read (not a regular file)')
+        if info.st_size > MAX_FILE_SIZE:
+            raise ConfigError(f'{path}: not a params file ({info.st_size} bytes, more than '
+                              f'{MAX_FILE_SIZE})')
         data = path.read_bytes()
     except IsADirectoryError:
         raise ConfigError(f'{path}: cannot read (a directory, not a params file)') from None
