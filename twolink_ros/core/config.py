@@ -83,11 +83,18 @@ class _Events:
         self.lines = lines  # name the line in messages (a file, not a -p value)
         self.section = section  # node section being read, for the messages
         # Parsed in full first: a syntax error anywhere is reported as such.
-        self.events = iter(list(yaml.parse(text, Loader=yaml.SafeLoader)))
+        self.events = list(yaml.parse(text, Loader=yaml.SafeLoader))
+        self.index = 0
         self.event = None
 
+    def peek(self):
+        return self.events[self.index] if self.index < len(self.events) else None
+
     def step(self):
-        self.event = next(self.events)
+        if self.index >= len(self.events):
+            self.fail('unexpected end of the YAML document')
+        self.event = self.events[self.index]
+        self.index += 1
         if isinstance(self.event, yaml.AliasEvent) or getattr(self.event, 'anchor', None):
             self.fail('anchors and aliases are not supported by rcl')
         return self.event
@@ -189,36 +196,25 @@ def _param_level(ev: _Events, prefix: str, flat: Dict[str, Any]) -> None:
         if not isinstance(ev.event, yaml.ScalarEvent) or not ev.event.value:
             ev.fail('expected a parameter name')
         name = prefix + ev.event.value
-        following = _peek(ev)
-        if isinstance(following, yaml.MappingStartEvent):
+        if isinstance(ev.peek(), yaml.MappingStartEvent):
             ev.step()
             _param_level(ev, name + '.', flat)
         else:
             flat[name] = ev.value(name)
 
 
-def _peek(ev: _Events):
-    # One event of look-ahead: a nested mapping is a parameter namespace.
-    event = next(ev.events)
-    ev.events = _prepend(event, ev.events)
-    return event
-
-
-def _prepend(first, rest):
-    yield first
-    yield from rest
-
-
 def parse_param_value(text: str, where: str, name: str):
     """Return the value of a ``-p name:=value`` rule as rcl reads it."""
     try:
         ev = _Events(text, where, lines=False)
-        ev.step()
-        ev.step()  # stream start, document start
+        ev.step()  # stream start
+        if not isinstance(ev.step(), yaml.DocumentStartEvent):
+            ev.fail(f'{name}: no value')
         value = ev.value(name)
-        ev.step()
-    except (yaml.YAMLError, StopIteration):
-        raise ConfigError(f'{where}: {text!r} is not a parameter value') from None
+        if not isinstance(ev.step(), yaml.DocumentEndEvent):
+            ev.fail(f'{name}: expected one value')
+    except yaml.YAMLError as err:
+        raise ConfigError(f'{where}: not a parameter value ({_yaml_problem(err)})') from None
     return value
 
 
