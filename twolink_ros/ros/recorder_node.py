@@ -12,8 +12,9 @@ ROS parameters:
   flush_interval: [s] (default ``FLUSH_INTERVAL``, 0.05) how much writing may stay
     unflushed: the MCAP chunk being filled is closed and written (sqlite3: committed)
     at the first message this long after the last flush, and by a timer when messages
-    pause. A SIGKILL or a power-off of the process loses at most the messages received
-    in the last flush_interval + ``BATCH`` (measured: bench_recorder.py, BENCHMARKS.md);
+    pause. A SIGKILL (any death of the process; not a power cut: no fsync) loses at most
+    the messages received in the last flush_interval + ``BATCH`` (measured:
+    bench_recorder.py part (c), BENCHMARKS.md);
     ``twolink bag reindex BAG`` then rebuilds summary and metadata.yaml. 0 flushes
     after every message.
 
@@ -54,18 +55,19 @@ import time
 from typing import Dict, List, Optional
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from twolink_ros.bag.qos import to_bag
-from twolink_ros.bag.writer import (BagWriteError, BagWriter, FLUSH_INTERVAL,
-                                    prepare_output, STORAGES)
+from twolink_ros.bag.writer import BagWriteError, BagWriter, prepare_output, STORAGES
 from twolink_ros.core.errors import ConfigError
+from twolink_ros.core.params import RECORDER
 from twolink_ros.names import TYPES
 from twolink_ros.ros import topics as t
 from twolink_ros.ros.node_main import run
+from twolink_ros.ros.parameters import declare
 
 # Every topic of the graph. Their known types (names.TYPES) let the recorder subscribe
 # before any publisher exists: a volatile sample published before that is lost.
@@ -130,23 +132,9 @@ class RecorderNode(Node):
         super().__init__('recorder', **kwargs)
         self.done = False
         self._stop_on_signals()
-        desc = ParameterDescriptor
-        bag = self.declare_parameter('bag', '', desc(
-            description="output bag folder ('' = rosbag2_<date>-<time>)",
-            read_only=True)).value
-        storage = self.declare_parameter('storage', 'mcap', desc(
-            description='storage plugin: mcap or sqlite3', read_only=True)).value
-        names = self.declare_parameter('topics', list(DEFAULT_TOPICS), desc(
-            description='topics to record (relative names resolve in the namespace)',
-            read_only=True)).value
-        overwrite = self.declare_parameter('overwrite', False, desc(
-            description='replace an existing bag folder', read_only=True)).value
-        self.mode = self.declare_parameter('mode', 'lockstep', desc(
-            description='lockstep or realtime: default durability of the graph topics',
-            read_only=True)).value
-        flush_interval = self.declare_parameter('flush_interval', FLUSH_INTERVAL, desc(
-            description='[s] longest time written messages stay unflushed (0: always)',
-            read_only=True)).value
+        p = declare(self, RECORDER, 'recorder')
+        bag, storage, names, overwrite, self.mode, flush_interval = (p[k] for k in (
+            'bag', 'storage', 'topics', 'overwrite', 'mode', 'flush_interval'))
         if storage not in STORAGES:
             raise ConfigError(f'storage: {storage!r} is not one of {sorted(STORAGES)}')
         if self.mode not in ('lockstep', 'realtime'):
@@ -174,9 +162,12 @@ class RecorderNode(Node):
             self.pub_status = self.create_publisher(DiagnosticArray, t.DIAGNOSTICS,
                                                     t.MONITOR_QOS)
             self._refresh_graph()
-            self.create_timer(GRAPH_PERIOD, self._refresh_graph)
+            # Wall-clock timers: with use_sim_time the node clock stands still until the
+            # plant starts, and the plant waits for this node's matches.
+            steady = Clock(clock_type=ClockType.STEADY_TIME)
+            self.create_timer(GRAPH_PERIOD, self._refresh_graph, clock=steady)
             if flush_interval > 0:
-                self.create_timer(flush_interval, self._flush_due)
+                self.create_timer(flush_interval, self._flush_due, clock=steady)
         except BaseException:
             # run() calls finish() only for a constructed node: leave a valid bag anyway.
             self.finish()
