@@ -1,11 +1,14 @@
 """
 Declarative parameter schema of every node, and builders from flat parameter dicts.
 
-One table per node section of the params file (ROS 2 ``--params-file`` format); nested
-YAML keys become dotted names (``absmc.k2``). The offline simulation and the nodes read
-the same table: the nodes declare each entry as a ROS parameter with its description,
-range and read-only flag, the simulation takes the YAML values through the same
-builders. Defaults come from the dataclasses, so they live in one place.
+One table per node of the package (``NODE_SCHEMAS``: the four of a scenario,
+``SCHEMAS``, plus the recorder and the player); nested YAML keys become dotted names
+(``absmc.k2``). The offline simulation and the nodes read the same table: the nodes
+declare each entry as a ROS parameter of its type (``ParamSpec.kind``) with its
+description, range, choices and read-only flag; ``validate_node`` is the one check of a
+node's values, used by `twolink sim` (core/config.py), by each node before rclpy.init
+and at start-up. Defaults come from the dataclasses, so they live in one place, and
+every bound is one the dataclasses enforce (test_validation checks both ways).
 """
 
 from dataclasses import dataclass
