@@ -113,6 +113,18 @@ def test_section_forms_rcl_refuses(tmp_path, section, rcl_parse):
         rcl_parse(path)
 
 
+@pytest.mark.parametrize('config', sorted((ROOT / 'config').glob('*.yaml')),
+                         ids=lambda p: p.name)
+def test_shipped_configs_apply_in_any_namespace(config):
+    """Every shipped config has only /** and /**/<node> sections: the same in any namespace."""
+    sections = [name for name, _ in parse_params_text(config.read_text(), str(config))]
+    assert all(name == '/**' or name.startswith('/**/') for name in sections), sections
+    for name in schema.NODE_SCHEMAS:
+        args = ['x', '--ros-args', '--params-file', str(config)]
+        root = check_node_arguments(args, name)
+        assert check_node_arguments(args + ['-r', '__ns:=/arm/left'], name) == root, name
+
+
 # --- values checked in one place ------------------------------------------------------------
 
 @pytest.mark.parametrize('body, field', [
