@@ -7,15 +7,28 @@ writers alike, so a driver publishing sensor-data QoS is controlled as one publi
 reliable. The ROS convention overrides it: ``qos_overrides.<topic>.subscription.
 reliability`` (and ``depth``, ``history``) in the params file; a bad value is one line,
 exit 2. Each is a real controller process and rclpy publishers of each kind over DDS.
+
+With the stock CLI (TWOLINK_ROS2CLI, else skipped saying why): ``ros2 topic echo`` of
+every lockstep topic and ``ros2 topic pub`` into lockstep inputs with the one flag each
+needs, and both with their defaults in real time (below).
 """
 
+import os
+import shlex
+import subprocess
 import time
 
+from graph_support import overrides, PAPER, start_graph
 import pytest
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data, ReliabilityPolicy
-from support import spin_until
+from std_msgs.msg import Float64MultiArray
+from support import ProcessGroup, spin_until
+from test_launch import _ros_setup
 from test_reacquire import Feeder, remaps
 from test_real_arm import REAL_ARM
+from twolink_ros import names
 from twolink_ros.ros import topics
 import yaml
 
@@ -100,3 +113,124 @@ def test_bad_qos_override_is_one_line_exit_2(processes, tmp_path, policy, value)
     out = proc.stdout.read()
     lines = [line for line in out.splitlines() if line.strip()]
     assert len(lines) == 1 and 'qos_overrides' in lines[0] and str(value) in lines[0], out
+
+
+# --- the stock ros2 CLI (TWOLINK_ROS2CLI), issue 11 item 2, second bullet --------------
+# Lockstep topics are reliable and transient-local (topics.LOCKSTEP_QOS): a reader that
+# matches late still gets every step, which the lockstep graph relies on (a reference
+# window published before the controller matched the trajectory node). The stock tools
+# therefore need one flag each in lockstep (docs/REAL_ARM.md, QoS):
+# - `ros2 topic echo` matches its durability to the publishers: transient-local, so it
+#   replays up to 10 s of history first, and falls behind it ('A message was lost!!!');
+#   `--qos-durability volatile` shows the current samples;
+# - `ros2 topic pub` is volatile: a lockstep input refuses it (a volatile writer cannot
+#   serve a transient-local reader); `--qos-durability transient_local` works.
+# In real time the defaults of both work (volatile publishers, best-effort inputs).
+
+# Every topic of the paper graph (the tip wrench is off in config/paper.yaml), with its
+# type: given to echo, it needs no discovery of the type first.
+ECHO_TOPICS = {'/' + name.lstrip('/'): kind for name, kind in names.TYPES.items()
+               if name != names.DISTURBANCE_TIP}
+
+
+def cli_setup():
+    """Return the stock CLI's setup.bash (test_launch's), or skip saying why."""
+    if not os.environ.get('TWOLINK_ROS2CLI'):
+        pytest.skip('TWOLINK_ROS2CLI is not set: no stock ros2 topic echo / pub to test with '
+                    '(build one with /work/shared/tools/ros2cli_harness.sh)')
+    return _ros_setup()
+
+
+def ros2(processes, *args):
+    """Start the stock ``ros2 ARGS`` (sourced from TWOLINK_ROS2CLI) as a process."""
+    setup = cli_setup()
+    quoted = ' '.join(shlex.quote(a) for a in args)
+    return processes.start(['bash', '-c', f'source {setup} && exec ros2 {quoted}'])
+
+
+def echo_once(processes, topic, *flags, timeout=30.0):
+    """Return the output of ``ros2 topic echo --once [flags] topic type`` (rc 0 asserted)."""
+    kind = ECHO_TOPICS.get(topic) or names.TYPES[names.COMMANDS]  # else a remapped command
+    proc = ros2(processes, 'topic', 'echo', '--once', '--no-daemon', *flags, topic, kind)
+    try:
+        proc.wait(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        pass
+    out = processes.stop(proc)
+    assert proc.returncode == 0, (topic, flags, out)
+    return out
+
+
+@pytest.fixture(scope='module')
+def lockstep_graph(tmp_path_factory):
+    """Run the paper graph in lockstep for a while (up to 100 s of sim time)."""
+    cli_setup()
+    group = ProcessGroup()
+    extra = overrides(tmp_path_factory.mktemp('echo'), plant={'duration': 100.0})
+    procs = start_graph(group, [PAPER, extra])
+    try:
+        yield group, procs
+    finally:
+        group.stop_all()
+
+
+@pytest.mark.parametrize('topic', sorted(ECHO_TOPICS))
+def test_stock_echo_of_each_lockstep_topic_with_volatile_durability(lockstep_graph, processes,
+                                                                    topic):
+    """``ros2 topic echo --qos-durability volatile TOPIC``: a current message, nothing lost."""
+    _, procs = lockstep_graph
+    out = echo_once(processes, topic, '--qos-durability', 'volatile')
+    assert procs['plant'].poll() is None, 'the graph ended: lengthen its duration'
+    assert out.strip() and 'lost' not in out, out
+
+
+def test_stock_pub_to_lockstep_inputs_needs_transient_local(processes, rclpy_context):
+    """A lone lockstep controller takes ``ros2 topic pub --qos-durability transient_local``."""
+    cli_setup()
+    proc = processes.start(['controller', '--ros-args', '--params-file', str(PAPER),
+                            *remaps('/cli_l')])
+    node = Node('cli_commands', context=rclpy_context)
+    commands = []
+    node.create_subscription(Float64MultiArray, '/cli_l/commands',
+                             lambda m: commands.append(list(m.data)), topics.LOCKSTEP_QOS)
+    executor = SingleThreadedExecutor(context=rclpy_context)
+    executor.add_node(node)
+    state = '{name: [joint1, joint2], position: [0.1, 0.0], velocity: [0.0, 0.0]}'
+    ref = '{joint_names: [joint1, joint2], points: [{positions: [0.0, 0.0]}]}'
+    refused = ros2(processes, 'topic', 'pub', '--once', '--max-wait-time-secs', '5',
+                   '/cli_l/joint_states', 'sensor_msgs/msg/JointState', state)
+    refused.wait(timeout=60)
+    out = processes.stop(refused)
+    assert 'Timed out waiting for subscribers' in out, out  # volatile: incompatible
+    for topic, kind, value in (('/cli_l/reference', 'trajectory_msgs/msg/JointTrajectory', ref),
+                               ('/cli_l/joint_states', 'sensor_msgs/msg/JointState', state)):
+        pub = ros2(processes, 'topic', 'pub', '--once', '--qos-durability', 'transient_local',
+                   topic, kind, value)
+        pub.wait(timeout=60)
+        assert pub.returncode == 0, processes.stop(pub)
+    assert spin_until(executor, lambda: commands, 20.0), processes.stop(proc)
+    assert len(commands) == 1 and commands[0] != [0.0, 0.0]
+    assert proc.poll() is None  # one publisher at a time: not a second graph
+
+
+def test_stock_pub_and_echo_defaults_work_in_realtime(processes):
+    """Real time: ``ros2 topic pub`` and ``echo`` with their defaults drive the controller."""
+    cli_setup()
+    proc = start_controller(processes, '/cli_r')
+    state = ('{header: auto, name: [arm_joint1, arm_joint2], position: [0.0, 0.0], '
+             'velocity: [0.0, 0.0]}')
+    ref = '{joint_names: [arm_joint1, arm_joint2], points: [{positions: [0.1, -0.1]}]}'
+    pubs = [ros2(processes, 'topic', 'pub', '-r', '50', '-t', '1000', topic, kind, value)
+            for topic, kind, value in (
+                ('/cli_r/reference', 'trajectory_msgs/msg/JointTrajectory', ref),
+                ('/cli_r/joint_states', 'sensor_msgs/msg/JointState', state))]
+    deadline = time.monotonic() + 60.0
+    computed = []
+    while not computed and time.monotonic() < deadline:
+        out = echo_once(processes, '/cli_r/commands')
+        data = yaml.safe_load(out.split('---')[0])['data']
+        computed = [data] if any(x != 0.0 for x in data) else []
+    for pub in pubs:
+        processes.stop(pub)
+    assert computed, processes.stop(proc)
+    assert proc.poll() is None
