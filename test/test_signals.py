@@ -6,7 +6,10 @@ then launch's own); ``timeout`` and CI send SIGTERM; closing a terminal sends SI
 Each test starts the real graph (plant, trajectory, disturbance, controller, recorder)
 as child processes and signals each of them on its own random schedule: during
 start-up (imports, discovery), mid-run, and while the node is already stopping. The
-seed of each schedule is in the test id, so a failure can be replayed.
+seed of each schedule is in the test id, so a failure can be replayed. The nodes are
+started as ``twolink run`` starts them (``stop.children_start_blocked``): before Python
+has loaded its site packages (0.1-0.3 s) no program can have a handler in, so a
+supervisor keeps the signals pending until the node's own handlers take them.
 """
 
 import random
@@ -17,6 +20,7 @@ import time
 from graph_support import overrides, PAPER, start_graph
 import pytest
 from twolink_ros.bag.reader import bag_info
+from twolink_ros.ros import stop
 
 NODES = ('controller', 'disturbance', 'trajectory', 'plant')
 SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
@@ -27,10 +31,11 @@ CRASH_MARKS = ('Traceback', 'Fatal Python error', 'error_already_set', 'terminat
 
 def _start(processes, tmp_path):
     params = overrides(tmp_path, plant={'duration': 600.0, 'wait_for_subscribers': 2})
-    procs = start_graph(processes, [PAPER, params])
-    procs['recorder'] = processes.start(
-        ['recorder', '--ros-args', '--params-file', str(PAPER), '-p',
-         f'bag:={tmp_path / "bag"}'])
+    with stop.children_start_blocked():
+        procs = start_graph(processes, [PAPER, params])
+        procs['recorder'] = processes.start(
+            ['recorder', '--ros-args', '--params-file', str(PAPER), '-p',
+             f'bag:={tmp_path / "bag"}'])
     return procs
 
 

@@ -89,9 +89,11 @@ class Graph:
         self._logs[name] = log
         # A process group of its own: a terminal's Ctrl-C reaches `twolink run` alone,
         # which then stops the nodes in order (the recorder last).
-        self.procs[name] = subprocess.Popen(
-            [str(BIN / name), *args], stdout=log, stderr=subprocess.STDOUT, env=self.env,
-            stdin=subprocess.DEVNULL, process_group=0)
+        # Signals blocked until the node has its handlers in (stop.py, start-up).
+        with stop.children_start_blocked():
+            self.procs[name] = subprocess.Popen(
+                [str(BIN / name), *args], stdout=log, stderr=subprocess.STDOUT,
+                env=self.env, stdin=subprocess.DEVNULL, process_group=0)
 
     def ended(self):
         """Names of the processes that have exited, with their return codes."""

@@ -10,12 +10,19 @@ that a stop was asked for and call the registered callbacks (which set ``node.do
 any number of them at any moment is safe. This module imports nothing heavy, so the
 console scripts install the handlers before rclpy and numpy load (``entry.py``).
 
+Start-up: a process takes these signals once Python has run its site packages and the
+console script has called ``install`` (0.1-0.3 s here); before that the kernel applies
+the default action. A supervisor closes that window with ``children_start_blocked``:
+the child inherits the blocked mask, the signals stay pending, and ``install`` unblocks
+them once the handlers are in (``twolink run`` does this; a shell cannot).
+
 Supervised children: when ``SUPERVISOR_ENV`` names the PID of the parent (set by
 ``twolink run``), the child asks the kernel for SIGTERM when that parent dies
 (PR_SET_PDEATHSIG), so no node outlives a SIGKILLed supervisor and the recorder still
 closes its bag.
 """
 
+import contextlib
 import ctypes
 import os
 import signal
@@ -63,8 +70,19 @@ def install() -> bool:
             signal.signal(sig, _handler)
     except ValueError:  # not the main thread (embedded in a test): leave them alone
         return False
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, STOP_SIGNALS)
     _watch_supervisor()
     return True
+
+
+@contextlib.contextmanager
+def children_start_blocked():
+    """Block the stop signals while children are started (they inherit the mask)."""
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, STOP_SIGNALS)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
 
 
 def ignore() -> None:
