@@ -148,6 +148,25 @@ def test_sim_out_larger_than_the_free_disk_is_refused(tmp_path):
     assert not out.exists()
 
 
+@pytest.mark.parametrize('sig, code', [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_sim_stops_on_a_signal_with_one_line(sig, code):
+    group = ProcessGroup()
+    try:
+        proc = group.start([sys.executable, '-m', 'twolink_ros.cli.main', 'sim', str(PAPER),
+                            '--duration', '300', '--json'], start_new_session=True,
+                           preexec_fn=_limit_address_space)
+        time.sleep(3.0)
+        assert proc.poll() is None, proc.stdout.read()
+        os.killpg(proc.pid, sig)
+        out = proc.communicate(timeout=30)[0]
+    finally:
+        group.stop_all()
+    assert proc.returncode == code, out
+    lines = out.strip().splitlines()
+    name = signal.Signals(sig).name
+    assert len(lines) == 1 and lines[0].startswith(f'twolink sim: interrupted by {name}'), out
+
+
 # -- twolink sweep: sizes and arguments ----------------------------------------------------
 
 @pytest.mark.parametrize('n', ['1000000', '1e20'])
@@ -212,6 +231,19 @@ def test_sweep_stops_on_a_signal_with_its_workers(sig, to_group, code):
         assert out.strip().splitlines()[-1].startswith(
             f'twolink sweep: interrupted by {name}'), out
         assert _alive(workers, timeout=5.0) == [], out
+
+
+def test_a_killed_worker_ends_the_sweep_with_one_line():
+    """As the OOM killer would: the sweep names the worker and exits 1, never hangs."""
+    with _sweep('--duration', '200', '--workers', '2') as (proc, group):
+        worker, = _wait_for_workers(proc)
+        time.sleep(1.0)
+        os.kill(worker, signal.SIGKILL)
+        out = proc.communicate(timeout=30)[0]
+    assert proc.returncode == 1, out
+    lines = out.strip().splitlines()
+    assert 'Traceback' not in out and len(lines) == 2, out  # the estimate, the error
+    assert f'worker process {worker} died (killed by SIGKILL)' in lines[1], out
 
 
 def test_sigkilled_sweep_leaves_no_worker():

@@ -20,7 +20,8 @@ series): about 6 KB per grid point (twolink_ros/core/budget.py). A grid above th
 anything is allocated, with the estimate (exit 2). Before a run estimated at more than
 10 s, one line gives the estimate; progress (sim time of total, steps/s, ETA) is shown
 on a terminal, one summary line otherwise. Ctrl-C (also to the whole process group)
-exits 130, SIGTERM 143, with one line; the worker processes are stopped with it.
+exits 130, SIGTERM 143, with one line; the worker processes are stopped with it. A
+worker killed meanwhile (the OOM killer) ends the sweep with one line and exit 1.
 """
 
 import csv
@@ -36,7 +37,7 @@ import numpy as np
 
 from twolink_ros.cli.progress import interruptible, Progress
 from twolink_ros.core import budget
-from twolink_ros.core.batch import Lanes, simulate_batch
+from twolink_ros.core.batch import Lanes, simulate_batch, WorkerError
 from twolink_ros.core.config import load_scenario
 from twolink_ros.core.errors import ConfigError
 
@@ -195,9 +196,14 @@ def _estimate_seconds(scenario, lanes, kind, substeps, duration, workers):
 def _sweep_and_report(args, scenario, axes, shape, lanes, kind, duration, workers,
                       bar) -> int:
     start = time.perf_counter()
-    result = simulate_batch(scenario, lanes, controller=kind, substeps=args.substeps,
-                            settle=args.settle, duration=duration, workers=workers,
-                            progress=bar)
+    try:
+        result = simulate_batch(scenario, lanes, controller=kind, substeps=args.substeps,
+                                settle=args.settle, duration=duration, workers=workers,
+                                progress=bar)
+    except WorkerError as err:  # e.g. the OOM killer: one line, exit 1 as a failed node
+        print(f'{"" if not bar.drawn else chr(10)}twolink sweep: error: {err}',
+              file=sys.stderr)
+        return 1
     seconds = time.perf_counter() - start
     bar.done()
     rows = _rows(axes, shape, result, args.threshold)

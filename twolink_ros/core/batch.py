@@ -315,19 +315,30 @@ def _run_chunk(args, progress=None):
         return _Loop(scenario, lanes, kind, substeps, settle, tolerance, False).run(progress)
 
 
+def _worker(send, chunk, parent: int) -> None:
+    """Run one chunk in a forked process and send back (True, result) or (False, error)."""
+    _worker_init(parent)
+    try:
+        reply = (True, _run_chunk(chunk))
+    except Exception as err:  # noqa: B902 - handed to the parent, which raises it
+        reply = (False, err)
+    send.send(reply)
+    send.close()
+
+
 def _worker_init(parent: int) -> None:
     """
     Signals in a worker: the parent alone handles them.
 
     A terminal's Ctrl-C goes to the whole process group: the worker ignores SIGINT
     (no KeyboardInterrupt traceback from it), and dies on the SIGTERM of the parent's
-    ``Pool.terminate`` or of the kernel when the parent dies (PR_SET_PDEATHSIG).
+    clean-up or of the kernel when the parent dies (PR_SET_PDEATHSIG).
     """
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     try:
         ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGTERM, 0, 0, 0)
-    except (AttributeError, OSError):  # not Linux: Pool.terminate still stops them
+    except (AttributeError, OSError):  # not Linux: the parent's clean-up still stops them
         return
     if os.getppid() != parent:  # the parent died before the request: stop now
         os._exit(1)
@@ -341,32 +352,84 @@ def _run_parallel(scenario, lanes, kind, substeps, settle, tolerance, workers, p
     Split the lanes into ``workers`` chunks and run them at once.
 
     The first chunk runs in this process (and reports progress), the others in forked
-    processes; the results are joined in lane order. On any exception here (Ctrl-C,
-    SIGTERM turned into an exception by the caller) the workers are terminated and
-    reaped before it passes on, with further SIGINT/SIGTERM ignored meanwhile.
+    processes, each returning its result through a pipe of its own; the results are
+    joined in lane order. One process and one pipe per chunk, not a Pool: a worker
+    killed by a signal (a terminal's SIGTERM to the group, the OOM killer) cannot leave
+    a shared queue locked, and is reported instead of awaited. On any exception here
+    (Ctrl-C, SIGTERM turned into an exception by the caller, a dead worker) every
+    worker is terminated and reaped before it passes on, with further SIGINT/SIGTERM
+    ignored meanwhile.
     """
     bounds = np.linspace(0, len(lanes), min(workers, len(lanes)) + 1).astype(int)
     chunks = [(scenario, lanes.take(slice(a, b)), kind, substeps, settle, tolerance)
               for a, b in zip(bounds[:-1], bounds[1:])]
     ctx = multiprocessing.get_context('fork')
-    pool = ctx.Pool(len(chunks) - 1, initializer=_worker_init, initargs=(os.getpid(),))
+    started = []
     try:
-        rest = pool.map_async(_run_chunk, chunks[1:])
-        first = _run_chunk(chunks[0], progress)
-        parts = [first] + rest.get()
-        pool.close()
-        pool.join()
+        for chunk in chunks[1:]:
+            receive, send = ctx.Pipe(duplex=False)
+            proc = ctx.Process(target=_worker, args=(send, chunk, os.getpid()), daemon=True)
+            started.append((proc, receive))
+            proc.start()
+            send.close()
+        done = {}
+
+        def watch(k, n):  # take the result of a worker that ended: a dead one ends the run
+            for i, (proc, receive) in enumerate(started):
+                if i not in done and proc.exitcode is not None:
+                    done[i] = _receive(proc, receive)
+            if progress is not None:
+                progress(k, n)
+
+        parts = [_run_chunk(chunks[0], watch)]
+        parts += [done[i] if i in done else _receive(proc, receive)
+                  for i, (proc, receive) in enumerate(started)]
     except BaseException:
         with _signals_ignored():
-            pool.terminate()
-            pool.join()
+            _stop(proc for proc, _ in started)
         raise
+    finally:
+        for _, receive in started:
+            receive.close()
     join = {name: np.concatenate([getattr(p, name) for p in parts]) for name in (
         'max_abs_error', 'max_error_after_settle', 'rms_error_after_settle',
         'convergence_time', 'peak_torque', 'saturated_fraction', 'torque_variation',
         'phi_hat_final', 'finite')}
     return BatchResult(lanes=lanes, controller=kind, substeps=substeps, settle=settle,
                        tolerance=tolerance, steps=parts[0].steps, **join)
+
+
+class WorkerError(RuntimeError):
+    """A worker process of ``simulate_batch`` died before it sent its result."""
+
+
+def _receive(proc, receive):
+    """Return the result a worker sends; raise its error, or WorkerError if it died."""
+    try:
+        ok, value = receive.recv()
+    except EOFError:
+        proc.join()
+        code = proc.exitcode
+        how = (f'killed by {signal.Signals(-code).name}' if code is not None and code < 0
+               else f'exit code {code}')
+        raise WorkerError(f'worker process {proc.pid} died ({how}) before its result') from None
+    proc.join()
+    if not ok:
+        raise value
+    return value
+
+
+def _stop(procs, timeout: float = 5.0) -> None:
+    """SIGTERM every started worker, SIGKILL those still alive after ``timeout``; reap."""
+    procs = [p for p in procs if p.pid is not None]
+    for proc in procs:
+        if proc.exitcode is None:
+            proc.terminate()
+    for proc in procs:
+        proc.join(timeout)
+        if proc.exitcode is None:
+            proc.kill()
+            proc.join()
 
 
 @contextmanager
