@@ -53,6 +53,15 @@ def test_misspelt_node_section_refused(tmp_path, section):
     assert str(path) in str(err.value)
 
 
+@pytest.mark.parametrize('section', ['robot_state_publisher', '/**/joint_state_broadcaster'])
+def test_other_nodes_sections_are_left_to_them(tmp_path, section):
+    """One params file for the whole robot: another node's section is not ours to refuse."""
+    path = write(tmp_path, PAPER.read_text() + node(section, 'publish_frequency: 50.0'))
+    assert load_scenario(path).controller.kind == 'absmc'
+    check_node_arguments(['controller', '--ros-args', '--params-file', str(path)],
+                         'controller')
+
+
 @pytest.mark.parametrize('section, key, hint', [
     ('controller', 'absmc:\n  k3: 1.0', 'absmc.k2'),
     ('/**/plant', 'duraton: 3.0', 'duration'),

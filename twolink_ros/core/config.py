@@ -308,9 +308,13 @@ def check_section(section: str, flat: Dict[str, Any], where: str,
                                   f'declares it{schema.did_you_mean(key, known)}')
         return
     if target.node not in names:
-        raise ConfigError(f'{prefix}{section}: unknown node section'
-                          f'{schema.did_you_mean(target.node, names)}; the nodes are '
-                          f'{", ".join(schema.NODE_SCHEMAS)}')
+        # One params file often serves other nodes too (robot_state_publisher, a
+        # driver): their sections are theirs. A name close to one of ours is a typo.
+        hint = schema.did_you_mean(target.node, names)
+        if hint:
+            raise ConfigError(f'{prefix}{section}: unknown node section{hint}; the nodes '
+                              f'are {", ".join(schema.NODE_SCHEMAS)}')
+        return
     node = names[target.node]
     known = {s.name for s in schema.NODE_SCHEMAS[node]}
     for key in flat:
@@ -391,10 +395,10 @@ def scenario_from_params(nodes: Dict[str, Dict[str, Any]]) -> Scenario:
     (``params.validate_node``), also those the offline run does not use (safety,
     command_format, the recorder's and player's).
     """
-    unknown = sorted(set(nodes) - set(schema.NODE_SCHEMAS))
-    if unknown:
-        raise ConfigError(f'{unknown[0]}: unknown node section'
-                          f'{schema.did_you_mean(unknown[0], schema.NODE_SCHEMAS)}')
+    for name in sorted(set(nodes) - set(schema.NODE_SCHEMAS)):
+        hint = schema.did_you_mean(name, schema.NODE_SCHEMAS)
+        if hint:  # another node's section is left to it; a near miss is a typo
+            raise ConfigError(f'{name}: unknown node section{hint}')
     merged = {name: schema.validate_node(name, nodes.get(name, {}))
               for name in schema.NODE_SCHEMAS}
     joints = {name: schema.joints_from_params(merged[name]) for name in schema.SCHEMAS}
