@@ -164,7 +164,9 @@ def test_sim_stops_on_a_signal_with_one_line(sig, code):
     assert proc.returncode == code, out
     lines = out.strip().splitlines()
     name = signal.Signals(sig).name
-    assert len(lines) == 1 and lines[0].startswith(f'twolink sim: interrupted by {name}'), out
+    assert 'Traceback' not in out and len(lines) == 2, out
+    assert lines[0].startswith('twolink sim: 300001 steps: about '), out  # the estimate
+    assert lines[1].startswith(f'twolink sim: interrupted by {name} at '), out
 
 
 # -- twolink sweep: sizes and arguments ----------------------------------------------------

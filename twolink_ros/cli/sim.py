@@ -13,12 +13,13 @@ Memory: the run keeps every series of every step, about 512 B per step (1 KB wit
 --out; twolink_ros/core/budget.py). A run that would need more than the limit (half
 the available memory, or --max-memory / $TWOLINK_MAX_MEMORY) is refused before it
 starts, with the estimate and the longest --duration that fits (exit 2); so is an
---out whose series.csv (about 450 B per step) would not fit on its disk. Ctrl-C exits
-130, SIGTERM 143, with one line.
+--out whose series.csv (about 450 B per step) would not fit on its disk. A run
+estimated at more than 10 s says so first. Ctrl-C exits 130, SIGTERM 143, with one line.
 """
 
 from dataclasses import replace
 import json
+import sys
 import time
 
 from twolink_ros.analysis import paper, tables
@@ -30,9 +31,11 @@ from twolink_ros.core.controllers import GAINS
 from twolink_ros.core.errors import ConfigError
 from twolink_ros.core.simulation import simulate
 
-# Runs longer than this many steps time a short calibration first, for the estimate.
+# Runs longer than this many steps time a short calibration first, for the estimate;
+# one line gives it when it is above ANNOUNCE_S seconds.
 CALIBRATE_ABOVE = 100_000
 CALIBRATION_STEPS = 300
+ANNOUNCE_S = 10.0
 
 
 def add_arguments(p):
@@ -59,16 +62,26 @@ def run(args) -> int:
             raise ConfigError(f'--duration: must be > 0 s, got {args.duration}')
         scenario = replace(scenario, duration=args.duration)
     require_finite_run(scenario)
-    check_budget(scenario, args)
+    seconds = check_budget(scenario, args)
+    if seconds is not None and seconds > ANNOUNCE_S:
+        print(f'twolink sim: {scenario.steps + 1} steps: about '
+              f'{budget.format_seconds(seconds)}, '
+              f'{budget.format_bytes(budget.sim_bytes(scenario.steps, bool(args.out)))}; '
+              'Ctrl-C stops it', file=sys.stderr, flush=True)
     out_dir = tables.prepare_out_dir(args.out) if args.out else None
     progress = Progress('twolink sim', 1.0 / scenario.plant.rate)
     return interruptible('twolink sim', lambda: _simulate_and_report(
         args, scenario, out_dir, progress), progress)
 
 
-def check_budget(scenario, args) -> None:
-    """Refuse (BudgetError) a run whose memory, or series.csv, would not fit."""
+def check_budget(scenario, args):
+    """
+    Refuse (BudgetError) a run whose memory, or series.csv, would not fit.
+
+    Returns the estimated seconds of a long run (None for a short one).
+    """
     steps = scenario.steps
+    seconds = _calibrate(scenario, args.controller, steps)
     limit = budget.memory_limit(args.max_memory)
     need = budget.sim_bytes(steps, outputs=bool(args.out))
     if limit is not None and need > limit.size:
@@ -78,11 +91,12 @@ def check_budget(scenario, args) -> None:
             f'{scenario.plant.rate:g} Hz)',
             f'shorten the run to --duration {max(fit, 1) / scenario.plant.rate:.6g} s or less'
             + (' (or drop --out)' if args.out else ''),
-            seconds=_calibrate(scenario, args.controller, steps))
+            seconds=seconds)
     if args.out:
         budget.check_disk(args.out, (steps + 1) * budget.CSV_BYTES_PER_STEP,
                           f'--out: series.csv of {steps + 1} steps',
                           'shorten --duration or write --out to a larger disk')
+    return seconds
 
 
 def _calibrate(scenario, controller, steps):
