@@ -10,10 +10,13 @@ reaches it by configuration and remapping only:
   joints in reverse order plus a gripper joint: names ``[arm_joint2, arm_joint1,
   gripper_finger_joint]``, position, velocity and effort (the applied command);
 - takes effort commands on ``effort_command`` as sensor_msgs/JointState (names and
-  efforts, matched by name), holds the latest one (zero-order hold) and applies zero
-  torque when it is older than ``command_timeout``; malformed commands are counted and
-  dropped; with ``gravity_compensation`` it adds g(q) to the command, as Franka and UR
-  drivers do;
+  efforts, matched by name), holds the latest one (zero-order hold) and, when it is
+  older than ``command_timeout`` [s], applies the ``command_timeout_action``: 'zero'
+  torque or 'damping', -``command_timeout_damping`` dq (as ros2_control's joint trajectory
+  controller ``cmd_timeout`` and UR's receive timeout); it logs when the action starts
+  (``command timeout: no command for X ms``) and when commands come back (``commands
+  resumed after X ms``); malformed commands are counted and dropped; with
+  ``gravity_compensation`` it adds g(q) to the command, as Franka and UR drivers do;
 - pauses its joint_states stream while the last std_msgs/Bool on ``pause_state`` is
   true (the arm keeps moving under the held command), for watchdog tests.
 
@@ -45,6 +48,7 @@ STATE_TOPIC = 'measured/joint_states'
 COMMAND_TOPIC = 'effort_command'
 PAUSE_TOPIC = 'pause_state'
 PAUSE_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+TIMEOUT_ACTIONS = ('zero', 'damping')
 
 
 class StandinDriver(Node):
@@ -56,6 +60,13 @@ class StandinDriver(Node):
         super().__init__('arm_driver', namespace=NAMESPACE)
         rate = float(self.declare_parameter('rate', 200.0).value)
         self.command_timeout = float(self.declare_parameter('command_timeout', 0.1).value)
+        self.timeout_action = str(self.declare_parameter('command_timeout_action',
+                                                         'zero').value)
+        if self.timeout_action not in TIMEOUT_ACTIONS:
+            raise ValueError(f'command_timeout_action {self.timeout_action!r}: one of '
+                             f'{", ".join(TIMEOUT_ACTIONS)}')
+        self.timeout_damping = float(self.declare_parameter('command_timeout_damping',
+                                                            0.5).value)
         self.gravity_compensation = bool(
             self.declare_parameter('gravity_compensation', True).value)
         initial = list(self.declare_parameter('initial_position', [0.0, 0.0]).value)
@@ -68,6 +79,7 @@ class StandinDriver(Node):
         self.applied = np.zeros(2)  # command torque applied over the last period
         self.paused = False
         self.last_tick = None
+        self.timed_out = False      # the timeout action is applied
         self.counters = {'ticks': 0, 'published': 0, 'commands': 0, 'rejected': 0,
                          'stale_ticks': 0, 'overruns': 0}
         self.pub = self.create_publisher(JointState, STATE_TOPIC, topics.REALTIME_QOS)
@@ -88,7 +100,13 @@ class StandinDriver(Node):
             self.counters['rejected'] += 1
             self.get_logger().warn(f'rejected command: {err}', throttle_duration_sec=1.0)
             return
-        self.command_rx = time.monotonic()
+        now = time.monotonic()
+        if self.timed_out:
+            gap = (now - self.command_rx) * 1e3 if self.command_rx is not None else 0.0
+            self.get_logger().info(f'commands resumed after {gap:.1f} ms without '
+                                   f'(monotonic {now:.6f} s)')
+            self.timed_out = False
+        self.command_rx = now
         self.counters['commands'] += 1
 
     def on_pause(self, msg: Bool):
@@ -107,7 +125,12 @@ class StandinDriver(Node):
                      and now - self.command_rx <= self.command_timeout)
             if not fresh:
                 self.counters['stale_ticks'] += 1
-            tau = self.command if fresh else np.zeros(2)
+            if not fresh and not self.timed_out and self.command_rx is not None:
+                self.timed_out = True
+                self.get_logger().warn(
+                    f'command timeout: no command for {(now - self.command_rx) * 1e3:.1f} '
+                    f'ms (monotonic {now:.6f} s): applying {self.timeout_action}')
+            tau = self.command if fresh else self.safe_command()
             applied = tau + self.sim.model.gravity(self.sim.q) if self.gravity_compensation \
                 else tau
             self.sim.step(0.0, min(dt, 5.0 * self.period), applied)
@@ -122,6 +145,12 @@ class StandinDriver(Node):
                                (q[1], q[0], 0.01), (v[1], v[0], 0.0), (tau[1], tau[0], 0.0))
         self.pub.publish(msg)
         self.counters['published'] += 1
+
+    def safe_command(self) -> np.ndarray:
+        """Torque of the timeout action (before gravity compensation) [N m]."""
+        if self.timeout_action == 'damping':
+            return -self.timeout_damping * self.sim.v
+        return np.zeros(2)
 
     def report(self):
         """Log the counters (ticks, overruns, stale-command ticks, rejected commands)."""

@@ -163,8 +163,13 @@ PLANT = COMMON + [
     ParamSpec('clock_rate', 0.0, 'lockstep: publish /clock at this rate of sim time [Hz], '
               'every control step when 0 or above rate; /clock is also published whenever '
               'the plant has to wait for an input', read_only=True, minimum=0.0),
-    ParamSpec('command_timeout', 0.05, 'realtime: hold zero torque when the command is '
-              'older than this [s]', minimum=0.0),
+    ParamSpec('command_timeout', 0.05, 'realtime: apply command_timeout_action when the '
+              'command is older than this [s]', minimum=0.0),
+    ParamSpec('command_timeout_action', 'zero', "realtime: on a command timeout, 'zero' "
+              "torque or 'damping' (-command_timeout_damping dq), as ros2_control's "
+              "cmd_timeout and UR's receive timeout", choices=('zero', 'damping')),
+    ParamSpec('command_timeout_damping', 0.5, 'realtime: damping of the timeout action '
+              '[N m s/rad]', minimum=0.0),
     ParamSpec('joint_commands_topic', 'joint_commands', 'also take the command as '
               'sensor_msgs/JointState efforts (matched by joint name) on this topic, as '
               "ros2_control's joint_state_topic_hardware_interface publishes them; '' = off",

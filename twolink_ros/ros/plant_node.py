@@ -12,7 +12,9 @@ silent input is reported by the name of the node that should send it. Stops afte
 
 realtime: a steady-clock timer at ``rate`` integrates the real elapsed time holding
 the latest command (zero-order hold), as a real arm does; a command older than
-``command_timeout`` is replaced by zero torque. Stops after ``duration`` s of wall
+``command_timeout`` is replaced by ``command_timeout_action``: zero torque, or damping
+-``command_timeout_damping`` dq (ros2_control's ``cmd_timeout``, UR's receive timeout).
+Stops after ``duration`` s of wall
 time (0 = forever). The plant measures its loop as the arm sees it (``LoopStats``): the
 state-to-command latency (from publishing a joint state to the arrival of the next
 command) and the deadline misses (a tick that finds no command newer than the last
@@ -179,6 +181,8 @@ class PlantNode(Node):
         self.last_step = int(round(p['duration'] * self.config.rate)) or None
         self.input_timeout = p['input_timeout']
         self.command_timeout_ns = int(p['command_timeout'] * 1e9)
+        self.timeout_damping = (p['command_timeout_damping']
+                                if p['command_timeout_action'] == 'damping' else 0.0)
         self.wait_disturbance = p['disturbance_input']
         self.wait_tip = p['tip_wrench_input']
         self.wait_subscribers = p['wait_for_subscribers']
@@ -562,7 +566,8 @@ class PlantNode(Node):
                      now - self.command_stamp_ns <= self.command_timeout_ns)
             if self.command is not None and not fresh:
                 self.counters['stale_commands'] += 1
-            tau = self.command if fresh else np.zeros(2)
+            # The timeout action: zero torque, or damping of the arm's own velocity.
+            tau = self.command if fresh else -self.timeout_damping * self.sim.v
             # The disturbance held over the period is the one valid at its start.
             self.sim.step(self._last_step_ns * 1e-9, dt, tau,
                           self._realtime_tau_d(self._last_step_ns), self.latest_tip)
