@@ -10,6 +10,7 @@ from numpy.testing import assert_allclose, assert_array_equal
 import pytest
 
 from twolink_ros.cli.main import main
+from twolink_ros.core import batch
 from twolink_ros.core.batch import Lanes, simulate_batch
 from twolink_ros.core.config import load_scenario
 from twolink_ros.core.errors import ConfigError
@@ -115,6 +116,22 @@ def test_workers_give_the_same_metrics(short, lanes):
     for name in ('max_abs_error', 'max_error_after_settle', 'peak_torque',
                  'convergence_time', 'phi_hat_final', 'finite'):
         assert_allclose(getattr(two, name), getattr(one, name), rtol=0.0, atol=1e-12)
+
+
+def test_shared_inputs_made_per_window_change_nothing(short, lanes, monkeypatch):
+    """
+    Per-step inputs made in windows (bounded memory) give the same numbers.
+
+    A window of 7 steps puts the pulse onset and the settle time inside windows.
+    """
+    one = simulate_batch(short, lanes, record=True, settle=0.3)
+    monkeypatch.setattr(batch, 'SHARED_WINDOW', 7)
+    windowed = simulate_batch(short, lanes, record=True, settle=0.3)
+    for name in ('max_abs_error', 'max_error_after_settle', 'rms_error_after_settle',
+                 'convergence_time', 'peak_torque', 'torque_variation', 'phi_hat_final'):
+        assert_array_equal(getattr(windowed, name), getattr(one, name), err_msg=name)
+    for name, series in one.series.items():
+        assert_array_equal(windowed.series[name], series, err_msg=name)
 
 
 def test_diverging_lane_is_flagged_and_leaves_the_others_alone(paper):

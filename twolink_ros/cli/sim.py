@@ -62,16 +62,19 @@ def run(args) -> int:
             raise ConfigError(f'--duration: must be > 0 s, got {args.duration}')
         scenario = replace(scenario, duration=args.duration)
     require_finite_run(scenario)
-    seconds = check_budget(scenario, args)
-    if seconds is not None and seconds > ANNOUNCE_S:
-        print(f'twolink sim: {scenario.steps + 1} steps: about '
-              f'{budget.format_seconds(seconds)}, '
-              f'{budget.format_bytes(budget.sim_bytes(scenario.steps, bool(args.out)))}; '
-              'Ctrl-C stops it', file=sys.stderr, flush=True)
-    out_dir = tables.prepare_out_dir(args.out) if args.out else None
     progress = Progress('twolink sim', 1.0 / scenario.plant.rate)
-    return interruptible('twolink sim', lambda: _simulate_and_report(
-        args, scenario, out_dir, progress), progress)
+
+    def sim():
+        seconds = check_budget(scenario, args)
+        if seconds is not None and seconds > ANNOUNCE_S:
+            print(f'twolink sim: {scenario.steps + 1} steps: about '
+                  f'{budget.format_seconds(seconds)}, '
+                  f'{budget.format_bytes(budget.sim_bytes(scenario.steps, bool(args.out)))}; '
+                  'Ctrl-C stops it', file=sys.stderr, flush=True)
+        out_dir = tables.prepare_out_dir(args.out) if args.out else None
+        return _simulate_and_report(args, scenario, out_dir, progress)
+
+    return interruptible('twolink sim', sim, progress)
 
 
 def check_budget(scenario, args):
@@ -100,13 +103,23 @@ def check_budget(scenario, args):
 
 
 def _calibrate(scenario, controller, steps):
-    """Seconds the run will take, from timing a short one (None for short runs)."""
+    """
+    Seconds the run will take, from timing two short ones (None for short runs).
+
+    The difference of a run of 3 x CALIBRATION_STEPS and one of CALIBRATION_STEPS
+    leaves out what every run pays once (set-up, first calls).
+    """
     if steps <= CALIBRATE_ABOVE:
         return None
-    short = replace(scenario, duration=CALIBRATION_STEPS / scenario.plant.rate)
-    start = time.perf_counter()
-    simulate(short, controller)
-    return (time.perf_counter() - start) * steps / CALIBRATION_STEPS
+    took = []
+    for n in (CALIBRATION_STEPS, 3 * CALIBRATION_STEPS):
+        start = time.perf_counter()
+        simulate(replace(scenario, duration=n / scenario.plant.rate), controller)
+        took.append(time.perf_counter() - start)
+    per_step = (took[1] - took[0]) / (2 * CALIBRATION_STEPS)
+    if per_step <= 0.0:  # a noisy machine: the longer run alone
+        per_step = took[1] / (3 * CALIBRATION_STEPS)
+    return per_step * steps
 
 
 def _simulate_and_report(args, scenario, out_dir, progress) -> int:

@@ -153,17 +153,21 @@ def run(args) -> int:
                         f'the grid of {points} points',
                         'use fewer points (smaller N in the ranges; the duration does not '
                         'matter)')
-    axes, shape, lanes = build_grid(args, scenario)
-    seconds = _estimate_seconds(scenario, lanes, kind, args.substeps, duration, workers)
-    if not args.quiet and seconds is not None and seconds > ANNOUNCE_S:
-        print(f'twolink sweep: {points} points x {steps + 1} steps on {workers} worker(s): '
-              f'about {budget.format_seconds(seconds)}, '
-              f'{budget.format_bytes(budget.batch_bytes(points))}; Ctrl-C stops it',
-              file=sys.stderr, flush=True)
-    bar = Progress('twolink sweep', 1.0 / scenario.plant.rate, lanes=len(lanes),
+    bar = Progress('twolink sweep', 1.0 / scenario.plant.rate, lanes=points,
                    enabled=not args.quiet)
-    return interruptible('twolink sweep', lambda: _sweep_and_report(
-        args, scenario, axes, shape, lanes, kind, duration, workers, bar), bar)
+
+    def sweep():  # building a large grid and timing it take a while: interruptible too
+        axes, shape, lanes = build_grid(args, scenario)
+        seconds = _estimate_seconds(scenario, lanes, kind, args.substeps, duration, workers)
+        if not args.quiet and seconds is not None and seconds > ANNOUNCE_S:
+            print(f'twolink sweep: {points} points x {steps + 1} steps on {workers} '
+                  f'worker(s): about {budget.format_seconds(seconds)}, '
+                  f'{budget.format_bytes(budget.batch_bytes(points))}; Ctrl-C stops it',
+                  file=sys.stderr, flush=True)
+        return _sweep_and_report(args, scenario, axes, shape, lanes, kind, duration,
+                                 workers, bar)
+
+    return interruptible('twolink sweep', sweep, bar)
 
 
 def _estimate_seconds(scenario, lanes, kind, substeps, duration, workers):
