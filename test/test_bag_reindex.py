@@ -19,6 +19,7 @@ import subprocess
 import tempfile
 import time
 
+from bag_support import write_result_bag
 from mcap.reader import make_reader
 import pytest
 from rclpy.serialization import deserialize_message
@@ -29,7 +30,7 @@ from support import BIN
 from test_recorder import Publisher, start_recorder
 from test_report import short_scenario
 
-from twolink_ros.analysis.bag_series import read_bag, write_result_bag
+from twolink_ros.analysis.bag_series import read_bag
 from twolink_ros.bag.reader import counts, raw_messages
 from twolink_ros.bag.reindex import reindex
 from twolink_ros.cli.main import main

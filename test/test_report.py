@@ -1,8 +1,8 @@
 """
 Bags back into SimResults, ``twolink report`` and ``twolink compare``.
 
-Synthetic bags are written by ``bag_series.write_result_bag`` from a ``simulate()``
-result in the graph's layout; the last test records a real bag with ``twolink run``
+Synthetic bags are written by ``write_result_bag`` (test/bag_support.py) from a
+``simulate()`` result in the graph's layout; the last test records a real bag with ``twolink run``
 (the multi-process graph) and checks its report against ``twolink sim``.
 """
 
@@ -16,11 +16,11 @@ import shutil
 import subprocess
 import sys
 
+from bag_support import write_result_bag
 import numpy as np
 import pytest
-
 from twolink_ros.analysis import paper
-from twolink_ros.analysis.bag_series import BagError, read_bag, write_result_bag
+from twolink_ros.analysis.bag_series import BagError, read_bag
 from twolink_ros.analysis.tables import jsonable
 from twolink_ros.cli.compare import label_bags, write_comparison
 from twolink_ros.cli.main import main
@@ -135,6 +135,29 @@ def test_bag_missing_a_needed_topic_is_a_bag_error(result, tmp_path):
         read_bag(path)
     with pytest.raises(BagError, match='no such bag'):
         read_bag(tmp_path / 'nothing')
+
+
+def test_bag_reader_refuses_what_the_nodes_refuse(result, tmp_path):
+    """
+    The bag reader decodes with the nodes' readers (twolink_ros.decode).
+
+    So it refuses the same messages: a reference window whose points do not advance in
+    time, a tip wrench with a non-finite force, a joint state with a duplicate joint.
+    """
+    def edit(name, k, msg):
+        if k == 10 and name == 'reference':
+            msg.points[1].time_from_start = msg.points[0].time_from_start
+        if k == 11 and name == 'disturbance/tip_wrench':
+            msg.wrench.force.x = float('inf')
+        if k == 12 and name == 'joint_states':
+            msg.name = [*msg.name[:-1], msg.name[0]]  # a copy: the list is shared
+    path = write_result_bag(result, tmp_path / 'bag', points_per_message=2, edit=edit)
+    run = read_bag(path)
+    assert run.rejected['/reference'] == 1
+    assert run.rejected['/disturbance/tip_wrench'] == 1
+    assert run.rejected['/joint_states'] == 1
+    # The reference window k = 10, 11 and the joint state of step 12 are missing.
+    assert run.dropped == 3 and run.stamps == result.t.size - 3
 
 
 def test_paper_evaluation_windows(result):

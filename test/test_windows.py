@@ -1,11 +1,12 @@
 """Windows of samples: the JointTrajectory reader, SampleWindow, jump checks, bags."""
 
+from bag_support import write_result_bag
 from builtin_interfaces.msg import Duration
 import numpy as np
 import pytest
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from twolink_ros.analysis.bag_series import read_bag, write_result_bag
+from twolink_ros.analysis.bag_series import read_bag
 from twolink_ros.core.errors import InputError
 from twolink_ros.core.safety import check_reference_jump
 from twolink_ros.core.simulation import simulate

@@ -49,10 +49,11 @@ from twolink_ros.bag.salvage import Salvage, storage_files
 from twolink_ros.core.errors import TwolinkError
 from twolink_ros.core.model import ArmParameters, TwoLinkModel
 from twolink_ros.core.simulation import SimResult
-from twolink_ros.names import (CLOCK, COMMANDS, CONTROLLER_STATE, DIAGNOSTICS,
-                               DISTURBANCE_TIP, DISTURBANCE_TORQUE, JOINT_STATE_TYPE,
-                               JOINT_STATES, LUMPED_DISTURBANCE, REFERENCE, STATE_FIELDS,
-                               TYPES)
+from twolink_ros.decode import (from_time, read_joint_state, read_tip_force,
+                                read_trajectory, seconds)
+from twolink_ros.names import (CONTROLLER_STATE, DISTURBANCE_TIP, DISTURBANCE_TORQUE,
+                               JOINT_STATE_TYPE, JOINT_STATES, LUMPED_DISTURBANCE,
+                               REFERENCE, STATE_FIELDS, TYPES)
 
 REQUIRED = (JOINT_STATES, REFERENCE, CONTROLLER_STATE)
 # Needed at every kept step when present in the bag; filled in when absent.
@@ -232,18 +233,6 @@ class _RawReader:
 # --- decoding ---------------------------------------------------------------------------
 
 
-def _stamp(msg) -> int:
-    return int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
-
-
-def _pick(values, index, n_names):
-    values = np.asarray(values, dtype=float)
-    if values.shape != (n_names,):
-        return None
-    out = values[index]
-    return out if np.all(np.isfinite(out)) else None
-
-
 class _Series:
     """Per-topic store: stamp -> tuple of arrays, with duplicate and reject counts."""
 
@@ -261,71 +250,30 @@ class _Series:
             self.data[stamp] = values
 
 
-class _Index:
-    """Positions of ``joints`` in a name list, cached per distinct list."""
+def _samples(kind, msg, joints, state_names):
+    """
+    Return [(stamp, values)] of one message (several for a trajectory).
 
-    def __init__(self, joints):
-        self.joints = list(joints)
-        self.cache = {}
-
-    def __call__(self, names):
-        key = tuple(names)
-        if key not in self.cache:
-            if len(set(key)) != len(key) or any(j not in key for j in self.joints):
-                self.cache[key] = None
-            else:
-                self.cache[key] = np.array([key.index(j) for j in self.joints])
-        return self.cache[key]
-
-
-def _samples(kind, msg, index: _Index, state_index: _Index):
-    """Return [(stamp, values)] of one message (several for a trajectory), or None."""
+    Decoded with the readers the nodes use (``twolink_ros.decode``): a malformed message
+    (missing joint, wrong length, non-finite value) raises InputError.
+    """
     if hasattr(msg, 'points'):
-        return _decode_points(POINT_FIELDS[kind], msg, index)
-    values = _decode(kind, msg, index, state_index)
-    return None if values is None else [(_stamp(msg), values)]
-
-
-def _decode_points(fields, msg, index: _Index):
-    idx = index(msg.joint_names)
-    if idx is None or not msg.points:
-        return None
-    n, header, zeros = len(msg.joint_names), _stamp(msg), np.zeros(len(idx))
-    out = []
-    for p in msg.points:
-        offset = int(p.time_from_start.sec) * 1_000_000_000 + int(p.time_from_start.nanosec)
-        values = []
-        for i, name in enumerate(fields):
-            raw = getattr(p, name)
-            value = zeros if i and not len(raw) else _pick(raw, idx, n)
-            if value is None:
-                return None
-            values.append(value)
-        out.append((header + offset, tuple(values)))
-    return out
-
-
-def _decode(kind, msg, index: _Index, state_index: _Index):
+        fields = POINT_FIELDS[kind]
+        stamps, values = read_trajectory(msg, joints, fields, kind)
+        return list(zip(stamps, zip(*(values[f] for f in fields))))
+    stamp = from_time(msg.header.stamp)
     if kind == JOINT_STATES:
-        idx = index(msg.name)
-        if idx is None:
-            return None
-        n = len(msg.name)
-        q, v = _pick(msg.position, idx, n), _pick(msg.velocity, idx, n)
-        effort = _pick(msg.effort, idx, n) if len(msg.effort) else np.full(len(idx), np.nan)
-        return None if q is None or v is None or effort is None else (q, v, effort)
-    if kind in (DISTURBANCE_TORQUE, LUMPED_DISTURBANCE):
-        idx = index(msg.name)
-        eff = None if idx is None else _pick(msg.effort, idx, len(msg.name))
-        return None if eff is None else (eff,)
+        fields = ('position', 'velocity') + (('effort',) if len(msg.effort) else ())
+        got = read_joint_state(msg, joints, fields, kind)
+        effort = got.get('effort', np.full(len(joints), np.nan))
+        return [(stamp, (got['position'], got['velocity'], effort))]
     if kind == CONTROLLER_STATE:
-        idx = state_index(msg.name)
-        vals = None if idx is None else _pick(msg.position, idx, len(msg.name))
-        return None if vals is None else tuple(vals.reshape(len(STATE_FIELDS), -1))
+        values = read_joint_state(msg, state_names, ('position',), kind)['position']
+        return [(stamp, tuple(values.reshape(len(STATE_FIELDS), -1)))]
     if kind == DISTURBANCE_TIP:
-        f = np.array([msg.wrench.force.x, msg.wrench.force.y], dtype=float)
-        return (f,) if np.all(np.isfinite(f)) else None
-    return None
+        return [(stamp, (read_tip_force(msg),))]
+    # disturbance torque of older bags (JointState) and the lumped disturbance
+    return [(stamp, (read_joint_state(msg, joints, ('effort',), kind)['effort'],))]
 
 
 def _namespace(topics: Dict[str, str], namespace: Optional[str]) -> str:
@@ -370,15 +318,14 @@ def read_bag(path, arm: Optional[ArmParameters] = None, label: str = 'unknown',
     if len(joints) != 2:
         raise BagError(f'{raw.path}: expected 2 joints, the bag names {list(joints)}; '
                        'pass joints=')
-    index = _Index(joints)
-    state_index = _Index([f'{j}/{f}' for f in STATE_FIELDS for j in joints])
+    state_names = [f'{j}/{f}' for f in STATE_FIELDS for j in joints]
     kinds = {names[k]: k for k in (*REQUIRED, *OPTIONAL, DISTURBANCE_TIP)}
     series = {k: _Series() for k in kinds.values()}
     for topic, msgtype, data in raw.messages(list(kinds)):
         kind = kinds[topic]
         try:
-            samples = _samples(kind, store.deserialize_cdr(data, msgtype), index,
-                               state_index)
+            samples = _samples(kind, store.deserialize_cdr(data, msgtype), joints,
+                               state_names)
         except Exception:  # noqa: B902 -- a corrupt or foreign message counts as rejected
             samples = None
         for stamp, values in samples or [(0, None)]:
@@ -438,7 +385,7 @@ def _assemble(kept, series, joints, arm, label) -> SimResult:
     q, q_d = _column(JOINT_STATES, 0), _column(REFERENCE, 0)
     model = TwoLinkModel(arm or ArmParameters())
     return SimResult(
-        t=np.asarray(kept, dtype=np.int64) * 1e-9, q=q, v=_column(JOINT_STATES, 1),
+        t=seconds(np.asarray(kept, dtype=np.int64)), q=q, v=_column(JOINT_STATES, 1),
         q_d=q_d, v_d=_column(REFERENCE, 1), a_d=_column(REFERENCE, 2),
         tau=state['tau'], tau_d=_column(DISTURBANCE_TORQUE, 0, 0.0), tip_force=tip_force,
         phi=_column(LUMPED_DISTURBANCE, 0), phi_hat=state['phi_hat'], e1=state['e1'],
@@ -456,126 +403,3 @@ def _applied_torque_error(kept, series) -> float:
             diff = float(np.max(np.abs(effort - cs[prev][tau_index])))
             worst = diff if not worst >= diff else worst
     return worst
-
-
-# --- writing (tests, offline runs as bags) ----------------------------------------------
-
-
-def write_result_bag(result: SimResult, path, joints: Sequence[str] = ('joint1', 'joint2'),
-                     storage: str = 'mcap', extra_joints: Sequence[str] = (),
-                     reverse_order: bool = False, tip_wrench: bool = True,
-                     lumped: bool = True, stop_after: Optional[Dict[str, int]] = None,
-                     points_per_message: int = 1) -> Path:
-    """
-    Write ``result`` as the graph records it (layout of the module docstring).
-
-    Used by the tests and to turn an offline run into a bag. ``extra_joints`` adds
-    joints (e.g. a gripper) to /joint_states and ``reverse_order`` lists its joints in
-    reverse, as a real arm driver may, so readers must match by name. ``stop_after[topic]``
-    writes only the first n messages of that topic (a recorder stopped early).
-    /reference and /disturbance/torque carry ``points_per_message`` points per message,
-    one step apart, as the trajectory and disturbance nodes publish them.
-    /joint_states effort at step k is tau of step k-1 (0 at k = 0), as the plant reports
-    the torque it applied during the previous period. Storage: 'mcap' or 'sqlite3';
-    metadata version 9.
-    """
-    from rosbags.rosbag2 import StoragePlugin, Writer
-    store = _typestore()
-    T = store.types
-    plugin = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}[storage]
-    order = list(joints)
-    js_order = list(reversed(joints)) if reverse_order else order
-    js_perm = [order.index(j) for j in js_order]
-    js_names = js_order + list(extra_joints)
-    path = Path(path)
-    stop_after = stop_after or {}
-    counts: Dict[str, int] = {}
-
-    def _vec(row, perm=None, pad=0):
-        row = np.asarray(row, dtype=float)
-        return np.array(list(row if perm is None else row[perm]) + [0.0] * pad)
-
-    with Writer(path, version=9, storage_plugin=plugin) as writer:
-        conns = {}
-        for topic, msgtype in (('/clock', TYPES[CLOCK]),
-                               ('/' + JOINT_STATES, TYPES[JOINT_STATES]),
-                               ('/' + REFERENCE, TYPES[REFERENCE]),
-                               ('/' + DISTURBANCE_TORQUE, TYPES[DISTURBANCE_TORQUE]),
-                               ('/' + DISTURBANCE_TIP, TYPES[DISTURBANCE_TIP]),
-                               ('/' + CONTROLLER_STATE, TYPES[CONTROLLER_STATE]),
-                               ('/' + COMMANDS, TYPES[COMMANDS]),
-                               ('/' + LUMPED_DISTURBANCE, TYPES[LUMPED_DISTURBANCE]),
-                               ('/diagnostics', TYPES[DIAGNOSTICS])):
-            if (topic == '/' + DISTURBANCE_TIP and not tip_wrench) or (
-                    topic == '/' + LUMPED_DISTURBANCE and not lumped):
-                continue
-            conns[topic] = writer.add_connection(topic, msgtype, typestore=store)
-
-        def _put(topic, msg, when):
-            if topic not in conns:
-                return
-            counts[topic] = counts.get(topic, 0) + 1
-            if counts[topic] > stop_after.get(topic, 1 << 62):
-                return
-            writer.write(conns[topic], when, store.serialize_cdr(msg, msg.__msgtype__))
-
-        dim = T['std_msgs/msg/MultiArrayDimension'](label='joints', size=len(joints),
-                                                    stride=len(joints))
-        layout = T['std_msgs/msg/MultiArrayLayout'](dim=[dim], data_offset=0)
-        Point = T['trajectory_msgs/msg/JointTrajectoryPoint']
-        empty = np.zeros(0)
-
-        def _window(k0, point):
-            t0 = int(round(result.t[k0] * 1e9))
-            header = T['std_msgs/msg/Header'](stamp=T['builtin_interfaces/msg/Time'](
-                sec=t0 // 1_000_000_000, nanosec=t0 % 1_000_000_000), frame_id='')
-            points = []
-            for k in range(k0, min(k0 + points_per_message, result.t.size)):
-                offset = int(round(result.t[k] * 1e9)) - t0
-                points.append(point(k, T['builtin_interfaces/msg/Duration'](
-                    sec=offset // 1_000_000_000, nanosec=offset % 1_000_000_000)))
-            return T[TYPES[REFERENCE]](header=header, joint_names=order, points=points)
-
-        for k in range(result.t.size):
-            ns = int(round(result.t[k] * 1e9))
-            stamp = T['builtin_interfaces/msg/Time'](sec=ns // 1_000_000_000,
-                                                     nanosec=ns % 1_000_000_000)
-            header = T['std_msgs/msg/Header'](stamp=stamp, frame_id='')
-            n_extra = len(extra_joints)
-            _put('/clock', T[TYPES[CLOCK]](clock=stamp), ns)
-            if k % points_per_message == 0:
-                _put('/' + REFERENCE, _window(k, lambda i, offset: Point(
-                    positions=_vec(result.q_d[i]), velocities=_vec(result.v_d[i]),
-                    accelerations=_vec(result.a_d[i]), effort=empty,
-                    time_from_start=offset)), ns + 1000)
-                _put('/' + DISTURBANCE_TORQUE, _window(k, lambda i, offset: Point(
-                    positions=empty, velocities=empty, accelerations=empty,
-                    effort=_vec(result.tau_d[i]), time_from_start=offset)), ns + 2000)
-            force = T['geometry_msgs/msg/Vector3'](x=float(result.tip_force[k, 0]),
-                                                   y=float(result.tip_force[k, 1]), z=0.0)
-            wrench = T['geometry_msgs/msg/Wrench'](
-                force=force, torque=T['geometry_msgs/msg/Vector3'](x=0.0, y=0.0, z=0.0))
-            _put('/' + DISTURBANCE_TIP,
-                 T[TYPES[DISTURBANCE_TIP]](header=header, wrench=wrench), ns + 2500)
-            applied = result.tau[k - 1] if k else np.zeros(2)
-            _put('/' + JOINT_STATES, T[JOINT_STATE_TYPE](
-                header=header, name=js_names, position=_vec(result.q[k], js_perm, n_extra),
-                velocity=_vec(result.v[k], js_perm, n_extra),
-                effort=_vec(applied, js_perm, n_extra)), ns + 3000)
-            state_names = [f'{j}/{f}' for f in STATE_FIELDS for j in order]
-            values = np.concatenate([_vec(getattr(result, f)[k]) for f in STATE_FIELDS])
-            _put('/' + CONTROLLER_STATE, T[JOINT_STATE_TYPE](
-                header=header, name=state_names, position=values, velocity=np.zeros(0),
-                effort=np.zeros(0)), ns + 4000)
-            _put('/' + COMMANDS, T[TYPES[COMMANDS]](layout=layout, data=np.asarray(
-                result.tau[k], dtype=float)), ns + 4500)
-            _put('/' + LUMPED_DISTURBANCE, T[JOINT_STATE_TYPE](
-                header=header, name=order, position=np.zeros(0), velocity=np.zeros(0),
-                effort=_vec(result.phi[k])), ns + 5000)
-            if k % 1000 == 0:
-                status = T['diagnostic_msgs/msg/DiagnosticStatus'](
-                    level=0, name='plant', message='ok', hardware_id='sim', values=[
-                        T['diagnostic_msgs/msg/KeyValue'](key='step', value=str(k))])
-                _put('/diagnostics', T[TYPES[DIAGNOSTICS]](header=header, status=[status]),
-                     ns + 6000)
-    return path

@@ -1,0 +1,90 @@
+#!/usr/bin/env python3
+"""
+The k2 stability boundary of the ABSMC adaptive loop per control rate (docs/PAPER.md).
+
+The paper scenario of config/paper.yaml with the phi_hat projection and the torque
+saturation lifted (1e9), so that neither hides a growing oscillation; each run is
+``--duration`` s (default 60) of ``simulate``. A run is unstable when its envelope of
+|s| over the last 10 s exceeds that over [10, 20) s, exceeds 1 rad/s, or is not finite.
+The boundary is bisected over k2 (``--steps`` halvings of a bracket that is widened
+first). ``--friction`` keeps the config's F_v, F_s and tip force; without it both are 0.
+
+Run from the repository root, e.g.
+``.venv/bin/python bench/k2_boundary.py --rate 250 500 1000 2000 --friction both``.
+"""
+
+import argparse
+from dataclasses import replace
+import math
+from pathlib import Path
+import sys
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from twolink_ros.core.config import load_scenario  # noqa: E402
+from twolink_ros.core.model import Friction  # noqa: E402
+from twolink_ros.core.simulation import simulate  # noqa: E402
+
+PAPER = Path(__file__).resolve().parents[1] / 'config' / 'paper.yaml'
+
+
+def run(scenario, k2, rate, duration, friction):
+    """Simulate ``duration`` s at ``rate`` Hz (10 kHz RK4) with gain ``k2``, limits lifted."""
+    plant = replace(scenario.plant, rate=float(rate), substeps=max(1, round(10_000 / rate)))
+    if not friction:
+        plant = replace(plant, friction=Friction(), tip_force=(0.0, 0.0))
+    absmc = replace(scenario.controller.absmc, k2=k2, phi_hat_limit=1e9)
+    return simulate(replace(scenario, duration=duration, plant=plant, controller=replace(
+        scenario.controller, absmc=absmc, torque_limit=(1e9, 1e9))))
+
+
+def growth(result, duration):
+    """Return the envelope ratio max|s| over the last 10 s to that over [10, 20) s."""
+    s = np.abs(result.s).max(axis=1)
+    late = s[result.t >= duration - 10.0].max()
+    if not math.isfinite(late) or late > 1.0:
+        return math.inf
+    return late / s[(result.t >= 10.0) & (result.t < 20.0)].max()
+
+
+def boundary(scenario, rate, duration, friction, steps, guess):
+    """Bisect k2 between a growing and a decaying run; return (low, high, ratios)."""
+    ratios = {}
+
+    def unstable(k2):
+        ratios[k2] = growth(run(scenario, k2, rate, duration, friction), duration)
+        return ratios[k2] > 1.0
+    low, high = guess / 1.25, guess * 1.25
+    while not unstable(low):
+        low /= 1.25
+    while unstable(high):
+        high *= 1.25
+    for _ in range(steps):
+        mid = 0.5 * (low + high)
+        low, high = (mid, high) if unstable(mid) else (low, mid)
+    return low, high, ratios
+
+
+def main(argv=None):
+    """Print the bracket of the boundary per rate and friction setting."""
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[1])
+    p.add_argument('--rate', type=float, nargs='+', default=[250.0, 500.0, 1000.0, 2000.0])
+    p.add_argument('--friction', choices=('no', 'yes', 'both'), default='both')
+    p.add_argument('--duration', type=float, default=60.0)
+    p.add_argument('--steps', type=int, default=7)
+    args = p.parse_args(argv)
+    scenario = load_scenario(PAPER)
+    for rate in args.rate:
+        for friction in {'no': (False,), 'yes': (True,), 'both': (False, True)}[args.friction]:
+            low, high, ratios = boundary(scenario, rate, args.duration, friction, args.steps,
+                                         1.5 * 1000.0 / rate)
+            print(f'{rate:g} Hz, friction {"yes" if friction else "no"}: boundary k2 in '
+                  f'[{low:.4g}, {high:.4g}] ({args.duration:g} s runs); ratios ' +
+                  ', '.join(f'{k:.4g}: {r:.3g}' for k, r in sorted(ratios.items())),
+                  flush=True)
+
+
+if __name__ == '__main__':
+    main()
