@@ -201,6 +201,13 @@ def test_sweep_bad_arguments_are_one_line(extra, word):
     assert out == ''
 
 
+def test_sweep_refuses_a_config_that_runs_until_stopped(tmp_path):
+    config = tmp_path / 'forever.yaml'
+    config.write_text(PAPER.read_text().replace('duration: 20.0 ', 'duration: 0.0 '))
+    rc, _, err = twolink('sweep', config, '--quiet', timeout=60)
+    one_line_error(rc, err, 'plant.duration', 'until stopped')
+
+
 def test_sweep_of_a_million_seconds_runs_in_bounded_memory():
     """Its memory does not grow with the duration; it says how long it would take."""
     with _sweep('--duration', '1e6') as (proc, group):

@@ -38,7 +38,7 @@ import numpy as np
 from twolink_ros.cli.progress import interruptible, Progress
 from twolink_ros.core import budget
 from twolink_ros.core.batch import Lanes, simulate_batch, WorkerError
-from twolink_ros.core.config import load_scenario
+from twolink_ros.core.config import load_scenario, require_finite_run
 from twolink_ros.core.errors import ConfigError
 
 # CLI axis -> (label for tables and plots, lane fields it sets).
@@ -131,6 +131,8 @@ def build_grid(args, scenario):
 def run(args) -> int:
     """Run the sweep, print the table (or JSON), write CSV/JSON/plot into --out."""
     scenario = load_scenario(args.config)
+    if args.duration is None:
+        require_finite_run(scenario)  # plant.duration 0 (until stopped) is for the graph
     duration = scenario.duration if args.duration is None else args.duration
     if not math.isfinite(duration) or duration <= args.settle:
         raise ConfigError(f'--duration: {duration} s must exceed --settle {args.settle} s')
