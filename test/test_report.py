@@ -21,10 +21,10 @@ import numpy as np
 import pytest
 from twolink_ros.analysis import paper
 from twolink_ros.analysis.bag_series import BagError, read_bag
+from twolink_ros.analysis.compare import label_bags, write_comparison
+from twolink_ros.analysis.report import infer_label, write_report
 from twolink_ros.analysis.tables import jsonable
-from twolink_ros.cli.compare import label_bags, write_comparison
 from twolink_ros.cli.main import main
-from twolink_ros.cli.report import infer_label, write_report
 from twolink_ros.core.config import load_scenario
 from twolink_ros.core.metrics import compute_metrics
 from twolink_ros.core.simulation import SimResult, simulate
@@ -226,6 +226,16 @@ def test_report_errors_are_one_line(tmp_path, capsys):
     code = main(['report', str(tmp_path / 'none'), '--out', str(tmp_path / 'o')])
     err = capsys.readouterr().err
     assert code == 2 and len(err.strip().splitlines()) == 1 and 'no such bag' in err
+
+
+def test_report_assembly_lives_in_analysis():
+    """The CLI commands call analysis/ for reports; none imports another command's module."""
+    import ast
+    for path in (ROOT / 'twolink_ros' / 'cli').glob('*.py'):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.ImportFrom) and node.module:
+                assert node.module not in ('twolink_ros.cli.report', 'twolink_ros.cli.compare'), \
+                    f'{path.name} imports {node.module}'
 
 
 def test_label_inference():

@@ -8,5 +8,7 @@ pyplot, no global backend state).
 - ``paper``: the numbers the paper reports (section 4) and the comparison of a run.
 - ``bag_series``: a rosbag2 bag written by the graph -> ``SimResult``.
 - ``plots``: Figs. 5-11 of the paper and the controller comparison figure.
+- ``report``: one run's report folder (``twolink report``, ``sim --out``, ``run``).
+- ``compare``: controllers side by side (``twolink compare``, ``twolink run``).
 - ``tables``: Markdown tables, the CSV time series, output folders.
 """

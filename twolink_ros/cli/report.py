@@ -6,15 +6,11 @@ and writes to --out: Figs. 5-11 as PNG, report.md (metrics, the paper's numbers,
 and why the reproduction differs), metrics.json and series.csv. The controller kind,
 gains, friction and contact force are not recorded in the bag; --config names the
 params file the bag was recorded with, for the notes only (metrics come from the bag).
+The report itself is assembled in ``twolink_ros.analysis.report``.
 """
 
-from dataclasses import dataclass
-import json
-from pathlib import Path
-from typing import List, Optional
-
-from twolink_ros.analysis import paper, plots, tables
-from twolink_ros.analysis.bag_series import BagRun, read_bag
+from twolink_ros.analysis import tables
+from twolink_ros.analysis.report import write_report
 from twolink_ros.names import report_folder
 
 
@@ -45,119 +41,3 @@ def run(args) -> int:
     print(tables.bullet_list(str(f) for f in report.files))
     print(f'\nReport: {report.report_path}')
     return 0
-
-
-@dataclass(frozen=True)
-class Report:
-    """What ``write_report`` read and wrote: the bag, its evaluation, the files."""
-
-    bag: BagRun
-    evaluation: paper.Evaluation
-    out_dir: Path
-    files: List[Path]
-
-    @property
-    def report_path(self) -> Path:
-        """report.md."""
-        return self.out_dir / 'report.md'
-
-    @property
-    def metrics_path(self) -> Path:
-        """metrics.json."""
-        return self.out_dir / 'metrics.json'
-
-
-def write_report(bag, out_dir, label: Optional[str] = None,
-                 config: Optional[str] = None) -> Report:
-    """
-    Read ``bag`` and write its report to ``out_dir`` (created if needed).
-
-    Files: report.md, metrics.json, series.csv and Figs. 5-11 (PNG). ``label`` names the
-    controller (default: inferred from the bag folder name); ``config`` is the params
-    file the bag was recorded with, used for the notes only. Raises BagError if the bag
-    cannot be read, OutputError if ``out_dir`` cannot be written.
-    """
-    out_dir = tables.prepare_out_dir(out_dir)
-    label = label or infer_label(bag)
-    run = read_bag(bag, label=label)
-    notes = []
-    if config:
-        from twolink_ros.core.config import load_scenario
-        notes = paper.scenario_notes(load_scenario(config))
-        notes.insert(0, f'Values from `{config}` (given with --config; not read from '
-                        'the bag).')
-    evaluation = paper.evaluate(run.result, run.joints)
-    data = metrics_dict(evaluation, label, run.joints)
-    data['bag'] = {'path': str(run.path), 'storage': run.storage, 'steps': run.stamps,
-                   'dropped': run.dropped, 'missing': run.missing, 'absent': list(run.absent),
-                   'rejected': run.rejected, 'duplicates': run.duplicates, 'gaps': run.gaps,
-                   'applied_torque_error': run.applied_torque_error,
-                   'recovered': run.recovered, 'recovery_note': run.recovery_note}
-    files = write_outputs(run.result, evaluation, out_dir, run.joints, data,
-                          title=f'twolink report: {run.path.name} ({label})',
-                          source_lines=run.summary(), config_notes=notes)
-    return Report(run, evaluation, out_dir, files)
-
-
-def infer_label(bag) -> str:
-    """
-    Infer the controller kind from the bag's path: 'runs/pd_gravity/bag' -> 'pd_gravity'.
-
-    Looks for a known controller kind among the '_'/'-'/'.'-separated words of the bag
-    folder's name, then of its parent's (longest kind first, so 'absmc' is not read as
-    'smc'); else 'parent/name' of the folder.
-    """
-    from twolink_ros.core.controllers import GAINS
-    path = Path(bag).resolve()
-    if path.is_file():
-        path = path.parent
-    for part in (path.name, path.parent.name):
-        words = part.lower().replace('-', '_').replace('.', '_').split('_')
-        for kind in sorted(GAINS, key=len, reverse=True):
-            parts = kind.split('_')
-            if any(words[i:i + len(parts)] == parts
-                   for i in range(len(words) - len(parts) + 1)):
-                return kind
-    return f'{path.parent.name}/{path.name}' if path.parent.name else path.name
-
-
-def metrics_dict(evaluation: paper.Evaluation, controller: str, joints) -> dict:
-    """
-    JSON-ready metrics: RunMetrics.as_dict of the whole run plus the paper comparison.
-
-    Top-level keys per joint (``max_abs_error``, ``rms_error`` [rad], ``peak_torque``
-    [N m], ...) and ``phi_hat_mse`` are those of ``compute_metrics`` over the whole run,
-    plus ``max_error_time`` [s]; ``paper`` holds the regimes, the paper's numbers and
-    the comparison rows. Non-finite values become null in the written JSON.
-    """
-    data = evaluation.full.metrics.as_dict(tuple(joints))
-    for joint, tmax in zip(joints, evaluation.full.max_error_time):
-        data[joint]['max_error_time'] = tmax
-    data['controller'] = controller
-    data['joints'] = list(joints)
-    data['units'] = {'error': 'rad', 'torque': 'N m', 'time': 's',
-                     'torque_variation': 'N m/s', 'phi_hat_mse': '(N m)^2',
-                     'max_error_percent': '% of 0.5 rad'}
-    data['paper'] = evaluation.as_dict()
-    return data
-
-
-def write_outputs(result, evaluation, out_dir, joints, data: dict, title: str,
-                  source_lines=(), config_notes=()) -> List[Path]:
-    """
-    Write series.csv, Figs. 5-11, metrics.json and report.md to ``out_dir``.
-
-    Returns the paths written; OutputError if a file cannot be written.
-    """
-    out_dir = Path(out_dir)
-    files = [tables.write_csv(result, out_dir / 'series.csv', joints)]
-    figures = plots.write_figures(result, out_dir, joints, evaluation)
-    metrics_path = out_dir / 'metrics.json'
-    report_path = out_dir / 'report.md'
-    listed = files + figures + [metrics_path, report_path]
-    data = dict(data, outputs=[str(f) for f in listed])
-    tables.write_text(metrics_path, json.dumps(tables.jsonable(data), indent=2,
-                                               allow_nan=False) + '\n')
-    tables.write_text(report_path, tables.report_markdown(
-        title, evaluation, source_lines, config_notes, figures, listed))
-    return listed

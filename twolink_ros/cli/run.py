@@ -442,7 +442,7 @@ def _supervise(graph, watch, scenario, expected, timeout) -> int:
 
 def run_comparison(args) -> int:
     """Run the graph once per controller into runs/<stamp>/<controller>/, then compare."""
-    from twolink_ros.cli.compare import write_comparison
+    from twolink_ros.analysis.compare import write_comparison
     root = Path(args.bag) if args.bag else Path('runs') / (
         datetime.datetime.now().strftime('%Y%m%d-%H%M%S') + '-compare')
     _writable_folder(root, '--bag')
@@ -485,7 +485,7 @@ def _run_command(args) -> int:
     if bag is not None:
         print(f'bag: {bag}')
     if code == 0 and bag is not None and not args.no_report:
-        from twolink_ros.cli.report import write_report
+        from twolink_ros.analysis.report import write_report
         write_report(bag, report_dir, label=args.controller or load_scenario(
             args.config).controller.kind, config=args.config)
         print(f'report: {report_dir}')

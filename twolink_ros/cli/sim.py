@@ -23,8 +23,8 @@ import sys
 import time
 
 from twolink_ros.analysis import paper, tables
+from twolink_ros.analysis.report import metrics_dict, write_outputs
 from twolink_ros.cli.progress import interruptible, Progress
-from twolink_ros.cli.report import metrics_dict, write_outputs
 from twolink_ros.core import budget
 from twolink_ros.core.config import load_scenario, require_finite_run
 from twolink_ros.core.controllers import GAINS
