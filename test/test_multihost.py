@@ -280,7 +280,11 @@ def check_fault(loop, what, start, end, watchdog=True):
     assert at - start <= ARM_TIMEOUT + SLACK, (at - start)
     figures['arm_timeout_after_last_command_ms'] = age_ms
     figures['arm_timeout_after_fault_ms'] = (at - start) * 1e3
-    resumed = loop.arm_events(RESUMED_RE, at)
+    # Commands back at the arm: the resumption after its last timeout (before the end
+    # of the fault if a shaped link let one through).
+    last_timeout = loop.arm_events(TIMEOUT_RE, start - 0.1)[-1][1]
+    resumed = loop.arm_events(RESUMED_RE, last_timeout)
+    figures['arm_timeouts'] = len(loop.arm_events(TIMEOUT_RE, start - 0.1))
     figures['arm_commands_back_after_fault_end_ms'] = (resumed[0][1] - end) * 1e3
     # The controller: safe (zero) commands while joint_states was stale, seen on the
     # recorder's host; a stale event counted in its diagnostics.
@@ -288,18 +292,22 @@ def check_fault(loop, what, start, end, watchdog=True):
     values = np.array([c['values'] for c in cmds])
     assert np.all(np.isfinite(values)), f'{what}: a non-finite command'
     if watchdog:
-        # (the safe commands of this fault: a false alarm of a loaded machine later on
-        # would be another one's)
         safe = [c for c in cmds if start <= c['rx'] <= end + STATE_TIMEOUT + SLACK
                 and not any(c['values'])]
         assert safe, f'{what}: no safe command from the controller\n' + log_tail(loop.logs)
         figures['first_safe_command_after_fault_ms'] = (safe[0]['rx'] - start) * 1e3
         assert safe[0]['rx'] - start <= STATE_TIMEOUT + SLACK
+
         # Re-acquisition: after the last safe command the law's commands are ramped in.
         # A command the probe missed (stamps two periods apart) allows two steps.
-        assert loop.wait(lambda: sum(c['rx'] > safe[-1]['rx'] for c in loop.probe.commands)
-                         >= 5, 5.0)
-        ramp = [safe[-1]] + [c for c in loop.probe.commands if c['rx'] > safe[-1]['rx']][:5]
+        def resumption():
+            # From the last safe (zero) command before the first command of the law.
+            later = [c for c in loop.probe.commands if c['rx'] >= safe[0]['rx']]
+            first = next((i for i, c in enumerate(later) if any(c['values'])), None)
+            return later[first - 1:first + 5] if first is not None else []
+
+        assert loop.wait(lambda: len(resumption()) >= 6, 5.0), 'the law did not resume'
+        ramp = resumption()
         for a, b in zip(ramp, ramp[1:]):
             periods = max(1, round((b['stamp'] - a['stamp']) * 1e-9 * RATE))
             step = np.abs(np.subtract(b['values'], a['values'])).max()
@@ -308,7 +316,7 @@ def check_fault(loop, what, start, end, watchdog=True):
             np.abs(np.subtract(ramp[1]['values'], ramp[0]['values'])).max())
         assert loop.wait(lambda: any(int(d['values'].get('stale_events', 0)) >= 1
                                      for d in loop.probe.controller_status(end)), 5.0)
-    print(f'\n{what}: ' + ', '.join(f'{k} {v:.1f}' for k, v in figures.items()))
+    print(f'\n{what}: ' + ', '.join(f'{k} {v:.3g}' for k, v in figures.items()))
     return figures
 
 
