@@ -483,8 +483,7 @@ def test_replaced_gains_model_and_limit_take_effect(kind):
 # --- bad inputs -----------------------------------------------------------------------------
 
 def _state(ctrl):
-    return (ctrl._last_t, np.array(getattr(ctrl, 'phi_hat', np.zeros(2))),
-            np.array(getattr(ctrl, '_phi_rate', np.zeros(2))))
+    return ctrl._last_t, ctrl.state, ctrl.rate
 
 
 BAD_INPUTS = {

@@ -7,8 +7,9 @@ import pytest
 
 from twolink_ros.core.errors import ConfigError
 from twolink_ros.core.integrate import rk4
-from twolink_ros.core.model import ArmParameters, Friction, TwoLinkModel
-from twolink_ros.core.plant import PlantConfig, PlantSimulator
+from twolink_ros.core.model import (ArmParameters, ArrayOps, FloatOps, Friction, inertia_groups,
+                                    rigid_body_terms, TwoLinkModel)
+from twolink_ros.core.plant import arm_dynamics, PlantConfig, PlantSimulator
 
 ARM = TwoLinkModel(ArmParameters())
 EPS = np.finfo(float).eps
@@ -167,7 +168,9 @@ def test_rk4_fourth_order_on_arm_dynamics():
         return plant.dynamics(t, x, u)
 
     exact = solve_ivp(f, (0.0, 1.0), x0, method='DOP853', rtol=1e-13, atol=1e-14).y[:, -1]
-    errors = [np.abs(rk4(f, 0.0, x0, u, 1.0, n) - exact).max() for n in (20, 40, 80)]
+    errors = [np.abs(np.array(rk4(arm_dynamics, 0.0, x0.tolist(), u.tolist(), 1.0, n,
+                                  plant.dynamics_params())) - exact).max()
+              for n in (20, 40, 80)]
     ratios = [errors[i] / errors[i + 1] for i in range(2)]
     assert errors[-1] > 1e-11  # well above the reference's own error
     for ratio in ratios:
@@ -175,12 +178,28 @@ def test_rk4_fourth_order_on_arm_dynamics():
 
 
 def test_rk4_exact_on_cubic():
-    """RK4 integrates dx/dt = 3 t^2 + u exactly (polynomial of degree <= 4)."""
-    def f(t, x, u):
-        return np.array([3.0 * t ** 2 + u[0]])
+    """RK4 integrates dx/dt = 3 t^2 + u exactly (polynomial of degree <= 4), each component."""
+    def f(t, x, u, params):
+        return tuple(p * (3.0 * t ** 2 + u) for p in params)
 
-    x = rk4(f, 1.0, np.array([2.0]), np.array([0.5]), 0.7, substeps=3)
-    assert x[0] == pytest.approx(2.0 + (1.7 ** 3 - 1.0) + 0.5 * 0.7, abs=1e-13)
+    x = rk4(f, 1.0, (2.0, 1.0, 0.0, -1.0), 0.5, 0.7, substeps=3, params=(1.0, 2.0, 0.5, -1.0))
+    exact = (1.7 ** 3 - 1.0) + 0.5 * 0.7
+    assert x == pytest.approx((2.0 + exact, 1.0 + 2.0 * exact, 0.5 * exact, -1.0 - exact),
+                              abs=1e-13)
+
+
+def test_rk4_runs_lane_arrays_as_floats():
+    """The one RK4 on lane arrays equals it lane by lane on floats (the batch and one arm)."""
+    plant = PlantSimulator(PlantConfig(friction=Friction((0.02, 0.03), (0.01, 0.02)),
+                                       tip_force=(0.1, 0.2)))
+    rng = np.random.default_rng(3)
+    x = rng.uniform(-2.0, 2.0, (4, 5))
+    u = (0.3, -0.1, 0.2, 0.1, 0.05, -0.02)
+    params = plant.dynamics_params()
+    lanes = rk4(arm_dynamics, 0.0, tuple(x), u, 1e-3, 4, params[:-1] + (ArrayOps,))
+    for i in range(5):
+        one = rk4(arm_dynamics, 0.0, tuple(x[:, i].tolist()), u, 1e-3, 4, params)
+        np.testing.assert_allclose([c[i] for c in lanes], one, rtol=0, atol=1e-14)
 
 
 def test_friction_torque():
@@ -292,3 +311,33 @@ def test_plant_step_is_rk4_of_its_dynamics():
         expected = rk4(plant.dynamics, 0.0, plant.x.copy(), u, 1e-3, cfg.substeps)
         plant.step(0.0, 1e-3, u[:2], u[2:4], u[4:])
         np.testing.assert_allclose(plant.x, expected, rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize('ops', [FloatOps, ArrayOps])
+def test_rigid_body_terms_equal_the_reference(ops):
+    """The fast B, C dq, g (floats and lane arrays) equal inertia, coriolis_torque, gravity."""
+    p = ArmParameters(m1=0.3, m2=0.2, l1=0.7, l2=0.5, p1=0.3, p2=0.25, I1=0.05, I2=0.02)
+    model = TwoLinkModel(p)
+    groups = inertia_groups(p.m1, p.m2, p.l1, p.p1, p.p2, p.I1, p.I2, p.g)
+    assert groups == (model._a, model._b, model._d, model._g1, model._g2)
+    for q, v in random_states(23, 50):
+        s1, _, s2, c2, s12, _ = ops.trig(*q.tolist())
+        b11, b12, b22, cv1, cv2, g1, g2 = rigid_body_terms(groups, s1, s2, c2, s12, *v.tolist())
+        tol = 1e-13
+        np.testing.assert_allclose([[b11, b12], [b12, b22]], model.inertia(q), rtol=0, atol=tol)
+        np.testing.assert_allclose([cv1, cv2], model.coriolis_torque(q, v), rtol=0, atol=tol)
+        np.testing.assert_allclose([g1, g2], model.gravity(q), rtol=0, atol=tol)
+
+
+def test_arm_dynamics_equals_the_reference():
+    """arm_dynamics on floats equals the readable PlantSimulator.dynamics (model.py)."""
+    plant = PlantSimulator(PlantConfig(friction=Friction((0.02, 0.03), (0.01, 0.02)),
+                                       tip_force=(0.1, 0.2)))
+    rng = np.random.default_rng(5)
+    for i in range(100):
+        x = rng.uniform(-3.0, 3.0, 4)
+        u = rng.uniform(-2.0, 2.0, 6)
+        if i % 4 == 0:
+            u[4:] = -np.asarray(plant.config.tip_force)  # no contact force at all
+        got = arm_dynamics(0.0, x.tolist(), u.tolist(), plant.dynamics_params())
+        np.testing.assert_allclose(got, plant.dynamics(0.0, x, u), rtol=0, atol=1e-12)

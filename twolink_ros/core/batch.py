@@ -9,13 +9,13 @@ Every lane is the base ``Scenario`` with its own
 - viscous and Coulomb friction scales of the plant (times the config's F_v, F_s),
 - ABSMC adaptation gain k2.
 
-The model, the disturbance semantics and the sampled-data loop are those of
-``simulation.simulate``: at t_k = k * period the reference and disturbance are sampled,
-the controller computes tau_k from the state at t_k, and the plant integrates to t_{k+1}
-by RK4 holding tau_k and the disturbance. The torque is saturated at the controller's
-``torque_limit`` (when the config has one) and ABSMC skips adaptation over a saturated
-period, as ``Controller.update`` does. All lanes advance together as NumPy arrays of
-shape (2, B) (joint, lane), so one Python step serves B scenarios.
+The sampled-data loop is that of ``simulation.simulate`` and runs the same code: at
+t_k = k * period the reference and disturbance are sampled, ``controllers.control_step``
+computes tau_k from the state at t_k (the law of ``LAWS``, saturation, the law state's
+Euler step and projection), and ``integrate.rk4`` of ``plant.arm_dynamics`` takes the
+plant to t_{k+1} holding tau_k and the disturbance. Only the elementwise primitives
+differ (``model.ArrayOps`` instead of ``FloatOps``): every state component is a lane
+array (B,), so one Python step serves B scenarios.
 
 Only running metrics are kept unless ``record=True`` (memory n x B x 2 per series).
 The reference is shared by all lanes; so are the non-pulse parts of the disturbance.
@@ -34,9 +34,11 @@ from typing import Callable, Dict, Optional, Tuple
 import numpy as np
 
 from twolink_ros.core.config import Scenario
-from twolink_ros.core.controllers import GAINS
+from twolink_ros.core.controllers import control_step, LAWS
 from twolink_ros.core.errors import ConfigError
-from twolink_ros.core.model import Friction
+from twolink_ros.core.integrate import rk4
+from twolink_ros.core.model import ArrayOps, Friction, inertia_groups, rigid_body_terms
+from twolink_ros.core.plant import arm_dynamics
 
 LANE_FIELDS = ('mass_scale', 'pulse_amplitude', 'viscous_scale', 'coulomb_scale', 'k2')
 
@@ -282,8 +284,8 @@ def simulate_batch(scenario: Scenario, lanes: Lanes, controller: Optional[str] =
 
     """
     kind = scenario.controller.kind if controller is None else controller
-    if kind not in GAINS:
-        raise ConfigError(f'controller: must be one of {sorted(GAINS)}, got {kind!r}')
+    if kind not in LAWS:
+        raise ConfigError(f'controller: must be one of {sorted(LAWS)}, got {kind!r}')
     if duration is not None:
         scenario = replace(scenario, duration=duration)
     substeps = scenario.plant.substeps if substeps is None else substeps
@@ -456,35 +458,26 @@ class _Loop:
             substeps, settle, tolerance, record)
         plant = scenario.plant
         p = plant.arm
-        # Plant constants (shared): B11 = a + 2 b c2, B12 = d + b c2, B22 = d, eq. (35).
-        self.pa = p.I1 + p.I2 + p.m1 * p.p1 ** 2 + p.m2 * p.p2 ** 2 + p.m2 * p.l1 ** 2
-        self.pb = p.m2 * p.l1 * p.p2
-        self.pd = p.I2 + p.m2 * p.p2 ** 2
-        self.pg1 = (p.m1 * p.p1 + p.m2 * p.l1) * p.g
-        self.pg2 = p.m2 * p.p2 * p.g
-        self.l1, self.l2 = p.l1, p.l2
-        self.tip_const = np.asarray(plant.tip_force, dtype=float)
-        # Plant friction per lane, (2, B).
-        self.fv = np.asarray(plant.friction.viscous)[:, None] * lanes.viscous_scale[None, :]
-        self.fs = np.asarray(plant.friction.coulomb)[:, None] * lanes.coulomb_scale[None, :]
+        # Plant: the parameters of ``arm_dynamics``, friction per lane (B,).
+        fv = np.asarray(plant.friction.viscous)[:, None] * lanes.viscous_scale[None, :]
+        fs = np.asarray(plant.friction.coulomb)[:, None] * lanes.coulomb_scale[None, :]
+        tip = np.asarray(plant.tip_force, dtype=float)
+        self.plant_params = (
+            inertia_groups(p.m1, p.m2, p.l1, p.p1, p.p2, p.I1, p.I2, p.g), p.l1, p.l2,
+            fv[0], fv[1], fs[0], fs[1], tip[0], tip[1], ArrayOps)
         self.pulse_amp = lanes.pulse_amplitude.T.copy()  # (2, B)
-        # Controller model per lane, (B,): the same groups for the scaled parameters.
-        m = scenario.controller.model
+        # Controller model per lane (B,): the scaled masses, as Lanes.scenario scales them.
+        ctrl = scenario.controller
+        m = ctrl.model
         s = lanes.mass_scale
-        m1, m2, i1, i2 = m.m1 * s, m.m2 * s, m.I1 * s, m.I2 * s
-        self.ca = i1 + i2 + m1 * m.p1 ** 2 + m2 * m.p2 ** 2 + m2 * m.l1 ** 2
-        self.cb = m2 * m.l1 * m.p2
-        self.cd = i2 + m2 * m.p2 ** 2
-        gc = 1.0 if scenario.controller.gravity_compensation else 0.0
-        self.cg1 = gc * (m1 * m.p1 + m2 * m.l1) * m.g
-        self.cg2 = gc * m2 * m.p2 * m.g
-        self.k2 = lanes.k2
-        limit = getattr(scenario.controller, 'torque_limit', None)
-        self.torque_limit = None if limit is None else np.asarray(limit, float)[:, None]
-        gains = {kind: {name: np.asarray(value, dtype=float)[:, None]
-                        for name, value in vars(getattr(scenario.controller, kind)).items()
-                        if isinstance(value, tuple)} for kind in GAINS}
-        self.gains = gains[kind]
+        self.model_groups = inertia_groups(
+            m.m1 * s, m.m2 * s, m.l1, m.p1, m.p2, m.I1 * s, m.I2 * s,
+            m.g if ctrl.gravity_compensation else 0.0)
+        self.law = LAWS[kind]
+        lane_gains = {'k2': lanes.k2}
+        self.gains = self.law.constants(getattr(ctrl, kind), **{
+            name: lane_gains[name] for name in self.law.lane_gains})
+        self.lims = tuple(np.asarray(ctrl.torque_limit, float).tolist())
 
     def run(self, progress) -> BatchResult:
         """Step every lane through the scenario; metrics (and series) per lane."""
@@ -493,11 +486,12 @@ class _Loop:
         period_ns = sc.plant.period_ns
         shared = _Shared(sc, 0, min(SHARED_WINDOW, n))
         dt = period_ns * 1e-9
-        X = np.empty((4, B))
-        X[:2] = np.asarray(sc.plant.initial_position)[:, None]
-        X[2:] = np.asarray(sc.plant.initial_velocity)[:, None]
-        law = getattr(self, '_law_' + self.kind)
-        ctrl_state = {'phi_hat': np.zeros((2, B)), 'rate': np.zeros((2, B)), 'last_t': None}
+        x0 = (*sc.plant.initial_position, *sc.plant.initial_velocity)
+        X = tuple(np.full(B, float(x)) for x in x0)
+        law, gains, lims, groups = self.law, self.gains, self.lims, self.model_groups
+        xc = rate = (np.zeros(B),) * law.state_size
+        last_t = None
+        phi_hat = np.zeros((2, B))
         absmax = np.zeros((2, B))
         settle_max = np.zeros((2, B))
         settle_sq = np.zeros((2, B))
@@ -513,17 +507,22 @@ class _Loop:
         for k in range(n):
             if k == shared.k1:
                 shared = _Shared(sc, k, min(k + SHARED_WINDOW, n))
-            j = k - shared.k0
+            j = k - shared.k0  # index in the window
             tk = shared.t[j]
-            S, C = np.sin(X[:2]), np.cos(X[:2])
-            E1, tau, phi_hat = law(j, tk, X, S, C, shared, ctrl_state)  # j: in the window
-            if self.torque_limit is not None:
-                lim = self.torque_limit
-                sat = np.abs(tau) > lim
-                sat_count += sat
-                if self.kind == 'absmc':  # conditional integration, as Absmc
-                    ctrl_state['rate'][:, sat.any(axis=0)] = 0.0
-                tau = np.clip(tau, -lim, lim)
+            q1, q2, v1, v2 = X
+            s1, _, s2, c2, s12, _ = ArrayOps.trig(q1, q2)
+            terms = rigid_body_terms(groups, s1, s2, c2, s12, v1, v2)
+            qd, vd, ad = shared.q_d[j], shared.v_d[j], shared.a_d[j]
+            e1, e2 = q1 - qd[0], q2 - qd[1]
+            (tau1, tau2, _, _, _, _, p1, p2, sat1, sat2, xc, rate) = control_step(
+                law, gains, lims, xc, rate, 0.0 if last_t is None else tk - last_t,
+                (e1, e2, v1 - vd[0], v2 - vd[1], ad[0], ad[1]), terms, ArrayOps)
+            last_t = tk
+            E1 = np.array((e1, e2))
+            tau = np.array((tau1, tau2))
+            phi_hat[0], phi_hat[1] = p1, p2
+            sat_count[0] += sat1
+            sat_count[1] += sat2
             abs_e = np.abs(E1)
             np.maximum(absmax, abs_e, out=absmax)
             if tk >= self.settle:
@@ -537,16 +536,16 @@ class _Loop:
             last_out[abs_e >= tol] = k
             last_out[np.isnan(abs_e)] = k
             if self.record:
-                for name, value in (('q', X[:2]), ('v', X[2:]), ('tau', tau),
+                for name, value in (('q', (q1, q2)), ('v', (v1, v2)), ('tau', tau),
                                     ('phi_hat', phi_hat), ('e1', E1)):
                     series[name][k] = value
             if k + 1 < n:
+                td = shared.tau_d_others[j]
                 if shared.pulse_on[j]:
-                    tau_d = self.pulse_amp + shared.tau_d_others[j][:, None]
-                else:
-                    tau_d = shared.tau_d_others[j][:, None]
-                h_e = self.tip_const + shared.tip[j]
-                X = self._rk4(X, S, C, tau, tau_d, h_e, dt)
+                    td = (self.pulse_amp[0] + td[0], self.pulse_amp[1] + td[1])
+                he = shared.tip[j]
+                X = rk4(arm_dynamics, tk, X, (tau1, tau2, td[0], td[1], he[0], he[1]), dt,
+                        self.substeps, self.plant_params)
             if progress is not None and k % 200 == 0:
                 progress(k, n)
         conv = np.where(last_out < 0, _t(0, period_ns),
@@ -564,163 +563,10 @@ class _Loop:
             convergence_time=conv.T.copy(), peak_torque=peak.T.copy(),
             saturated_fraction=(sat_count / n).T.copy(),
             torque_variation=(variation / max(_t(n - 1, period_ns), 1e-12)).T.copy(),
-            phi_hat_final=ctrl_state['phi_hat'].T.copy(),
-            finite=np.all(np.isfinite(X), axis=0), steps=sc.steps)
+            phi_hat_final=phi_hat.T.copy(),
+            finite=np.all(np.isfinite(np.array(X)), axis=0), steps=sc.steps)
         if self.record:
             out.series = {name: value.transpose(0, 2, 1).copy()
                           for name, value in series.items()}
             out.series['t'] = _t(np.arange(n), period_ns)
         return out
-
-    # -- plant ------------------------------------------------------------------------
-
-    def _accel(self, S, C, V, tau, tau_d, h_e):
-        """Compute plant ddq (2, B) at sin/cos of q ``S, C`` (2, B), dq ``V`` (2, B), (36)."""
-        s1, s2 = S
-        c1, c2 = C
-        s12 = s1 * c2 + c1 * s2
-        c12 = c1 * c2 - s1 * s2
-        v1, v2 = V
-        # phi = F_v dq + F_s sgn(dq) + J^T h_e + tau_d
-        phi = self.fv * V
-        phi += self.fs * np.sign(V)
-        phi += tau_d
-        he1, he2 = h_e
-        if he1 or he2:
-            jt2 = self.l2 * (c12 * he2 - s12 * he1)
-            phi[0] += self.l1 * (c1 * he2 - s1 * he1) + jt2
-            phi[1] += jt2
-        r = tau - phi
-        hs = self.pb * s2
-        r[0] += hs * (v2 * (2.0 * v1 + v2))
-        r[0] -= self.pg1 * s1 + self.pg2 * s12
-        r[1] -= hs * (v1 * v1) + self.pg2 * s12
-        bc = self.pb * c2
-        b12 = bc + self.pd
-        b11 = 2.0 * bc + self.pa
-        inv = 1.0 / (b11 * self.pd - b12 * b12)
-        a = np.empty_like(r)
-        np.multiply(self.pd * r[0] - b12 * r[1], inv, out=a[0])
-        np.multiply(b11 * r[1] - b12 * r[0], inv, out=a[1])
-        return a
-
-    def _rk4(self, X, S, C, tau, tau_d, h_e, dt):
-        """
-        Advance by RK4 over one held period in ``substeps`` steps: X (4, B) -> (4, B).
-
-        ``S, C`` are sin/cos of X[:2] (already computed for the controller).
-        """
-        h = dt / self.substeps
-        hh, h6 = 0.5 * h, h / 6.0
-        acc = self._accel
-        for i in range(self.substeps):
-            if i:
-                S, C = np.sin(X[:2]), np.cos(X[:2])
-            V = X[2:]
-            A1 = acc(S, C, V, tau, tau_d, h_e)
-            Q2, V2 = X[:2] + hh * V, V + hh * A1
-            A2 = acc(np.sin(Q2), np.cos(Q2), V2, tau, tau_d, h_e)
-            Q3, V3 = X[:2] + hh * V2, V + hh * A2
-            A3 = acc(np.sin(Q3), np.cos(Q3), V3, tau, tau_d, h_e)
-            Q4, V4 = X[:2] + h * V3, V + h * A3
-            A4 = acc(np.sin(Q4), np.cos(Q4), V4, tau, tau_d, h_e)
-            Xn = np.empty_like(X)
-            V2 += V3
-            V2 *= 2.0
-            V2 += V
-            V2 += V4
-            np.multiply(V2, h6, out=Xn[:2])
-            Xn[:2] += X[:2]
-            A2 += A3
-            A2 *= 2.0
-            A2 += A1
-            A2 += A4
-            np.multiply(A2, h6, out=Xn[2:])
-            Xn[2:] += V
-            X = Xn
-        return X
-
-    # -- controllers (controller model per lane) ---------------------------------------
-
-    def _model_terms(self, S, C, V):
-        """Compute the controller model's B entries, C(q, dq) dq, g(q): (B,) or (2, B)."""
-        s1, s2 = S
-        c1, c2 = C
-        v1, v2 = V
-        s12 = s1 * c2 + c1 * s2
-        bc = self.cb * c2
-        b11 = 2.0 * bc + self.ca
-        b12 = bc + self.cd
-        hs = self.cb * s2
-        cor = np.empty((2, V.shape[1]))
-        np.multiply(-hs, v2 * (2.0 * v1 + v2), out=cor[0])
-        np.multiply(hs, v1 * v1, out=cor[1])
-        grav = np.empty_like(cor)
-        np.multiply(self.cg2, s12, out=grav[1])
-        np.multiply(self.cg1, s1, out=grav[0])
-        grav[0] += grav[1]
-        return b11, b12, cor, grav
-
-    def _errors(self, k, X, shared):
-        E = X[:2] - shared.q_d[k][:, None]
-        dE = X[2:] - shared.v_d[k][:, None]
-        return E, dE
-
-    def _torque(self, b11, b12, a_cmd, cor, grav):
-        tau = np.empty_like(cor)
-        np.multiply(b11, a_cmd[0], out=tau[0])
-        tau[0] += b12 * a_cmd[1]
-        np.multiply(b12, a_cmd[0], out=tau[1])
-        tau[1] += self.cd * a_cmd[1]
-        tau += cor
-        tau += grav
-        return tau
-
-    def _law_absmc(self, k, tk, X, S, C, shared, st):
-        """Apply ABSMC, eq. (44)-(54), exactly as ``controllers.Absmc``, per lane."""
-        g, gv = self.scenario.controller.absmc, self.gains
-        dt = 0.0 if st['last_t'] is None else tk - st['last_t']
-        st['last_t'] = tk
-        lim = g.phi_hat_limit
-        phi_hat = np.clip(st['phi_hat'] + dt * st['rate'], -lim, lim)
-        st['phi_hat'] = phi_hat
-        lam, k1, h = gv['lam'], gv['k1'], gv['h']
-        E1, dE1 = self._errors(k, X, shared)
-        E2 = dE1 + k1 * E1
-        Sv = lam * E1 + E2
-        a_cmd = shared.a_d[k][:, None] - (k1 + lam) * dE1 - h * Sv
-        b11, b12, cor, grav = self._model_terms(S, C, X[2:])
-        tau = self._torque(b11, b12, a_cmd, cor, grav)
-        tau += phi_hat
-        # dphi_hat/dt = -(1/k2) B^-T s, B symmetric, closed-form 2x2 solve.
-        inv = -1.0 / ((b11 * self.cd - b12 * b12) * self.k2)
-        rate = np.empty_like(Sv)
-        np.multiply(self.cd * Sv[0] - b12 * Sv[1], inv, out=rate[0])
-        np.multiply(b11 * Sv[1] - b12 * Sv[0], inv, out=rate[1])
-        st['rate'] = rate
-        return E1, tau, phi_hat
-
-    def _law_computed_torque(self, k, tk, X, S, C, shared, st):
-        """Apply computed torque, as ``controllers.ComputedTorque``."""
-        kp, kd = self.gains['kp'], self.gains['kd']
-        E, dE = self._errors(k, X, shared)
-        a_cmd = shared.a_d[k][:, None] - kd * dE - kp * E
-        b11, b12, cor, grav = self._model_terms(S, C, X[2:])
-        return E, self._torque(b11, b12, a_cmd, cor, grav), st['phi_hat']
-
-    def _law_smc(self, k, tk, X, S, C, shared, st):
-        """Apply boundary-layer SMC, as ``controllers.BoundaryLayerSmc``."""
-        g = self.gains
-        lam, kk, width = g['lam'], g['k'], g['boundary_layer']
-        E, dE = self._errors(k, X, shared)
-        s = dE + lam * E
-        a_cmd = shared.a_d[k][:, None] - lam * dE - kk * np.clip(s / width, -1.0, 1.0)
-        b11, b12, cor, grav = self._model_terms(S, C, X[2:])
-        return E, self._torque(b11, b12, a_cmd, cor, grav), st['phi_hat']
-
-    def _law_pd_gravity(self, k, tk, X, S, C, shared, st):
-        """Apply PD plus model gravity, as ``controllers.PdGravity``."""
-        kp, kd = self.gains['kp'], self.gains['kd']
-        E, dE = self._errors(k, X, shared)
-        _, _, _, grav = self._model_terms(S, C, X[2:])
-        return E, -kp * E - kd * dE + grav, st['phi_hat']

@@ -1,5 +1,5 @@
 """
-ABSMC, eq. (44)-(56), and baseline controllers on one interface.
+ABSMC, eq. (44)-(56), and baseline controllers on one interface, from one registry.
 
 Every controller is a sampled-data law: ``update(t, q, v, ref)`` is called once per
 control instant with the measured state and the reference, returns the torque to hold
@@ -11,15 +11,24 @@ Each controller carries its own ``TwoLinkModel``, which may differ from the plan
 compensate gravity themselves. Every torque is saturated at ``torque_limit`` before it
 leaves the controller; ABSMC then freezes its adaptation (conditional integration) so
 phi_hat cannot wind up while the actuator is saturated.
+
+Each law is written once, as a pure function over explicit state (``LAWS``: name ->
+law, gains dataclass, parameter descriptions). ``control_step`` is the one sampled step
+around it -- integrate the law's state by forward Euler over the elapsed interval,
+project, evaluate, saturate, freeze the state's rate while saturated -- and runs on
+Python floats for one arm (``Controller.update``) and on lane arrays for a batch
+(``batch.simulate_batch``). Adding a controller is one ``Law`` entry with its gains.
 """
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, make_dataclass
 import math
+from typing import Callable, Optional
 
 import numpy as np
 
 from twolink_ros.core.errors import ConfigError, InputError
-from twolink_ros.core.model import ArmParameters, TwoLinkModel
+from twolink_ros.core.model import (ArmParameters, FloatOps, inertia_groups,
+                                    rigid_body_terms, TwoLinkModel)
 from twolink_ros.core.references import ReferenceSample
 from twolink_ros.core.validate import positive, vector
 
@@ -108,34 +117,227 @@ class PdGravityGains:
         object.__setattr__(self, 'kd', _positive_vector('pd_gravity.kd', self.kd))
 
 
-GAINS = {'absmc': AbsmcGains, 'computed_torque': ComputedTorqueGains,
-         'smc': SmcGains, 'pd_gravity': PdGravityGains}
+@dataclass(frozen=True)
+class StsmcGains:
+    """
+    Super-twisting sliding-mode gains (Levant's second-order sliding mode).
+
+    s = de + lam e; v = -alpha |s|^(1/2) sgn(s) + z, dz/dt = -beta sgn(s);
+    tau = B (ddq_d - lam de + v) + C dq + g. The switching is integrated (z), so the
+    torque is continuous; z converges to B^-1 phi (reported as phi_hat = B z).
+    """
+
+    lam: tuple = (5.0, 5.0)
+    alpha: tuple = (3.0, 3.0)
+    beta: tuple = (20.0, 20.0)
+
+    def __post_init__(self):
+        for name in ('lam', 'alpha', 'beta'):
+            object.__setattr__(self, name, _positive_vector(f'stsmc.{name}', getattr(self, name)))
+
+
+# -- the laws: pure functions of (gains k, law state xc, errors, model terms, ops) ---------
+#
+# ``k`` is the law's ``constants(gains)`` (floats, or lane arrays in a batch), ``xc`` its
+# state (a tuple), e = q - q_d, de = dq - dq_d, ad = ddq_d, ``terms`` the controller
+# model's ``rigid_body_terms`` at (q, dq). Each returns
+# (tau1, tau2, x1, x2, s1, s2, phi_hat1, phi_hat2, d xc/dt) with tau not yet saturated
+# (x is the second error signal the paper plots: e2 of ABSMC, de of the others).
+
+
+def _absmc_constants(g, k2=None) -> tuple:
+    return (*g.lam, *g.k1, *g.h, float(g.k2) if k2 is None else k2, float(g.phi_hat_limit))
+
+
+def absmc_law(k, xc, e1, e2, de1, de2, ad1, ad2, terms, ops) -> tuple:
+    """
+    ABSMC, eq. (44)-(54); state xc = phi_hat.
+
+    e2 = de1 + k1 e1, s = lam e1 + e2,
+    tau = B (ddq_d - (k1 + lam) de1 - h s) + C dq + g + phi_hat,
+    dphi_hat/dt = -(1/k2) B^-T s (54), B^-T s by the closed-form 2x2 solve (B symmetric).
+    """
+    lam1, lam2, k11, k12, h1, h2, k2, _ = k
+    p1, p2 = xc
+    x1, x2 = de1 + k11 * e1, de2 + k12 * e2
+    s1, s2 = lam1 * e1 + x1, lam2 * e2 + x2
+    b11, b12, b22, cv1, cv2, g1, g2 = terms
+    a1 = ad1 - (k11 + lam1) * de1 - h1 * s1
+    a2 = ad2 - (k12 + lam2) * de2 - h2 * s2
+    tau1 = (b11 * a1 + b12 * a2) + cv1 + g1 + p1
+    tau2 = (b12 * a1 + b22 * a2) + cv2 + g2 + p2
+    det = b11 * b22 - b12 * b12
+    rate = (-((b22 * s1 - b12 * s2) / det) / k2, -((b11 * s2 - b12 * s1) / det) / k2)
+    return tau1, tau2, x1, x2, s1, s2, p1, p2, rate
+
+
+def absmc_project(k, xc, ops) -> tuple:
+    """Project phi_hat onto |phi_hat_i| <= phi_hat_limit."""
+    lim = k[7]
+    return ops.clip(xc[0], -lim, lim), ops.clip(xc[1], -lim, lim)
+
+
+def _pd_constants(g) -> tuple:
+    kp, kd = g.kp, g.kd
+    return (*kp, *kd, kp[0] / kd[0], kp[1] / kd[1])
+
+
+def computed_torque_law(k, xc, e1, e2, de1, de2, ad1, ad2, terms, ops) -> tuple:
+    """Apply computed torque: tau = B (ddq_d - kd de - kp e) + C dq + g, s = de + kp/kd e."""
+    kp1, kp2, kd1, kd2, r1, r2 = k
+    b11, b12, b22, cv1, cv2, g1, g2 = terms
+    a1 = ad1 - kd1 * de1 - kp1 * e1
+    a2 = ad2 - kd2 * de2 - kp2 * e2
+    return ((b11 * a1 + b12 * a2) + cv1 + g1, (b12 * a1 + b22 * a2) + cv2 + g2,
+            de1, de2, de1 + r1 * e1, de2 + r2 * e2, 0.0, 0.0, ())
+
+
+def _smc_constants(g) -> tuple:
+    return (*g.lam, *g.k, *g.boundary_layer)
+
+
+def smc_law(k, xc, e1, e2, de1, de2, ad1, ad2, terms, ops) -> tuple:
+    """Apply SMC: s = de + lam e, tau = B (ddq_d - lam de - k sat(s / w)) + C dq + g."""
+    lam1, lam2, k1, k2, w1, w2 = k
+    s1, s2 = de1 + lam1 * e1, de2 + lam2 * e2
+    a1 = ad1 - lam1 * de1 - k1 * ops.clip(s1 / w1, -1.0, 1.0)
+    a2 = ad2 - lam2 * de2 - k2 * ops.clip(s2 / w2, -1.0, 1.0)
+    b11, b12, b22, cv1, cv2, g1, g2 = terms
+    return ((b11 * a1 + b12 * a2) + cv1 + g1, (b12 * a1 + b22 * a2) + cv2 + g2,
+            de1, de2, s1, s2, 0.0, 0.0, ())
+
+
+def pd_gravity_law(k, xc, e1, e2, de1, de2, ad1, ad2, terms, ops) -> tuple:
+    """Apply PD plus gravity: tau = -kp e - kd de + g(q), s = de + (kp / kd) e."""
+    kp1, kp2, kd1, kd2, r1, r2 = k
+    g1, g2 = terms[5], terms[6]
+    return (-kp1 * e1 - kd1 * de1 + g1, -kp2 * e2 - kd2 * de2 + g2,
+            de1, de2, de1 + r1 * e1, de2 + r2 * e2, 0.0, 0.0, ())
+
+
+def _stsmc_constants(g) -> tuple:
+    return (*g.lam, *g.alpha, *g.beta)
+
+
+def stsmc_law(k, xc, e1, e2, de1, de2, ad1, ad2, terms, ops) -> tuple:
+    """
+    Super-twisting SMC; state xc = z, the integral of -beta sgn(s).
+
+    s = de + lam e, v = -alpha |s|^(1/2) sgn(s) + z, dz/dt = -beta sgn(s),
+    tau = B (ddq_d - lam de + v) + C dq + g; the reported phi_hat is B z.
+    """
+    lam1, lam2, al1, al2, be1, be2 = k
+    z1, z2 = xc
+    s1, s2 = de1 + lam1 * e1, de2 + lam2 * e2
+    sg1, sg2 = ops.sign(s1), ops.sign(s2)
+    a1 = ad1 - lam1 * de1 - al1 * abs(s1) ** 0.5 * sg1 + z1
+    a2 = ad2 - lam2 * de2 - al2 * abs(s2) ** 0.5 * sg2 + z2
+    b11, b12, b22, cv1, cv2, g1, g2 = terms
+    return ((b11 * a1 + b12 * a2) + cv1 + g1, (b12 * a1 + b22 * a2) + cv2 + g2,
+            de1, de2, s1, s2, b11 * z1 + b12 * z2, b12 * z1 + b22 * z2,
+            (-be1 * sg1, -be2 * sg2))
 
 
 @dataclass(frozen=True)
-class ControllerConfig:
-    """Which law runs, its gains, and the controller's own model of the arm."""
+class Law:
+    """
+    One controller: its law, gains dataclass and parameter descriptions (one table).
 
-    kind: str = 'absmc'
-    absmc: AbsmcGains = field(default_factory=AbsmcGains)
-    computed_torque: ComputedTorqueGains = field(default_factory=ComputedTorqueGains)
-    smc: SmcGains = field(default_factory=SmcGains)
-    pd_gravity: PdGravityGains = field(default_factory=PdGravityGains)
-    model: ArmParameters = field(default_factory=ArmParameters)
-    gravity_compensation: bool = True
-    torque_limit: tuple = URDF_EFFORT_LIMITS
+    ``output`` is the law (see above); ``constants(gains)`` its gains as a flat tuple;
+    ``state_size`` the length of its state (0: none), integrated by ``control_step``
+    and then ``project``-ed; ``lane_gains`` the gains a batch lane may override
+    (``constants`` takes them as keywords); ``params`` is (gain field, description)
+    for the parameter schema (core/params.py) in the order of the gains dataclass.
+    """
 
-    def __post_init__(self):
-        object.__setattr__(self, 'torque_limit',
-                           vector('torque_limit', self.torque_limit, check=positive))
-        if self.kind not in GAINS:
-            raise ConfigError(f'controller.type: must be one of {sorted(GAINS)}, '
-                              f'got {self.kind!r}')
+    name: str
+    summary: str
+    gains: type
+    output: Callable
+    constants: Callable
+    params: tuple
+    state_size: int = 0
+    project: Optional[Callable] = None
+    lane_gains: tuple = ()
 
-    @property
-    def gains(self):
-        """Gains of the selected law."""
-        return getattr(self, self.kind)
+
+LAWS = {law.name: law for law in (
+    Law('absmc', 'adaptive backstepping sliding-mode control, eq. (44)-(54)', AbsmcGains,
+        absmc_law, _absmc_constants,
+        (('lam', 'sliding surface gain lambda, eq. (50)'),
+         ('k1', 'backstepping gain k1, eq. (46)'),
+         ('h', 'reaching gain h, eq. (47)'),
+         ('k2', 'adaptation gain k2, eq. (53)-(54); dphi_hat/dt = -B^-T s / k2'),
+         ('phi_hat_limit', 'projection bound on each phi_hat component [N m]')),
+        state_size=2, project=absmc_project, lane_gains=('k2',)),
+    Law('computed_torque', 'computed torque (feedback linearisation, PD on the error)',
+        ComputedTorqueGains, computed_torque_law, _pd_constants,
+        (('kp', 'proportional gain [1/s^2]'), ('kd', 'derivative gain [1/s]'))),
+    Law('smc', 'sliding-mode control with a boundary layer', SmcGains, smc_law,
+        _smc_constants,
+        (('lam', 'sliding surface gain [1/s]'), ('k', 'switching gain [rad/s^2]'),
+         ('boundary_layer', 'boundary layer [rad/s]'))),
+    Law('pd_gravity', 'PD plus model gravity', PdGravityGains, pd_gravity_law, _pd_constants,
+        (('kp', 'proportional gain [N m/rad]'), ('kd', 'derivative gain [N m s/rad]'))),
+    Law('stsmc', 'super-twisting sliding-mode control', StsmcGains, stsmc_law,
+        _stsmc_constants,
+        (('lam', 'sliding surface gain [1/s]'),
+         ('alpha', 'super-twisting gain on |s|^(1/2) sgn(s) [rad^(1/2)/s^(3/2)]'),
+         ('beta', 'super-twisting integral gain on sgn(s) [rad/s^3]')),
+        state_size=2),
+)}
+
+GAINS = {name: law.gains for name, law in LAWS.items()}
+
+
+def control_step(law: Law, k, lims, xc, rate, dt, errors, terms, ops) -> tuple:
+    """
+    One sampled control step of ``law``, for one arm (floats) or a batch (lane arrays).
+
+    The caller's rule for the law's state: ``xc`` advances by forward Euler over the
+    elapsed ``dt`` with the ``rate`` of the previous step, then is projected; the law is
+    evaluated; the torque saturated at ``lims``; and the new rate frozen at zero where a
+    joint saturated (conditional integration, so the state cannot wind up).
+    ``errors`` = (e1, e2, de1, de2, ad1, ad2). Returns
+    (tau1, tau2, x1, x2, s1, s2, phi_hat1, phi_hat2, sat1, sat2, xc, rate).
+    """
+    if law.state_size:
+        xc = tuple(x + dt * r for x, r in zip(xc, rate))
+        if law.project is not None:
+            xc = law.project(k, xc, ops)
+    tau1, tau2, x1, x2, s1, s2, p1, p2, rate = law.output(k, xc, *errors, terms, ops)
+    lim1, lim2 = lims
+    sat1, sat2 = abs(tau1) > lim1, abs(tau2) > lim2
+    if law.state_size:
+        frozen = ops.either(sat1, sat2)
+        rate = tuple(ops.where(frozen, 0.0, r) for r in rate)
+    return (ops.clip(tau1, -lim1, lim1), ops.clip(tau2, -lim2, lim2), x1, x2, s1, s2, p1, p2,
+            sat1, sat2, xc, rate)
+
+
+def _config_post_init(self):
+    object.__setattr__(self, 'torque_limit',
+                       vector('torque_limit', self.torque_limit, check=positive))
+    if self.kind not in LAWS:
+        raise ConfigError(f'controller.type: must be one of {sorted(LAWS)}, '
+                          f'got {self.kind!r}')
+
+
+# Which law runs, its gains (one field per law of LAWS), and the controller's own model.
+ControllerConfig = make_dataclass(
+    'ControllerConfig',
+    [('kind', str, field(default='absmc'))]
+    + [(name, law.gains, field(default_factory=law.gains)) for name, law in LAWS.items()]
+    + [('model', ArmParameters, field(default_factory=ArmParameters)),
+       ('gravity_compensation', bool, field(default=True)),
+       ('torque_limit', tuple, field(default=URDF_EFFORT_LIMITS))],
+    frozen=True,
+    namespace={'__post_init__': _config_post_init,
+               'gains': property(lambda self: getattr(self, self.kind),
+                                 doc='Gains of the selected law.'),
+               '__doc__': 'Which law runs, its gains (one field per law), and the '
+                          "controller's own model of the arm."})
+ControllerConfig.__module__ = __name__  # for pickle and the docs: defined here
 
 
 @dataclass(frozen=True)
@@ -170,26 +372,22 @@ def _pair(name: str, x) -> tuple:
     return a, b
 
 
-def _without_gravity(terms):
-    """Wrap ``TwoLinkModel.terms_floats`` so that g(q) reads zero."""
-    def terms_without_gravity(q1, q2, v1, v2):
-        return terms(q1, q2, v1, v2)[:5] + (0.0, 0.0)
-    return terms_without_gravity
-
-
 class Controller:
     """
-    Common shape of every law; subclasses implement ``_law`` and ``_gain_constants``.
+    A law of ``LAWS`` as a sampled-data controller for one arm, on Python floats.
 
-    The laws run on Python floats (2-vectors written out per joint), which is several
-    times cheaper per call than numpy on arrays of two; each class docstring gives the
-    law in vector form.
+    Holds what the caller owns: the law's state ``state`` and its last ``rate``, the
+    time of the last update, the gains, the controller's model and the torque limit.
     """
 
-    name = 'controller'
+    law = None  # the Law of a subclass, or given to __init__
 
     def __init__(self, gains, model: ArmParameters = ArmParameters(),
-                 gravity_compensation: bool = True, torque_limit=URDF_EFFORT_LIMITS):
+                 gravity_compensation: bool = True, torque_limit=URDF_EFFORT_LIMITS,
+                 law: Optional[Law] = None):
+        if law is not None:
+            self.law = law
+        self.name = self.law.name
         self.gains = gains
         self.model = TwoLinkModel(model)
         self.gravity_compensation = gravity_compensation
@@ -199,6 +397,8 @@ class Controller:
     def reset(self) -> None:
         """Forget all controller state."""
         self._last_t = None
+        self.state = (0.0,) * self.law.state_size
+        self.rate = (0.0,) * self.law.state_size
 
     def skip_interval(self) -> None:
         """
@@ -231,175 +431,79 @@ class Controller:
         if last is not None and t < last:
             raise InputError(f'time went backwards: {t} < {last}')
         dt = 0.0 if last is None else t - last
-        terms, lim1, lim2, gains = self._constants()
+        groups, lims, k = self._constants()
+        s1, _, s2, c2, s12, _ = FloatOps.trig(q1, q2)
+        terms = rigid_body_terms(groups, s1, s2, c2, s12, v1, v2)
         e1, e2 = q1 - qd1, q2 - qd2
-        tau1, tau2, x1, x2, s1, s2, p1, p2 = self._law(
-            gains, terms, dt, q1, q2, v1, v2, e1, e2, v1 - vd1, v2 - vd2, ad1, ad2)
+        (tau1, tau2, x1, x2, z1, z2, p1, p2, sat1, sat2, self.state,
+         self.rate) = control_step(self.law, k, lims, self.state, self.rate, dt,
+                                   (e1, e2, v1 - vd1, v2 - vd2, ad1, ad2), terms, FloatOps)
         self._last_t = t
-        sat1, sat2 = abs(tau1) > lim1, abs(tau2) > lim2
-        self._after_saturation(sat1 or sat2)
-        # min(max(x, -lim), lim) with x first keeps NaN, as np.clip does.
-        return ControlOutput(np.array([min(max(tau1, -lim1), lim1), min(max(tau2, -lim2), lim2)]),
-                             np.array([e1, e2]), np.array([x1, x2]), np.array([s1, s2]),
-                             np.array([p1, p2]), np.array([sat1, sat2]))
+        return ControlOutput(np.array([tau1, tau2]), np.array([e1, e2]), np.array([x1, x2]),
+                             np.array([z1, z2]), np.array([p1, p2]), np.array([sat1, sat2]))
 
     def _constants(self) -> tuple:
         """
-        Return (terms, lim1, lim2, gains as floats), cached.
+        Return (model groups, (lim1, lim2), gains as floats), cached.
 
-        ``terms(q1, q2, v1, v2)`` is the model's ``terms_floats`` (gravity zero without
-        compensation). The cache holds the objects it was built from, so replacing the
-        model, gains or torque limit (``set_gains`` swaps the immutable gains) or
-        switching gravity compensation refreshes it.
+        The groups are ``inertia_groups`` of the controller's model, gravity zero
+        without compensation. The cache holds the objects it was built from, so
+        replacing the model, gains or torque limit (``set_gains`` swaps the immutable
+        gains) or switching gravity compensation refreshes it.
         """
         key, consts = self.__dict__.get('_fast_cache', ((None,) * 4, None))
         if (key[0] is not self.model or key[1] is not self.gains
                 or key[2] is not self.torque_limit or key[3] is not self.gravity_compensation):
-            terms = self.model.terms_floats
-            if not self.gravity_compensation:
-                terms = _without_gravity(terms)
-            lim1, lim2 = np.asarray(self.torque_limit, float).tolist()
-            consts = (terms, lim1, lim2, self._gain_constants())
+            p = self.model.params
+            groups = tuple(map(float, inertia_groups(
+                p.m1, p.m2, p.l1, p.p1, p.p2, p.I1, p.I2,
+                p.g if self.gravity_compensation else 0.0)))
+            lims = tuple(np.asarray(self.torque_limit, float).tolist())
+            consts = (groups, lims, self.law.constants(self.gains))
             self._fast_cache = ((self.model, self.gains, self.torque_limit,
                                  self.gravity_compensation), consts)
         return consts
 
-    def _gain_constants(self) -> tuple:
-        """Return the law's gains as a tuple of Python floats."""
-        raise NotImplementedError
-
-    def _law(self, k, terms, dt, q1, q2, v1, v2, e1, e2, de1, de2, ad1, ad2) -> tuple:
-        """
-        Return (tau, second error signal, s, phi_hat), each as two floats, unsaturated.
-
-        ``k`` is ``_gain_constants()``, ``e = q - q_d``, ``de = dq - dq_d``, ``ad`` is
-        ddq_d and ``dt`` the time since the previous instant.
-        """
-        raise NotImplementedError
-
-    def _after_saturation(self, saturated: bool) -> None:
-        """Let laws with state keep it from winding up while a joint is saturated."""
-
 
 class Absmc(Controller):
-    """
-    Adaptive backstepping sliding-mode control, eq. (44)-(54).
+    """ABSMC, eq. (44)-(54): ``absmc_law``; its state is the estimate ``phi_hat``."""
 
-    e1 = q - q_d, e2 = de1 + k1 e1, s = lam e1 + e2. The torque makes ds/dt = -h s for
-    the controller's model with phi replaced by phi_hat:
-        tau = B (ddq_d - (k1 + lam) de1 - h s) + C dq + g + phi_hat
-    and the adaptive law (54), dphi_hat/dt = -(1/k2) B^-T s, is integrated as the
-    controller's state (forward Euler over the sampled interval, then projected onto
-    |phi_hat_i| <= phi_hat_limit).
-    """
+    law = LAWS['absmc']
 
-    name = 'absmc'
+    @property
+    def phi_hat(self) -> np.ndarray:
+        """The estimate of the lumped disturbance [N m], (2,)."""
+        return np.array(self.state)
 
-    def reset(self) -> None:
-        """Zero the estimate and forget the last adaptation rate."""
-        super().reset()
-        self.phi_hat = np.zeros(2)
-        self._phi_rate = (0.0, 0.0)
-
-    def _gain_constants(self) -> tuple:
-        g = self.gains
-        return (*g.lam, *g.k1, *g.h, float(g.k2), float(g.phi_hat_limit))
-
-    def _law(self, k, terms, dt, q1, q2, v1, v2, e1, e2, de1, de2, ad1, ad2) -> tuple:
-        lam1, lam2, k11, k12, h1, h2, k2, lim = k
-        r1, r2 = self._phi_rate
-        p1, p2 = np.asarray(self.phi_hat, float).tolist()
-        p1 = min(max(p1 + dt * r1, -lim), lim)
-        p2 = min(max(p2 + dt * r2, -lim), lim)
-        self.phi_hat = np.array([p1, p2])
-        x1, x2 = de1 + k11 * e1, de2 + k12 * e2
-        s1, s2 = lam1 * e1 + x1, lam2 * e2 + x2
-        b11, b12, b22, cv1, cv2, g1, g2 = terms(q1, q2, v1, v2)
-        a1 = ad1 - (k11 + lam1) * de1 - h1 * s1
-        a2 = ad2 - (k12 + lam2) * de2 - h2 * s2
-        tau1 = (b11 * a1 + b12 * a2) + cv1 + g1 + p1
-        tau2 = (b12 * a1 + b22 * a2) + cv2 + g2 + p2
-        # B^-T s by the closed-form 2x2 solve (B is symmetric), then -(1/k2).
-        det = b11 * b22 - b12 * b12
-        self._phi_rate = (-((b22 * s1 - b12 * s2) / det) / k2,
-                          -((b11 * s2 - b12 * s1) / det) / k2)
-        return tau1, tau2, x1, x2, s1, s2, p1, p2
-
-    def _after_saturation(self, saturated: bool) -> None:
-        # Conditional integration: no adaptation over a period whose torque is clipped.
-        if saturated:
-            self._phi_rate = (0.0, 0.0)
+    @phi_hat.setter
+    def phi_hat(self, value) -> None:
+        self.state = tuple(np.asarray(value, float).tolist())
 
 
 class ComputedTorque(Controller):
-    """
-    Computed torque (feedback linearisation with PD on the error).
+    """Computed torque: ``computed_torque_law``."""
 
-    tau = B (ddq_d - kd de - kp e) + C dq + g; the reported s is de + (kp / kd) e.
-    """
-
-    name = 'computed_torque'
-
-    def _gain_constants(self) -> tuple:
-        kp, kd = self.gains.kp, self.gains.kd
-        return (*kp, *kd, kp[0] / kd[0], kp[1] / kd[1])
-
-    def _law(self, k, terms, dt, q1, q2, v1, v2, e1, e2, de1, de2, ad1, ad2) -> tuple:
-        kp1, kp2, kd1, kd2, r1, r2 = k
-        b11, b12, b22, cv1, cv2, g1, g2 = terms(q1, q2, v1, v2)
-        a1 = ad1 - kd1 * de1 - kp1 * e1
-        a2 = ad2 - kd2 * de2 - kp2 * e2
-        return ((b11 * a1 + b12 * a2) + cv1 + g1, (b12 * a1 + b22 * a2) + cv2 + g2,
-                de1, de2, de1 + r1 * e1, de2 + r2 * e2, 0.0, 0.0)
+    law = LAWS['computed_torque']
 
 
 class BoundaryLayerSmc(Controller):
-    """
-    Sliding-mode control with a saturated switching term (boundary layer).
+    """Boundary-layer sliding-mode control: ``smc_law``."""
 
-    s = de + lam e, tau = B (ddq_d - lam de - k sat(s / boundary_layer)) + C dq + g.
-    """
-
-    name = 'smc'
-
-    def _gain_constants(self) -> tuple:
-        g = self.gains
-        return (*g.lam, *g.k, *g.boundary_layer)
-
-    def _law(self, k, terms, dt, q1, q2, v1, v2, e1, e2, de1, de2, ad1, ad2) -> tuple:
-        lam1, lam2, k1, k2, w1, w2 = k
-        s1, s2 = de1 + lam1 * e1, de2 + lam2 * e2
-        a1 = ad1 - lam1 * de1 - k1 * min(max(s1 / w1, -1.0), 1.0)
-        a2 = ad2 - lam2 * de2 - k2 * min(max(s2 / w2, -1.0), 1.0)
-        b11, b12, b22, cv1, cv2, g1, g2 = terms(q1, q2, v1, v2)
-        return ((b11 * a1 + b12 * a2) + cv1 + g1, (b12 * a1 + b22 * a2) + cv2 + g2,
-                de1, de2, s1, s2, 0.0, 0.0)
+    law = LAWS['smc']
 
 
 class PdGravity(Controller):
-    """
-    PD on the joint error plus model gravity.
+    """PD plus model gravity: ``pd_gravity_law``."""
 
-    tau = -kp e - kd de + g(q); the reported s is de + (kp / kd) e.
-    """
-
-    name = 'pd_gravity'
-
-    def _gain_constants(self) -> tuple:
-        kp, kd = self.gains.kp, self.gains.kd
-        return (*kp, *kd, kp[0] / kd[0], kp[1] / kd[1])
-
-    def _law(self, k, terms, dt, q1, q2, v1, v2, e1, e2, de1, de2, ad1, ad2) -> tuple:
-        kp1, kp2, kd1, kd2, r1, r2 = k
-        g1, g2 = terms(q1, q2, v1, v2)[5:]
-        return (-kp1 * e1 - kd1 * de1 + g1, -kp2 * e2 - kd2 * de2 + g2,
-                de1, de2, de1 + r1 * e1, de2 + r2 * e2, 0.0, 0.0)
+    law = LAWS['pd_gravity']
 
 
-CONTROLLERS = {cls.name: cls for cls in (Absmc, ComputedTorque, BoundaryLayerSmc, PdGravity)}
+CONTROLLERS = {cls.law.name: cls for cls in (Absmc, ComputedTorque, BoundaryLayerSmc,
+                                             PdGravity)}
 
 
-def make_controller(config: ControllerConfig) -> Controller:
+def make_controller(config) -> Controller:
     """Build the controller ``config.kind`` with its gains and model."""
-    return CONTROLLERS[config.kind](config.gains, config.model, config.gravity_compensation,
-                                    config.torque_limit)
+    cls = CONTROLLERS.get(config.kind, Controller)
+    return cls(config.gains, config.model, config.gravity_compensation, config.torque_limit,
+               law=LAWS[config.kind])

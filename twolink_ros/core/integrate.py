@@ -1,25 +1,39 @@
-"""The one integrator: classic fourth-order Runge-Kutta on ``f(t, x, u) -> dx/dt``."""
+"""
+The one integrator: classic fourth-order Runge-Kutta on ``f(t, x, u, params) -> dx/dt``.
+
+The state is the arm's four components x = (q1, q2, dq1, dq2), each a Python float (one
+arm, the plant and the offline simulation) or a lane array (a batch): the same text runs
+both, written out per component because a loop over a list of four costs more than the
+dynamics on floats (BENCHMARKS.md).
+"""
 
 from typing import Callable
 
-import numpy as np
-
-Dynamics = Callable[[float, np.ndarray, np.ndarray], np.ndarray]
+Dynamics = Callable[[float, tuple, tuple, object], tuple]
 
 
-def rk4(f: Dynamics, t: float, x: np.ndarray, u: np.ndarray, dt: float,
-        substeps: int = 1) -> np.ndarray:
+def rk4(f: Dynamics, t: float, x, u, dt: float, substeps: int = 1, params=None) -> tuple:
     """
     Advance ``x`` from ``t`` to ``t + dt`` with ``substeps`` RK4 steps, ``u`` held.
 
     ``u`` is held constant over the interval (zero-order hold), as a sampled command is.
+    ``x`` is any sequence of four components; returns the new state as a 4-tuple.
     """
     h = dt / substeps
+    hh = 0.5 * h
+    h6 = h / 6.0
+    x1, x2, x3, x4 = x
     for i in range(substeps):
         ti = t + i * h
-        k1 = f(ti, x, u)
-        k2 = f(ti + 0.5 * h, x + 0.5 * h * k1, u)
-        k3 = f(ti + 0.5 * h, x + 0.5 * h * k2, u)
-        k4 = f(ti + h, x + h * k3, u)
-        x = x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-    return x
+        a1, a2, a3, a4 = f(ti, (x1, x2, x3, x4), u, params)
+        b1, b2, b3, b4 = f(ti + hh, (x1 + hh * a1, x2 + hh * a2, x3 + hh * a3, x4 + hh * a4),
+                           u, params)
+        c1, c2, c3, c4 = f(ti + hh, (x1 + hh * b1, x2 + hh * b2, x3 + hh * b3, x4 + hh * b4),
+                           u, params)
+        d1, d2, d3, d4 = f(ti + h, (x1 + h * c1, x2 + h * c2, x3 + h * c3, x4 + h * c4),
+                           u, params)
+        x1 = x1 + h6 * (a1 + 2.0 * b1 + 2.0 * c1 + d1)
+        x2 = x2 + h6 * (a2 + 2.0 * b2 + 2.0 * c2 + d2)
+        x3 = x3 + h6 * (a3 + 2.0 * b3 + 2.0 * c3 + d3)
+        x4 = x4 + h6 * (a4 + 2.0 * b4 + 2.0 * c4 + d4)
+    return x1, x2, x3, x4

@@ -80,12 +80,8 @@ class TwoLinkModel:
     def __init__(self, params: ArmParameters = ArmParameters()):
         self.params = params
         p = params
-        # B11 = a + 2 b c2, B12 = B21 = d + b c2, B22 = d  -- (31), (33), (35)
-        self._a = p.I1 + p.I2 + p.m1 * p.p1 ** 2 + p.m2 * p.p2 ** 2 + p.m2 * p.l1 ** 2
-        self._b = p.m2 * p.l1 * p.p2
-        self._d = p.I2 + p.m2 * p.p2 ** 2
-        self._g1 = (p.m1 * p.p1 + p.m2 * p.l1) * p.g
-        self._g2 = p.m2 * p.p2 * p.g
+        self._a, self._b, self._d, self._g1, self._g2 = inertia_groups(
+            p.m1, p.m2, p.l1, p.p1, p.p2, p.I1, p.I2, p.g)
 
     def inertia(self, q: np.ndarray) -> np.ndarray:
         """Inertia matrix B(q) with centroidal inertias, eq. (35); symmetric, (2, 2)."""
@@ -107,27 +103,6 @@ class TwoLinkModel:
         """Gravity torque g(q) = (D1, D2) of (31), (33)."""
         s12 = np.sin(q[0] + q[1])
         return np.array([self._g1 * np.sin(q[0]) + self._g2 * s12, self._g2 * s12])
-
-    def terms_floats(self, q1: float, q2: float, v1: float, v2: float) -> tuple:
-        """
-        Return B(q), C(q, v) v and g(q) on Python floats, for per-sample loops.
-
-        The same formulas as ``inertia``, ``coriolis_torque`` and ``gravity`` without
-        numpy's per-call overhead on 2-vectors: (b11, b12, b22, cv1, cv2, g1, g2).
-        An infinite angle (q1 + q2 may overflow) gives NaN terms, as the numpy forms do.
-        """
-        try:
-            s1, s2, c2, s12 = math.sin(q1), math.sin(q2), math.cos(q2), math.sin(q1 + q2)
-        except ValueError:
-            with np.errstate(invalid='ignore'):
-                s1, s2, c2, s12 = (float(x) for x in (np.sin(q1), np.sin(q2), np.cos(q2),
-                                                      np.sin(q1 + q2)))
-        b, d = self._b, self._d
-        hs = b * s2
-        g2 = self._g2 * s12
-        return (self._a + 2.0 * b * c2, d + b * c2, d,
-                -hs * (2.0 * v1 * v2 + v2 * v2), hs * (v1 * v1),
-                self._g1 * s1 + g2, g2)
 
     def potential_energy(self, q: np.ndarray) -> float:
         """U = -m1 g p1 c1 - m2 g (l1 c1 + p2 c12) in J (x axis along gravity)."""
@@ -160,3 +135,84 @@ class TwoLinkModel:
         """Rigid-body acceleration B^-1 (tau - C v - g), eq. (38) without friction."""
         return np.linalg.solve(self.inertia(q),
                                tau - self.coriolis_torque(q, v) - self.gravity(q))
+
+
+def inertia_groups(m1, m2, l1, p1, p2, I1, I2, g) -> tuple:
+    """
+    Return the constant groups (a, b, d, g1, g2) of B(q) and g(q), eq. (31), (33), (35).
+
+    B11 = a + 2 b c2, B12 = B21 = d + b c2, B22 = d; g = (g1 s1 + g2 s12, g2 s12).
+    Floats for one arm or lane arrays (B,) for a batch: the same arithmetic.
+    """
+    return (I1 + I2 + m1 * p1 ** 2 + m2 * p2 ** 2 + m2 * l1 ** 2, m2 * l1 * p2,
+            I2 + m2 * p2 ** 2, (m1 * p1 + m2 * l1) * g, m2 * p2 * g)
+
+
+def rigid_body_terms(groups, s1, s2, c2, s12, v1, v2) -> tuple:
+    """
+    Return (b11, b12, b22, cv1, cv2, g1, g2): B(q), C(q, v) v and g(q) per component.
+
+    The fast form of ``TwoLinkModel.inertia``, ``coriolis_torque`` and ``gravity`` (the
+    readable reference the tests compare with), from the ``inertia_groups`` and the sines
+    and cosines of q (s12 = sin(q1 + q2)). Every argument is a float (one arm) or a lane
+    array (a batch); this is the one implementation both paths run.
+    """
+    a, b, d, g1, g2 = groups
+    hs = b * s2
+    gs = g2 * s12
+    return (a + 2.0 * b * c2, d + b * c2, d, -hs * (2.0 * v1 * v2 + v2 * v2), hs * (v1 * v1),
+            g1 * s1 + gs, gs)
+
+
+class FloatOps:
+    """
+    Elementwise primitives on Python floats, for one arm (cheaper than numpy on 2-vectors).
+
+    ``trig(q1, q2)`` is (s1, c1, s2, c2, s12, c12). The pure functions of the model, plant
+    and laws take an ``ops`` so that one text runs on floats and on lane arrays.
+    """
+
+    @staticmethod
+    def trig(q1, q2):
+        """Return sin/cos of q1, q2 and q1 + q2."""
+        sin, cos = math.sin, math.cos
+        try:
+            return sin(q1), cos(q1), sin(q2), cos(q2), sin(q1 + q2), cos(q1 + q2)
+        except ValueError:  # an infinite angle (q1 + q2 may overflow): NaN, as numpy gives
+            with np.errstate(invalid='ignore'):
+                return tuple(float(f(x)) for x in (q1, q2, q1 + q2) for f in (np.sin, np.cos))
+
+    @staticmethod
+    def sign(x):
+        """Return sgn(x) (0 at 0)."""
+        return (x > 0.0) - (x < 0.0)
+
+    @staticmethod
+    def clip(x, lo, hi):
+        """Clip x to [lo, hi]; x first keeps NaN, as np.clip does."""
+        return min(max(x, lo), hi)
+
+    @staticmethod
+    def where(cond, a, b):
+        """Return a where cond, else b."""
+        return a if cond else b
+
+    @staticmethod
+    def either(a, b):
+        """Logical or."""
+        return a or b
+
+
+class ArrayOps:
+    """The primitives of ``FloatOps`` on numpy arrays of lanes (also numpy scalars)."""
+
+    @staticmethod
+    def trig(q1, q2):
+        """Return sin/cos of q1, q2 and q1 + q2 (the sum by the addition theorem)."""
+        s1, c1, s2, c2 = np.sin(q1), np.cos(q1), np.sin(q2), np.cos(q2)
+        return s1, c1, s2, c2, s1 * c2 + c1 * s2, c1 * c2 - s1 * s2
+
+    sign = staticmethod(np.sign)
+    clip = staticmethod(np.clip)
+    where = staticmethod(np.where)
+    either = staticmethod(np.logical_or)

@@ -9,12 +9,12 @@ with friction is the lumped disturbance phi that ABSMC estimates, eq. (43).
 """
 
 from dataclasses import dataclass
-import math
 
 import numpy as np
 
 from twolink_ros.core.integrate import rk4
-from twolink_ros.core.model import ArmParameters, Friction, TwoLinkModel
+from twolink_ros.core.model import (ArmParameters, ArrayOps, FloatOps, Friction,
+                                    rigid_body_terms, TwoLinkModel)
 from twolink_ros.core.validate import integer, positive, vector
 
 
@@ -78,8 +78,14 @@ class PlantSimulator:
                         jac[0, 1] * h_e[:, 0] + jac[1, 1] * h_e[:, 1]], axis=1)
         return self.friction.torque(v) + jth + tau_d
 
-    def dynamics(self, t: float, x: np.ndarray, u: np.ndarray) -> np.ndarray:
-        """dx/dt for x = (q, dq), u = (tau, tau_d, h_e extra) of shape (6,)."""
+    def dynamics(self, t: float, x: np.ndarray, u: np.ndarray, params=None) -> np.ndarray:
+        """
+        dx/dt for x = (q, dq), u = (tau, tau_d, h_e extra) of shape (6,), on arrays.
+
+        The readable reference, from ``TwoLinkModel`` (tests compare ``arm_dynamics``,
+        which ``step`` runs, with it); ``params`` is unused.
+        """
+        x, u = np.asarray(x, float), np.asarray(u, float)
         q, v = x[:2], x[2:]
         phi = self.lumped_disturbance(q, v, u[2:4], u[4:6])
         a = self.model.forward_dynamics(q, v, u[:2] - phi)
@@ -89,82 +95,40 @@ class PlantSimulator:
         """
         Advance the state by ``dt`` seconds holding all inputs (zero-order hold).
 
-        This is ``rk4(self.dynamics, t, x, u, dt, substeps)``; unless a subclass
-        overrides ``dynamics`` it runs as the same arithmetic on Python floats
-        (closed-form 2x2 solve), which agrees with the array form to round-off.
+        This is ``rk4(arm_dynamics, ...)`` on Python floats; a non-finite state runs the
+        same function on numpy scalars (NaN instead of math's ValueError). A subclass
+        that overrides ``dynamics`` is integrated through it instead.
         """
         u = np.concatenate([tau, tau_d, tip_force]).astype(float)
-        if u.shape == (6,) and type(self).dynamics is PlantSimulator.dynamics:
-            try:
-                self.x = np.array(self._rk4_floats(self.x.tolist(), u.tolist(), dt))
-                return
-            except (ValueError, ZeroDivisionError):
-                pass  # non-finite state (math.sin(inf)): the array form gives NaN as before
-        self.x = rk4(self.dynamics, t, self.x, u, dt, self.config.substeps)
+        if type(self).dynamics is not PlantSimulator.dynamics:
+            self.x = np.array(rk4(lambda t, x, u, p: self.dynamics(t, x, u), t, self.x, u, dt,
+                                  self.config.substeps))
+            return
+        params = self.dynamics_params()
+        try:
+            x = rk4(arm_dynamics, t, self.x.tolist(), u.tolist(), dt, self.config.substeps,
+                    params)
+        except (ValueError, ZeroDivisionError):  # math.sin(inf): numpy gives NaN instead
+            with np.errstate(all='ignore'):
+                x = rk4(arm_dynamics, t, tuple(self.x), tuple(u), dt, self.config.substeps,
+                        params[:-1] + (ArrayOps,))
+        self.x = np.array(x, dtype=float)
 
-    def _float_dynamics(self, u):
-        """
-        Return ``f(q1, q2, v1, v2) -> (ddq1, ddq2)`` on Python floats, ``u`` (6,) held.
-
-        Inlines eq. (27)/(36) as ``dynamics`` does, term by term: friction, J^T(q) h_e,
-        C(q, dq) dq, g(q), and B(q)^-1 solved in closed form.
-        """
+    def dynamics_params(self) -> tuple:
+        """Return the ``params`` of ``arm_dynamics`` for this plant on floats, cached."""
         key, consts = self.__dict__.get('_fast_cache', ((None, None, None), None))
         if key[0] is not self.model or key[1] is not self.friction or key[2] is not self.config:
             consts = self._fast_constants()
-        a0, b0, d0, g1, g2, l1, l2, fv1, fv2, fs1, fs2, he1c, he2c = consts
-        sin, cos = math.sin, math.cos
-        tau1, tau2, td1, td2 = u[0], u[1], u[2], u[3]
-        he1, he2 = he1c + u[4], he2c + u[5]
+        return consts
+
+    def _float_dynamics(self, u):
+        """Return ``f(q1, q2, v1, v2) -> (ddq1, ddq2)`` of ``arm_dynamics``, ``u`` (6,) held."""
+        params = self.dynamics_params()
 
         def f(q1, q2, v1, v2):
-            s1, c1 = sin(q1), cos(q1)
-            s12, c12 = sin(q1 + q2), cos(q1 + q2)
-            s2, c2 = sin(q2), cos(q2)
-            # phi = F_v v + F_s sgn(v) + J^T h_e + tau_d
-            sg1 = (v1 > 0.0) - (v1 < 0.0)
-            sg2 = (v2 > 0.0) - (v2 < 0.0)
-            j11 = -l1 * s1 - l2 * s12
-            j12 = -l2 * s12
-            j21 = l1 * c1 + l2 * c12
-            j22 = l2 * c12
-            phi1 = (fv1 * v1 + fs1 * sg1) + (j11 * he1 + j21 * he2) + td1
-            phi2 = (fv2 * v2 + fs2 * sg2) + (j12 * he1 + j22 * he2) + td2
-            # r = (tau - phi) - C v - g
-            hs = b0 * s2
-            r1 = ((tau1 - phi1) - (-hs * (2.0 * v1 * v2 + v2 * v2))) - (g1 * s1 + g2 * s12)
-            r2 = ((tau2 - phi2) - hs * (v1 * v1)) - g2 * s12
-            b12 = d0 + b0 * c2
-            b11 = a0 + 2.0 * b0 * c2
-            det = b11 * d0 - b12 * b12
-            return (d0 * r1 - b12 * r2) / det, (b11 * r2 - b12 * r1) / det
+            return arm_dynamics(0.0, (q1, q2, v1, v2), u, params)[2:]
 
         return f
-
-    def _rk4_floats(self, x, u, dt):
-        """Run RK4 of ``dynamics`` on Python floats: x (4 floats), u (6 floats) -> x (list)."""
-        f = self._float_dynamics(u)
-        n = self.config.substeps
-        h = dt / n
-        hh = 0.5 * h
-        h6 = h / 6.0
-        q1, q2, v1, v2 = x
-        for _ in range(n):
-            a1, a2 = f(q1, q2, v1, v2)
-            k1q1, k1q2, k1v1, k1v2 = v1, v2, a1, a2
-            y1, y2, w1, w2 = q1 + hh * k1q1, q2 + hh * k1q2, v1 + hh * k1v1, v2 + hh * k1v2
-            a1, a2 = f(y1, y2, w1, w2)
-            k2q1, k2q2, k2v1, k2v2 = w1, w2, a1, a2
-            y1, y2, w1, w2 = q1 + hh * k2q1, q2 + hh * k2q2, v1 + hh * k2v1, v2 + hh * k2v2
-            a1, a2 = f(y1, y2, w1, w2)
-            k3q1, k3q2, k3v1, k3v2 = w1, w2, a1, a2
-            y1, y2, w1, w2 = q1 + h * k3q1, q2 + h * k3q2, v1 + h * k3v1, v2 + h * k3v2
-            a1, a2 = f(y1, y2, w1, w2)
-            q1 = q1 + h6 * (k1q1 + 2.0 * k2q1 + 2.0 * k3q1 + w1)
-            q2 = q2 + h6 * (k1q2 + 2.0 * k2q2 + 2.0 * k3q2 + w2)
-            v1 = v1 + h6 * (k1v1 + 2.0 * k2v1 + 2.0 * k3v1 + a1)
-            v2 = v2 + h6 * (k1v2 + 2.0 * k2v2 + 2.0 * k3v2 + a2)
-        return [q1, q2, v1, v2]
 
     def _fast_constants(self) -> tuple:
         """
@@ -175,8 +139,38 @@ class PlantSimulator:
         """
         m, fr = self.model, self.friction
         p = m.params
-        consts = (float(m._a), float(m._b), float(m._d), float(m._g1), float(m._g2),
+        consts = ((float(m._a), float(m._b), float(m._d), float(m._g1), float(m._g2)),
                   float(p.l1), float(p.l2), *map(float, fr.viscous), *map(float, fr.coulomb),
-                  *map(float, self.config.tip_force))
+                  *map(float, self.config.tip_force), FloatOps)
         self._fast_cache = ((m, fr, self.config), consts)
         return consts
+
+
+def arm_dynamics(t, x, u, params) -> tuple:
+    """
+    dx/dt of eq. (27)/(36): the one implementation, for one arm and for a batch.
+
+    ``x = (q1, q2, dq1, dq2)``, ``u = (tau1, tau2, tau_d1, tau_d2, h_e1, h_e2)`` (the tip
+    force on top of the constant one), ``params = (inertia_groups, l1, l2, F_v1, F_v2,
+    F_s1, F_s2, constant h_e1, h_e2, ops)``. Each entry is a float or a lane array (the
+    tip force is shared by all lanes); ``ops`` is ``FloatOps`` or ``ArrayOps``.
+    Term by term: phi = F_v dq + F_s sgn(dq) + J^T h_e + tau_d, then
+    ddq = B^-1 (tau - phi - C dq - g) by the closed-form 2x2 solve.
+    """
+    q1, q2, v1, v2 = x
+    tau1, tau2, td1, td2, he1, he2 = u
+    groups, l1, l2, fv1, fv2, fs1, fs2, hc1, hc2, ops = params
+    s1, c1, s2, c2, s12, c12 = ops.trig(q1, q2)
+    he1, he2 = hc1 + he1, hc2 + he2
+    phi1 = fv1 * v1 + fs1 * ops.sign(v1)
+    phi2 = fv2 * v2 + fs2 * ops.sign(v2)
+    if he1 or he2:  # J^T h_e; no contact force is the common case (a sweep's every step)
+        phi1 = phi1 + ((-l1 * s1 - l2 * s12) * he1 + (l1 * c1 + l2 * c12) * he2)
+        phi2 = phi2 + ((-l2 * s12) * he1 + (l2 * c12) * he2)
+    phi1 = phi1 + td1
+    phi2 = phi2 + td2
+    b11, b12, b22, cv1, cv2, g1, g2 = rigid_body_terms(groups, s1, s2, c2, s12, v1, v2)
+    r1 = ((tau1 - phi1) - cv1) - g1
+    r2 = ((tau2 - phi2) - cv2) - g2
+    det = b11 * b22 - b12 * b12
+    return v1, v2, (b22 * r1 - b12 * r2) / det, (b11 * r2 - b12 * r1) / det
