@@ -1,11 +1,12 @@
 """
-Topic names, message types and state fields of the graph, without rclpy.
+Topic names, message types, QoS classes and state fields of the graph, without rclpy.
 
 The nodes (``twolink_ros.ros.topics``) and the bag tools (``twolink_ros.analysis``,
 which must run without ROS) both read them from here. Names are relative to the
 graph's namespace except /clock and /diagnostics, which are global by ROS convention.
 """
 
+from dataclasses import dataclass
 from pathlib import Path
 
 CLOCK = '/clock'
@@ -24,17 +25,40 @@ LUMPED_DISTURBANCE_PRIVATE = '~/lumped_disturbance'
 LUMPED_DISTURBANCE = 'plant/lumped_disturbance'
 
 JOINT_STATE_TYPE = 'sensor_msgs/msg/JointState'
-TYPES = {
-    JOINT_STATES: JOINT_STATE_TYPE,
-    REFERENCE: 'trajectory_msgs/msg/JointTrajectory',
-    DISTURBANCE_TORQUE: 'trajectory_msgs/msg/JointTrajectory',
-    DISTURBANCE_TIP: 'geometry_msgs/msg/WrenchStamped',
-    CONTROLLER_STATE: JOINT_STATE_TYPE,
-    LUMPED_DISTURBANCE: JOINT_STATE_TYPE,
-    COMMANDS: 'std_msgs/msg/Float64MultiArray',
-    CLOCK: 'rosgraph_msgs/msg/Clock',
-    DIAGNOSTICS: 'diagnostic_msgs/msg/DiagnosticArray',
+TRAJECTORY_TYPE = 'trajectory_msgs/msg/JointTrajectory'
+
+# QoS classes; the profiles are in twolink_ros.ros.topics (they need rclpy).
+# CONTROL: the loop (lockstep: every step, reliable, transient-local; real time: newest);
+# MONITOR: state for plots and bags (lockstep: as CONTROL; real time: keep up, volatile);
+# STATUS: diagnostics (keep up, volatile, in both modes).
+CONTROL, MONITOR, STATUS = 'control', 'monitor', 'status'
+
+
+@dataclass(frozen=True)
+class Topic:
+    """A topic of the graph: its message type 'pkg/msg/Name' and QoS class."""
+
+    msgtype: str
+    qos: str
+
+
+# Every topic of the graph, for the nodes, the recorder, the bag reader and writer.
+TOPICS = {
+    CLOCK: Topic('rosgraph_msgs/msg/Clock', CONTROL),
+    JOINT_STATES: Topic(JOINT_STATE_TYPE, CONTROL),
+    REFERENCE: Topic(TRAJECTORY_TYPE, CONTROL),
+    DISTURBANCE_TORQUE: Topic(TRAJECTORY_TYPE, CONTROL),
+    DISTURBANCE_TIP: Topic('geometry_msgs/msg/WrenchStamped', CONTROL),
+    COMMANDS: Topic('std_msgs/msg/Float64MultiArray', CONTROL),
+    CONTROLLER_STATE: Topic(JOINT_STATE_TYPE, MONITOR),
+    LUMPED_DISTURBANCE: Topic(JOINT_STATE_TYPE, MONITOR),
+    DIAGNOSTICS: Topic('diagnostic_msgs/msg/DiagnosticArray', STATUS),
 }
+TYPES = {name: topic.msgtype for name, topic in TOPICS.items()}
+
+# The name of the recorder's DiagnosticStatus (what it records, matched publishers),
+# which `twolink run` follows.
+RECORDER_STATUS = 'recorder'
 
 # Quantities of the controller state message, one entry per joint each, named
 # '<joint>/<quantity>'.

@@ -28,6 +28,7 @@ from rosgraph_msgs.msg import Clock
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from twolink_ros.core.params import joints_from_params
+from twolink_ros.ros import compat
 from twolink_ros.ros import conversions as conv
 from twolink_ros.ros import topics
 from twolink_ros.ros.node_main import spin_until_done, tick_loop
@@ -49,8 +50,8 @@ def own_clock_topic(node: Node):
     for a node's TimeSource; without one (another rclpy), nothing changes and None is
     returned.
     """
-    source = getattr(node, '_time_source', None)
-    if source is None or not hasattr(source, 'clock_callback'):
+    source = compat.time_source(node)
+    if source is None:
         return None
     if source.ros_time_is_active:
         source.detach_node()

@@ -19,6 +19,7 @@ from rclpy.parameter import Parameter
 
 from twolink_ros.core.errors import ConfigError
 from twolink_ros.core.params import ParamSpec, with_defaults
+from twolink_ros.ros import compat
 
 TYPES = {
     'bool': Parameter.Type.BOOL, 'integer': Parameter.Type.INTEGER,
@@ -74,10 +75,10 @@ def coerce_overrides(node: Node, schema: List[ParamSpec]) -> Dict[str, Any]:
 
     rclpy applies the --params-file / -p values at declare_parameter without the
     pre-set callbacks, and a DOUBLE descriptor refuses YAML ``10`` (an INTEGER). rclpy
-    has no public access to these overrides: this is the one place that touches its
-    private ``_parameter_overrides`` (test_validation.py checks it still works).
+    has no public access to these overrides: ``compat.parameter_overrides`` reads its
+    private ``_parameter_overrides`` (test_compat.py, test_validation.py check it).
     """
-    overrides = node._parameter_overrides
+    overrides = compat.parameter_overrides(node)
     kinds = {spec.name: spec.kind for spec in schema}
     converted = as_declared(kinds, [overrides[n] for n in kinds if n in overrides])
     for p in converted:

@@ -64,7 +64,8 @@ from twolink_ros.bag.qos import to_bag
 from twolink_ros.bag.writer import BagWriteError, BagWriter, prepare_output, STORAGES
 from twolink_ros.core.errors import ConfigError
 from twolink_ros.core.params import RECORDER
-from twolink_ros.names import TYPES
+from twolink_ros.names import RECORDER_STATUS, TYPES
+from twolink_ros.ros import compat
 from twolink_ros.ros import topics as t
 from twolink_ros.ros.node_main import run
 from twolink_ros.ros.parameters import declare
@@ -72,18 +73,9 @@ from twolink_ros.ros.parameters import declare
 # Every topic of the graph. Their known types (names.TYPES) let the recorder subscribe
 # before any publisher exists: a volatile sample published before that is lost.
 DEFAULT_TOPICS = tuple(TYPES)
-# How the graph publishes them (transient-local in lockstep); any other topic is
-# assumed volatile until its publishers are seen.
-PUBLISHED_QOS = {
-    **{name: t.control_qos for name in (t.CLOCK, t.JOINT_STATES, t.REFERENCE,
-                                        t.DISTURBANCE_TORQUE, t.DISTURBANCE_TIP,
-                                        t.COMMANDS)},
-    t.CONTROLLER_STATE: t.monitor_qos,
-    t.LUMPED_DISTURBANCE: t.monitor_qos,
-}
 GRAPH_PERIOD = 0.2  # [s] how often publishers are looked up (types, QoS, matches)
 STATUS_PERIOD = 1.0  # [s] the recorder's status is repeated this often (late listeners)
-STATUS_NAME = 'recorder'
+STATUS_NAME = RECORDER_STATUS
 # Exit code of a recording that could not be written (disk full): a node failed.
 WRITE_FAILED = 1
 BATCH = 0.005  # [s] shortest time between two batches of takes
@@ -146,8 +138,10 @@ class RecorderNode(Node):
         bag = bag or time.strftime('rosbag2_%Y_%m_%d-%H_%M_%S')
         # Resolve names here: the bag holds absolute names, as rosbag2 records them.
         self._known = {self.resolve_topic_name(k): v for k, v in TYPES.items()}
-        self._durability = {self.resolve_topic_name(k): v(self.mode).durability
-                            for k, v in PUBLISHED_QOS.items()}
+        # How the graph publishes its topics (transient-local in lockstep); any other
+        # topic is assumed volatile until its publishers are seen.
+        self._durability = {self.resolve_topic_name(k): t.qos_of(k, self.mode).durability
+                            for k in TYPES}
         self.requested = list(dict.fromkeys(self.resolve_topic_name(n) for n in names))
         self.streams: Dict[str, List[_Stream]] = {name: [] for name in self.requested}
         self.ready = False
@@ -327,9 +321,7 @@ class RecorderNode(Node):
         self.exit_code = WRITE_FAILED
 
     def _take(self, stream: _Stream) -> Optional[bytes]:
-        with stream.sub.handle:
-            taken = stream.sub.handle.take_message(stream.sub.msg_type, True)
-        return None if taken is None else taken[0]
+        return compat.take_serialized(stream.sub)
 
     def _on_message(self, stream: _Stream, data: bytes) -> None:
         self._write(stream, data)

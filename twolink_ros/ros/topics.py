@@ -13,9 +13,9 @@ from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityP
 from rclpy.qos_overriding_options import QoSOverridingOptions
 
 from twolink_ros.names import (  # noqa: F401  (re-exported for the nodes)
-    CLOCK, COMMANDS, COMMANDS_PRIVATE, CONTROLLER_STATE, CONTROLLER_STATE_PRIVATE,
+    CLOCK, COMMANDS, COMMANDS_PRIVATE, CONTROL, CONTROLLER_STATE, CONTROLLER_STATE_PRIVATE,
     DIAGNOSTICS, DISTURBANCE_TIP, DISTURBANCE_TORQUE, JOINT_STATES, LUMPED_DISTURBANCE,
-    LUMPED_DISTURBANCE_PRIVATE, REFERENCE)
+    LUMPED_DISTURBANCE_PRIVATE, MONITOR, REFERENCE, STATUS, TOPICS)
 
 # Lockstep exchange: nothing may be lost, order kept; transient-local with a deep
 # history so that a reader that matches late, or takes more slowly than the graph runs
@@ -56,6 +56,14 @@ def monitor_qos(mode: str) -> QoSProfile:
 def control_qos(mode: str) -> QoSProfile:
     """Return the QoS of the control-loop topics for ``mode`` ('lockstep' or 'realtime')."""
     return LOCKSTEP_QOS if mode == 'lockstep' else REALTIME_QOS
+
+
+def qos_of(name: str, mode: str) -> QoSProfile:
+    """Return the QoS the graph publishes topic ``name`` (a key of names.TOPICS) with."""
+    kind = TOPICS[name].qos
+    if kind == CONTROL:
+        return control_qos(mode)
+    return monitor_qos(mode) if kind == MONITOR else MONITOR_QOS
 
 
 def input_qos(mode: str) -> QoSProfile:

@@ -140,7 +140,7 @@ class DomainWatch:
         """Keep ``recorder_matches`` (topic -> matched publishers) from /diagnostics."""
         def on_diagnostics(msg: DiagnosticArray):
             for status in msg.status:
-                if status.name == 'recorder':
+                if status.name == names.RECORDER_STATUS:
                     for kv in status.values:
                         if kv.key.startswith('/') and kv.value.isdigit():
                             self.recorder_matches[kv.key] = int(kv.value)

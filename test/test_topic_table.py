@@ -1,0 +1,63 @@
+"""
+The one topic table (names.TOPICS): every node publishes each topic as it says.
+
+The recorder, the bag reader and writer, ``twolink run`` and the tests take topic
+types and QoS from the table; this checks it against the real graph over DDS, in both
+modes: the type and the offered reliability and durability of every publisher of
+every topic (the disturbance node publishes no tip wrench in the paper
+config; /diagnostics comes from the controller, and in real time from the plant).
+"""
+
+from graph_support import overrides, PAPER, start_graph
+import pytest
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from support import spin_until
+
+from twolink_ros import names
+from twolink_ros.ros import recorder_node, topics, watch
+
+TIMEOUT = 60.0
+
+
+def _absolute(name):
+    return name if name.startswith('/') else '/' + name
+
+
+def test_recorder_status_name_is_the_one_watch_follows():
+    """The recorder's DiagnosticStatus name and what `twolink run` follows are one constant."""
+    assert recorder_node.STATUS_NAME is names.RECORDER_STATUS
+    with open(watch.__file__) as f:
+        source = f.read()
+    assert "'recorder':" not in source and 'names.RECORDER_STATUS' in source
+
+
+@pytest.mark.parametrize('mode', ['lockstep', 'realtime'])
+def test_every_publisher_offers_the_table_qos(processes, rclpy_context, tmp_path, mode):
+    extra = overrides(tmp_path, **{'/**': {'mode': mode, 'use_sim_time': mode == 'lockstep'}},
+                      plant={'duration': 30.0})
+    procs = start_graph(processes, [PAPER, extra])
+    node = Node('topic_table_probe', context=rclpy_context)
+    executor = SingleThreadedExecutor(context=rclpy_context)
+    executor.add_node(node)
+    # No tip wrench in the paper config; no /clock in real time (wall clock).
+    skip = {names.DISTURBANCE_TIP} | ({names.CLOCK} if mode == 'realtime' else set())
+    expected = [n for n in names.TOPICS if n not in skip]
+    try:
+        def all_published():
+            return all(node.get_publishers_info_by_topic(_absolute(n)) for n in expected)
+        assert spin_until(executor, all_published, TIMEOUT), \
+            {n: len(node.get_publishers_info_by_topic(_absolute(n))) for n in expected}
+        for name in expected:
+            want = topics.qos_of(name, mode)
+            for info in node.get_publishers_info_by_topic(_absolute(name)):
+                got = info.qos_profile
+                assert info.topic_type == names.TOPICS[name].msgtype, (name, info.topic_type)
+                # Discovery carries reliability and durability (history and depth not).
+                assert (got.reliability, got.durability) == (
+                    want.reliability, want.durability), (name, info.node_name)
+        for name, proc in procs.items():
+            assert proc.poll() is None, (name, processes.stop(proc))
+    finally:
+        executor.shutdown()
+        node.destroy_node()
