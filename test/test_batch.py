@@ -13,6 +13,9 @@ from twolink_ros.cli.main import main
 from twolink_ros.core import batch
 from twolink_ros.core.batch import Lanes, simulate_batch
 from twolink_ros.core.config import load_scenario
+from twolink_ros.core.controllers import LAWS
+from twolink_ros.core.disturbances import (DisturbanceConfig, Impulse, Noise, Pulse, Sine,
+                                           Step)
 from twolink_ros.core.errors import ConfigError
 from twolink_ros.core.metrics import compute_metrics, convergence_time
 from twolink_ros.core.simulation import simulate
@@ -205,3 +208,80 @@ def test_bad_run_arguments_raise_config_error(paper):
         simulate_batch(paper, lanes, substeps=0)
     with pytest.raises(ConfigError):
         Lanes.like(paper, 1, stiffness=2.0)
+
+
+# --- every feature, batch against simulate ---------------------------------------------------
+#
+# Each case is a short run (0.12 s, one RK4 substep) of two lanes that differ in mass
+# scale, friction, k2 and pulse amplitude; the batch must equal ``simulate`` of each
+# lane's scenario to 1e-9 in every recorded series.
+
+_PROFILES = {
+    'pulse': lambda: Pulse(start=0.02, width=0.04, amplitude=(0.6, -0.4)),
+    'impulse': lambda: Impulse(time=0.03, width=0.01, area=(0.02, -0.01)),
+    'step': lambda: Step(start=0.02, amplitude=(0.2, 0.1)),
+    'sine': lambda: Sine(start=0.01, amplitude=(0.6, -0.5), frequency=40.0),
+    'noise': lambda: Noise(std=(0.4, 0.3), seed=3),
+}
+DISTURBANCES = [(where, kind) for where in ('torque', 'tip') for kind in _PROFILES]
+FEATURES = [(law, gravity, where, profile, projection, saturation)
+            for law in LAWS for gravity in (True, False)
+            for where, profile in DISTURBANCES
+            for projection in ((False, True) if LAWS[law].project else (False,))
+            for saturation in (False, True)]
+
+
+SATURATING = {'stsmc': (0.3, 0.05)}  # torque limits [N m] the law hits early in the run
+PHI_LIMIT = 0.005  # [N m], a phi_hat bound the estimate reaches in every case
+
+
+def _feature_scenario(paper, law, gravity, where, profile, projection, saturation):
+    """The paper scenario, 0.12 s from off the reference, with one disturbance profile."""
+    ctrl = paper.controller
+    ctrl = replace(ctrl, kind=law, gravity_compensation=gravity,
+                   torque_limit=SATURATING.get(law, (1.0, 0.4)) if saturation else (50.0, 50.0),
+                   absmc=replace(ctrl.absmc, phi_hat_limit=PHI_LIMIT if projection else 50.0))
+    value = _PROFILES[profile]()
+    field = {Pulse: 'pulse', Impulse: 'impulse', Step: 'step', Sine: 'sine', Noise: 'noise'}[
+        type(value)]
+    quiet = DisturbanceConfig()
+    dist = replace(quiet, **{where: replace(getattr(quiet, where), **{field: value})})
+    plant = replace(paper.plant, substeps=1, initial_position=(0.6, -0.4),
+                    initial_velocity=(0.3, -0.2), tip_force=(0.0, 0.0))
+    return replace(paper, duration=0.12, plant=plant, controller=ctrl, disturbance=dist)
+
+
+@pytest.mark.parametrize('law, gravity, where, profile, projection, saturation', FEATURES)
+def test_every_feature_batch_equals_simulate(paper, law, gravity, where, profile, projection,
+                                             saturation):
+    sc = _feature_scenario(paper, law, gravity, where, profile, projection, saturation)
+    pulse = sc.disturbance.torque.pulse.amplitude
+    lanes = Lanes.like(sc, 2, mass_scale=[1.0, 1.3], viscous_scale=[1.0, 2.0],
+                       coulomb_scale=[0.5, 1.5], k2=[10.0, 4.0],
+                       pulse_amplitude=[pulse, np.asarray(pulse) * 0.5])
+    batch = simulate_batch(sc, lanes, record=True, settle=0.05)
+    for i in range(len(lanes)):
+        single = simulate(lanes.scenario(sc, i))
+        for name in ('q', 'v', 'tau', 'phi_hat', 'e1'):
+            assert_allclose(batch.series[name][:, i], getattr(single, name), rtol=0.0,
+                            atol=1e-9, err_msg=f'lane {i} {name}')
+        assert_allclose(batch.phi_hat_final[i], single.phi_hat[-1], rtol=0.0, atol=1e-9)
+        limit = np.asarray(sc.controller.torque_limit)
+        at_limit = np.isclose(np.abs(single.tau), limit).any()
+        assert at_limit == saturation, 'the case must (not) saturate'
+        if law == 'absmc':
+            clipped = np.isclose(np.abs(single.phi_hat), PHI_LIMIT).any()
+            assert clipped == projection, 'the case must (not) project phi_hat'
+    # The feature is felt: the disturbance moves the state (against a quiet run).
+    quiet = simulate(replace(lanes.scenario(sc, 0), disturbance=DisturbanceConfig()))
+    assert np.abs(quiet.q - simulate(lanes.scenario(sc, 0)).q).max() > 1e-7
+
+
+def test_gravity_compensation_changes_the_batch(paper):
+    """Without compensation the law drops g(q) (the lanes above start off q = 0)."""
+    on = _feature_scenario(paper, 'computed_torque', True, 'torque', 'step', False, False)
+    off = replace(on, controller=replace(on.controller, gravity_compensation=False))
+    lanes = Lanes.like(on, 1)
+    a = simulate_batch(on, lanes, record=True).series['tau']
+    b = simulate_batch(off, lanes, record=True).series['tau']
+    assert np.abs(a - b).max() > 0.1
