@@ -11,7 +11,8 @@ from twolink_ros.core.config import load_scenario
 from twolink_ros.core.controllers import (Absmc, AbsmcGains, BoundaryLayerSmc,
                                           ComputedTorque, ComputedTorqueGains,
                                           ControllerConfig, make_controller, PdGravity,
-                                          PdGravityGains, SmcGains, URDF_EFFORT_LIMITS)
+                                          PdGravityGains, SmcGains, StsmcGains,
+                                          URDF_EFFORT_LIMITS)
 from twolink_ros.core.disturbances import DisturbanceConfig, DisturbanceSet, Step
 from twolink_ros.core.errors import ConfigError, InputError
 from twolink_ros.core.model import ArmParameters, Friction, TwoLinkModel
@@ -563,3 +564,67 @@ def test_bad_input_named_and_state_unchanged(kind, name, bad):
     assert before[0] == after[0] == t1 + 0.01
     np.testing.assert_array_equal(before[1], after[1])
     np.testing.assert_array_equal(before[2], after[2])
+
+
+# --- super-twisting SMC, added through the registry --------------------------------------------
+
+def test_stsmc_law_is_its_vector_form():
+    """tau = B (ddq_d - lam de - alpha |s|^1/2 sgn s + z) + C dq + g, z += -beta sgn(s) dt."""
+    gains = StsmcGains(lam=(4.0, 6.0), alpha=(3.0, 5.0), beta=(20.0, 30.0))
+    arm = ArmParameters().with_mass_scale(1.2)
+    model = TwoLinkModel(arm)
+    ctrl = make_controller(ControllerConfig(kind='stsmc', stsmc=gains, model=arm,
+                                            torque_limit=NO_LIMIT))
+    lam, alpha, beta = (np.asarray(x) for x in (gains.lam, gains.alpha, gains.beta))
+    z, last, rate = np.zeros(2), None, np.zeros(2)
+    for t, q, v, ref in random_steps(43, n=60):
+        q, v = np.asarray(q, float), np.asarray(v, float)
+        z = z + (0.0 if last is None else t - last) * rate
+        e, de = q - np.asarray(ref.q), v - np.asarray(ref.v)
+        s = de + lam * e
+        a = np.asarray(ref.a) - lam * de - alpha * np.sqrt(np.abs(s)) * np.sign(s) + z
+        b = model.inertia(q)
+        tau = b @ a + model.coriolis_torque(q, v) + model.gravity(q)
+        out = ctrl.update(t, q, v, ref)
+        np.testing.assert_allclose(out.tau, tau, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(out.s, s, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(out.phi_hat, b @ z, rtol=1e-12, atol=1e-12)
+        rate, last = -beta * np.sign(s), t
+
+
+def test_stsmc_freezes_its_integral_while_saturated():
+    """Conditional integration holds for every law with state: z stops while clipped."""
+    cfg = ControllerConfig(kind='stsmc', torque_limit=(1e-3, 1e-3))
+    ctrl = make_controller(cfg)
+    q, v, ref = np.array([0.5, -0.5]), np.zeros(2), ReferenceSample(
+        np.zeros(2), np.zeros(2), np.zeros(2))
+    for k in range(5):
+        out = ctrl.update(k * 1e-3, q, v, ref)
+        assert out.saturated.all()
+    assert ctrl.state == (0.0, 0.0)
+
+
+def test_stsmc_tracks_the_paper_scenario():
+    """Offline, the paper run under STSMC converges: |e1| < 0.06 rad after 3 s (pulse incl.)."""
+    sc = load_scenario(PAPER)
+    run = simulate(replace(sc, duration=8.0), 'stsmc')
+    assert run.controller == 'stsmc'
+    assert np.abs(run.e1[run.t > 3.0]).max() < 0.06
+    assert np.abs(run.e1[run.t > 7.0]).max() < 0.01
+
+
+def test_registry_feeds_the_schema_and_the_command_line():
+    """Each law of LAWS is a controller type, has its gains in the params schema, in the cli."""
+    from twolink_ros.cli import run, sweep
+    from twolink_ros.core import params
+    from twolink_ros.core.controllers import LAWS
+    assert params.CONTROLLER_TYPES == tuple(LAWS) == run.CONTROLLERS
+    names = {spec.name for spec in params.CONTROLLER}
+    for name, law in LAWS.items():
+        assert {f'{name}.{gain}' for gain, _ in law.params} <= names
+        values = {f'{name}.{gain}': getattr(law.gains(), gain) for gain, _ in law.params}
+        assert params.gains_from_params(values, name) == law.gains()
+    import argparse
+    p = argparse.ArgumentParser()
+    sweep.add_arguments(p)
+    assert p.parse_args(['x.yaml', '--controller', 'stsmc']).controller == 'stsmc'

@@ -171,7 +171,7 @@ def test_choices_live_in_the_schema():
     assert specs['recorder', 'mode'].choices == ('lockstep', 'realtime')
     assert specs['trajectory', 'type'].choices == ('sine', 'quintic', 'waypoints')
     assert set(specs['controller', 'type'].choices) == {'absmc', 'computed_torque', 'smc',
-                                                        'pd_gravity'}
+                                                        'pd_gravity', 'stsmc'}
     assert specs['controller', 'safety.safe_mode'].choices == SAFE_MODES
     assert specs['controller', 'command_format'].choices == ('float64_multi_array',
                                                              'joint_state')

@@ -34,6 +34,7 @@ import time
 from twolink_ros import names
 from twolink_ros.cli.progress import Progress
 from twolink_ros.core.config import load_scenario
+from twolink_ros.core.controllers import LAWS
 from twolink_ros.core.errors import ConfigError, TwolinkError
 from twolink_ros.names import report_folder
 from twolink_ros.ros import stop
@@ -43,7 +44,7 @@ BIN = Path(sys.executable).parent
 # Start order; the plant last, as it owns time. Stop order: the plant first, so nothing
 # publishes into a stopped node, the recorder last, so it sees everything.
 NODES = ('controller', 'disturbance', 'trajectory', 'plant')
-CONTROLLERS = ('absmc', 'computed_torque', 'smc', 'pd_gravity')
+CONTROLLERS = tuple(LAWS)  # the controller registry
 STOP_WAITS = (10.0, 5.0, 5.0)  # [s] after SIGINT, SIGTERM, SIGKILL
 READY_TIMEOUT = 60.0  # [s] start-up of the nodes and DDS matching, on a loaded machine
 POLL = 0.1  # [s]

@@ -128,8 +128,8 @@ class StsmcGains:
     """
 
     lam: tuple = (5.0, 5.0)
-    alpha: tuple = (3.0, 3.0)
-    beta: tuple = (20.0, 20.0)
+    alpha: tuple = (15.0, 15.0)
+    beta: tuple = (200.0, 200.0)
 
     def __post_init__(self):
         for name in ('lam', 'alpha', 'beta'):

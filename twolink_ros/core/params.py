@@ -15,8 +15,7 @@ from dataclasses import dataclass
 import difflib
 from typing import Any, Dict, List, Optional
 
-from twolink_ros.core.controllers import (AbsmcGains, ComputedTorqueGains, ControllerConfig,
-                                          PdGravityGains, SmcGains, URDF_EFFORT_LIMITS)
+from twolink_ros.core.controllers import ControllerConfig, LAWS, URDF_EFFORT_LIMITS
 from twolink_ros.core.disturbances import (DisturbanceConfig, DisturbanceSet, Impulse, Noise,
                                            Pulse, Sine, Step)
 from twolink_ros.core.errors import ConfigError
@@ -30,7 +29,7 @@ from twolink_ros.names import TYPES
 DEFAULT_JOINTS = ('joint1', 'joint2')
 MODES = ('lockstep', 'realtime')
 TRAJECTORY_TYPES = ('sine', 'quintic', 'waypoints')
-CONTROLLER_TYPES = ('absmc', 'computed_torque', 'smc', 'pd_gravity')
+CONTROLLER_TYPES = tuple(LAWS)  # the controller registry
 COMMAND_FORMATS = ('float64_multi_array', 'joint_state')
 STORAGES = ('mcap', 'sqlite3')  # twolink_ros.bag.writer.STORAGES (test_validation checks)
 KINDS = ('bool', 'integer', 'double', 'string', 'double_array', 'string_array')
@@ -122,6 +121,11 @@ def _disturbance_specs(prefix: str, unit: str) -> List[ParamSpec]:
     ]
 
 
+def _listed(value):
+    """Return a tuple default as the list a parameter holds."""
+    return list(value) if isinstance(value, tuple) else value
+
+
 def _gain(name: str, default, description: str) -> ParamSpec:
     # A value that must be > 0, changeable at run time.
     return ParamSpec(name, default, description, minimum=0.0, exclusive_minimum=True)
@@ -209,23 +213,12 @@ DISTURBANCE = COMMON + SOURCE + [
 ] + _disturbance_specs('torque', 'N m') + _disturbance_specs('tip', 'N')
 
 CONTROLLER = COMMON + [
-    ParamSpec('type', ControllerConfig.kind, 'absmc, computed_torque, smc or pd_gravity',
+    ParamSpec('type', ControllerConfig.kind, ', '.join(CONTROLLER_TYPES),
               read_only=True, choices=CONTROLLER_TYPES),
     # Every gain must be > 0 (the gain dataclasses): 0 is outside the declared range.
-    _gain('absmc.lam', list(AbsmcGains.lam), 'sliding surface gain lambda, eq. (50)'),
-    _gain('absmc.k1', list(AbsmcGains.k1), 'backstepping gain k1, eq. (46)'),
-    _gain('absmc.h', list(AbsmcGains.h), 'reaching gain h, eq. (47)'),
-    _gain('absmc.k2', AbsmcGains.k2, 'adaptation gain k2, eq. (53)-(54); '
-          'dphi_hat/dt = -B^-T s / k2'),
-    _gain('absmc.phi_hat_limit', AbsmcGains.phi_hat_limit,
-          'projection bound on each phi_hat component [N m]'),
-    _gain('computed_torque.kp', list(ComputedTorqueGains.kp), 'proportional gain [1/s^2]'),
-    _gain('computed_torque.kd', list(ComputedTorqueGains.kd), 'derivative gain [1/s]'),
-    _gain('smc.lam', list(SmcGains.lam), 'sliding surface gain [1/s]'),
-    _gain('smc.k', list(SmcGains.k), 'switching gain [rad/s^2]'),
-    _gain('smc.boundary_layer', list(SmcGains.boundary_layer), 'boundary layer [rad/s]'),
-    _gain('pd_gravity.kp', list(PdGravityGains.kp), 'proportional gain [N m/rad]'),
-    _gain('pd_gravity.kd', list(PdGravityGains.kd), 'derivative gain [N m s/rad]'),
+    # One spec per gain of each law of the controller registry, in its order.
+    *[_gain(f'{name}.{gain}', _listed(getattr(law.gains, gain)), description)
+      for name, law in LAWS.items() for gain, description in law.params],
     ParamSpec('model.mass_scale', 1.0, 'controller model masses and inertias x this '
               '(1 = exact model)', read_only=True, minimum=0.0, exclusive_minimum=True),
     ParamSpec('gravity_compensation', ControllerConfig.gravity_compensation,
@@ -446,15 +439,9 @@ def disturbance_from_params(p: Dict[str, Any]) -> DisturbanceConfig:
 
 def gains_from_params(p: Dict[str, Any], kind: str):
     """Build the validated gains of law ``kind``; raises ConfigError naming the bad gain."""
-    if kind == 'absmc':
-        return AbsmcGains(p['absmc.lam'], p['absmc.k1'], p['absmc.h'], p['absmc.k2'],
-                          p['absmc.phi_hat_limit'])
-    if kind == 'computed_torque':
-        return ComputedTorqueGains(p['computed_torque.kp'], p['computed_torque.kd'])
-    if kind == 'smc':
-        return SmcGains(p['smc.lam'], p['smc.k'], p['smc.boundary_layer'])
-    if kind == 'pd_gravity':
-        return PdGravityGains(p['pd_gravity.kp'], p['pd_gravity.kd'])
+    law = LAWS.get(kind)
+    if law is not None:
+        return law.gains(**{gain: p[f'{kind}.{gain}'] for gain, _ in law.params})
     raise ConfigError(f'controller.type: unknown controller {kind!r}')
 
 
@@ -463,8 +450,7 @@ def controller_from_params(p: Dict[str, Any]) -> ControllerConfig:
     kind = choice('controller.type', p['type'], CONTROLLER_TYPES)
     model = _arm(p, 'controller', 'model', p['model.mass_scale'])
     defaults = ControllerConfig()
-    sections = {name: getattr(defaults, name) for name in
-                ('absmc', 'computed_torque', 'smc', 'pd_gravity')}
+    sections = {name: getattr(defaults, name) for name in LAWS}
     sections[kind] = gains_from_params(p, kind)
     return ControllerConfig(kind=kind, model=model,
                             gravity_compensation=bool(p['gravity_compensation']),
