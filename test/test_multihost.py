@@ -89,13 +89,13 @@ def bed():
 class Host:
     """Start processes on one host of the bed with the bed's DDS environment."""
 
-    def __init__(self, bed, group, name, domain):
-        self.bed, self.group, self.name, self.domain = bed, group, name, domain
+    def __init__(self, bed, group, name, domain, **env):
+        self.bed, self.group, self.name = bed, group, name
+        self.env = bed.env(domain, **env)
         self.logs = {}
 
     def start(self, label, cmd):
-        proc = self.group.start(self.bed.command(self.name, cmd),
-                                env=self.bed.env(self.domain))
+        proc = self.group.start(self.bed.command(self.name, cmd), env=self.env)
         self.logs[label] = []
         drain(proc, self.logs[label])
         return proc
@@ -117,7 +117,12 @@ def test_bed_hosts_reach_each_other_by_multicast_only_inside(bed):
 
 
 def test_lockstep_across_hosts_equals_offline(bed, tmp_path):
-    """Plant, controller side and recorder on three hosts: the bag equals `twolink sim`."""
+    """
+    Plant, controller side and recorder on three hosts: the bag equals `twolink sim`.
+
+    Discovery by ROS_STATIC_PEERS (unicast, LOCALHOST range: no multicast between the
+    hosts); the real-time loop below uses SUBNET multicast.
+    """
     duration = 0.3
     scenario, expected = offline(duration)
     extra = overrides(tmp_path, plant={'duration': duration, 'wait_for_subscribers': 2})
@@ -126,7 +131,8 @@ def test_lockstep_across_hosts_equals_offline(bed, tmp_path):
     group = ProcessGroup()
     logs = {}
     try:
-        hosts = {h: Host(bed, group, h, DOMAIN + 1) for h in netbed.HOSTS}
+        hosts = {h: Host(bed, group, h, DOMAIN + 1, static_peers=True,
+                         discovery_range='LOCALHOST') for h in netbed.HOSTS}
         rec = hosts['recorder'].start('recorder', [str(BIN / 'recorder'), '--ros-args',
                                                    *params, '-p', f'bag:={bag}'])
         for node in ('controller', 'trajectory', 'disturbance'):

@@ -195,16 +195,19 @@ class Bed:
         """``argv`` to run on ``host`` (``ip netns exec``: the PID is argv's own)."""
         return ['ip', 'netns', 'exec', self.netns(host), *argv]
 
-    def env(self, domain_id: int, static_peers: bool = False,
-            nonblocking: bool = True) -> Dict[str, str]:
+    def env(self, domain_id: int, static_peers: bool = False, nonblocking: bool = True,
+            discovery_range: str = 'SUBNET') -> Dict[str, str]:
         """
-        Environment for DDS across the bed: domain, SUBNET discovery, UDPv4 only.
+        Environment for DDS across the bed: domain, discovery, UDPv4 only.
 
+        ``static_peers``: ROS_STATIC_PEERS lists every host's address (unicast
+        discovery; with ``discovery_range='LOCALHOST'`` no multicast leaves a host).
         ``nonblocking``: Fast DDS with the participant profile ``PROFILE`` (UDPv4 with
         non-blocking sends); False: Fast DDS's own blocking UDPv4 transport, under which
         a pulled cable stalls the publishing process (the profile's comment says why).
         """
-        env = {'ROS_DOMAIN_ID': str(domain_id), 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'SUBNET',
+        env = {'ROS_DOMAIN_ID': str(domain_id),
+               'ROS_AUTOMATIC_DISCOVERY_RANGE': discovery_range,
                'RMW_IMPLEMENTATION': 'rmw_fastrtps_cpp', 'ROS_STATIC_PEERS': '',
                'FASTRTPS_DEFAULT_PROFILES_FILE': '', 'FASTDDS_BUILTIN_TRANSPORTS': ''}
         if nonblocking:
