@@ -31,15 +31,42 @@ def processes():
         group.stop_all()
 
 
+_nodes_by_context = {}  # id(context) -> nodes made in it (see rclpy_context)
+
+
+def _track_nodes():
+    # A failing test's traceback keeps its locals, and with them its nodes: their DDS
+    # participant would outlive the test, and the next test's `twolink run` would rightly
+    # refuse a domain where another graph's publisher is. So every node is destroyed
+    # with its fixture's context, whatever holds on to it.
+    from rclpy.node import Node
+    if getattr(Node, '_twolink_tracked', False):
+        return
+    init = Node.__init__
+
+    def tracked_init(self, *args, **kwargs):
+        init(self, *args, **kwargs)
+        _nodes_by_context.setdefault(id(self.context), []).append(self)
+
+    Node.__init__ = tracked_init
+    Node._twolink_tracked = True
+
+
 @pytest.fixture
 def rclpy_context():
     """Give an initialised rclpy context for in-process test nodes, shut down afterwards."""
     import rclpy
+    _track_nodes()
     context = rclpy.Context()
     rclpy.init(context=context)
     try:
         yield context
     finally:
+        for node in _nodes_by_context.pop(id(context), []):
+            try:
+                node.destroy_node()
+            except Exception:  # noqa: B902 - already destroyed, or its context gone
+                pass
         rclpy.try_shutdown(context=context)
         # A shut-down context keeps its DDS participant, and every reader of the test's
         # nodes, until the nodes and the context are freed; the nodes sit in reference
