@@ -53,6 +53,7 @@ from twolink_ros.ros import topics
 WHY = netbed.available()  # the bed fixture skips with it (not root, no ip netns)
 
 DOMAIN = int(os.environ['ROS_DOMAIN_ID'])   # conftest: TWOLINK_TEST_DOMAIN_ID
+LOCKSTEP_DOMAIN = DOMAIN + 1 if DOMAIN < 232 else DOMAIN - 1  # apart from the loop's
 RATE = 200.0                # [Hz] the stand-in's rate: the control rate
 ARM_TIMEOUT = 0.03          # [s] the stand-in's command_timeout (6 periods)
 STATE_TIMEOUT = 0.03        # [s] the controller's safety.state_timeout
@@ -131,7 +132,7 @@ def test_lockstep_across_hosts_equals_offline(bed, tmp_path):
     group = ProcessGroup()
     logs = {}
     try:
-        hosts = {h: Host(bed, group, h, DOMAIN + 1, static_peers=True,
+        hosts = {h: Host(bed, group, h, LOCKSTEP_DOMAIN, static_peers=True,
                          discovery_range='LOCALHOST') for h in netbed.HOSTS}
         rec = hosts['recorder'].start('recorder', [str(BIN / 'recorder'), '--ros-args',
                                                    *params, '-p', f'bag:={bag}'])
