@@ -34,7 +34,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool
 
-from twolink_ros.core.errors import InputError
+from twolink_ros.core.errors import ConfigError, InputError
 from twolink_ros.core.model import Friction
 from twolink_ros.core.plant import PlantConfig, PlantSimulator
 from twolink_ros.ros import conversions as conv
@@ -63,8 +63,8 @@ class StandinDriver(Node):
         self.timeout_action = str(self.declare_parameter('command_timeout_action',
                                                          'zero').value)
         if self.timeout_action not in TIMEOUT_ACTIONS:
-            raise ValueError(f'command_timeout_action {self.timeout_action!r}: one of '
-                             f'{", ".join(TIMEOUT_ACTIONS)}')
+            raise ConfigError(f'command_timeout_action {self.timeout_action!r}: one of '
+                              f'{", ".join(TIMEOUT_ACTIONS)}')
         self.timeout_damping = float(self.declare_parameter('command_timeout_damping',
                                                             0.5).value)
         self.gravity_compensation = bool(
