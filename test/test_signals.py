@@ -49,6 +49,17 @@ def _barrage(proc, rng, start, count):
         time.sleep(rng.uniform(0.0, 0.3))
 
 
+def _barrages(procs, rng, within, count):
+    """Signal every process at once, each on its own schedule starting in ``within`` s."""
+    threads = [threading.Thread(target=_barrage, args=(p, random.Random(rng.random()),
+                                                       rng.uniform(0.0, within), count))
+               for p in procs.values()]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join(timeout=EXIT_TIMEOUT)
+
+
 def _wait_all(procs, timeout):
     deadline = time.monotonic() + timeout
     for proc in procs.values():
@@ -82,13 +93,7 @@ def _plant_running(proc, timeout=60.0):
 def test_signals_during_start_up(tmp_path, processes, seed):
     rng = random.Random(seed)
     procs = _start(processes, tmp_path)
-    threads = [threading.Thread(target=_barrage, args=(p, random.Random(rng.random()),
-                                                       rng.uniform(0.0, 1.5), 3))
-               for p in procs.values()]
-    for t in threads:
-        t.start()
-    for t in threads:
-        t.join(timeout=EXIT_TIMEOUT)
+    _barrages(procs, rng, 1.5, 3)
     outputs = _wait_all(procs, EXIT_TIMEOUT)
     _check_clean(procs, outputs, seed)
 
@@ -99,13 +104,7 @@ def test_signals_mid_run_and_while_stopping(tmp_path, processes, seed):
     procs = _start(processes, tmp_path)
     head = _plant_running(procs['plant'])
     # The first signal starts the stop; more follow while each node is stopping.
-    threads = [threading.Thread(target=_barrage, args=(p, random.Random(rng.random()),
-                                                       rng.uniform(0.0, 0.5), 6))
-               for p in procs.values()]
-    for t in threads:
-        t.start()
-    for t in threads:
-        t.join(timeout=EXIT_TIMEOUT)
+    _barrages(procs, rng, 0.5, 6)
     outputs = _wait_all(procs, EXIT_TIMEOUT)
     outputs['plant'] = ''.join(head) + outputs['plant']
     _check_clean(procs, outputs, seed)

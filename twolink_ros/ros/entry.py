@@ -31,31 +31,13 @@ def _main(name: str) -> int:
         stop.ignore()
 
 
-def plant() -> int:
-    """Run the plant simulator."""
-    return _main('plant')
+def _entry(name: str):
+    def main() -> int:
+        return _main(name)
+    main.__name__ = name
+    main.__doc__ = f'Run the {name} node.'
+    return main
 
 
-def trajectory() -> int:
-    """Run the trajectory generator."""
-    return _main('trajectory')
-
-
-def disturbance() -> int:
-    """Run the disturbance injector."""
-    return _main('disturbance')
-
-
-def controller() -> int:
-    """Run the controller."""
-    return _main('controller')
-
-
-def recorder() -> int:
-    """Run the recorder."""
-    return _main('recorder')
-
-
-def player() -> int:
-    """Run the player."""
-    return _main('player')
+plant, trajectory, disturbance, controller, recorder, player = (
+    _entry(name) for name in NODES)
