@@ -53,6 +53,13 @@
       max_reference_jump: 0.2   # [rad] between consecutive references; the 250 Hz sine
                               # moves 2 mrad per message
       max_future_stamp: 0.1   # [s] driver and controller clocks agree to well below this
+      max_stamp_age: 0.1      # [s] older joint_states/references are rejected: after a
+                              # pulled cable the network delivers seconds-old packets in
+                              # a burst (docs/MULTI_HOST.md); with clocks synced by
+                              # chrony/PTP, 10-50 ms is safe
+      reacquire_samples: 5    # consistent reference messages before a jumped or resumed
+                              # reference is taken (20 ms at 250 Hz)
+      max_torque_step: 0.05   # [N m] per command while control resumes: no torque step
     model:                    # the controller's model of the arm: here Table 1, which the
       mass_scale: 1.0         # stand-in simulates; identify your arm's values
       m1: 0.1
