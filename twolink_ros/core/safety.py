@@ -215,3 +215,43 @@ class CommandRamp:
         limited = out != list(tau)
         self.active = limited
         return out, limited
+
+
+class InputWatchdog:
+    """
+    Whether the realtime controller's inputs are fresh, at a time passed in [s].
+
+    ``state_in(t)`` and ``reference_in(t, span)`` record the steady receive times (a
+    reference window covers ``span`` s ahead: it goes stale ``reference_timeout`` after
+    its end). ``stale(t)`` says what the safe command is sent for: 'joint_states' when
+    none came within ``state_timeout``, else 'reference' when the reference is not
+    fresh, else None; before the first joint state it is None (no arm to protect yet).
+    The timeouts are read from ``config`` at each call, so live parameters apply.
+    """
+
+    def __init__(self, config: SafetyConfig):
+        self.config = config
+        self.state_rx = None      # steady receive time of the last joint state [s]
+        self.reference_rx = None  # ... of the last reference window [s]
+        self.reference_span = 0.0
+
+    def state_in(self, t: float) -> None:
+        """Record a joint state received at ``t``."""
+        self.state_rx = t
+
+    def reference_in(self, t: float, span: float) -> None:
+        """Record a reference window received at ``t``, ``span`` s long."""
+        self.reference_rx, self.reference_span = t, span
+
+    def reference_fresh(self, t: float) -> bool:
+        """Return True if a reference came and has not timed out at ``t``."""
+        return (self.reference_rx is not None and t - self.reference_rx
+                <= self.reference_span + self.config.reference_timeout)
+
+    def stale(self, t: float) -> Optional[str]:
+        """Return the input that is stale at ``t`` ('joint_states', 'reference') or None."""
+        if self.state_rx is None:
+            return None
+        if t - self.state_rx > self.config.state_timeout:
+            return 'joint_states'
+        return None if self.reference_fresh(t) else 'reference'
