@@ -62,8 +62,9 @@
       lam: [5.0, 5.0]         # lambda = diag(5, 5) (paper)
       k1: [50.0, 50.0]        # k1 = diag(50, 50) (paper)
       h: [3.0, 3.0]           # h = diag(3, 3) (paper)
-      k2: 10.0                # paper: unstated. k2 <~ 1 is unstable with a 1 kHz hold;
-                              # 10 leaves a wide margin (see docs/PAPER.md, k2 sweep)
+      k2: 10.0                # paper: unstated. With a 1 kHz hold k2 below ~1.49 (no
+                              # friction; ~1.0 with ours) is unstable: 10 leaves a wide
+                              # margin (docs/PAPER.md, k2 stability boundary)
       phi_hat_limit: 2.0      # projection bound [N m], 4x the largest disturbance here
     model:
       mass_scale: 1.0         # the controller knows the plant's Table 1 model

@@ -162,6 +162,16 @@ def test_jsonable_maps_non_finite_to_null():
     assert out == {'a': None, 'b': 2.0, 'c': [None, 1], 'd': [0, 1]}
 
 
+def test_one_json_sanitiser():
+    """tables.jsonable is the one place that makes values JSON-safe (inf/NaN -> null)."""
+    import re
+    root = Path(tables.__file__).resolve().parents[1]
+    pattern = re.compile(r'def \w*(json_safe|jsonable|sanitis|sanitiz|finite_or_none)\w*\(')
+    found = [str(p.relative_to(root)) for p in root.rglob('*.py')
+             if pattern.search(p.read_text())]
+    assert found == ['analysis/tables.py'], found
+
+
 def test_csv_round_trip(result, tmp_path):
     path = tables.write_csv(result, tmp_path / 's.csv', JOINTS)
     header, data = tables.read_csv(path)

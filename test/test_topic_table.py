@@ -8,7 +8,7 @@ every topic (the disturbance node publishes no tip wrench in the paper
 config; /diagnostics comes from the controller, and in real time from the plant).
 """
 
-from graph_support import overrides, PAPER, start_graph
+from graph_support import NODES, overrides, PAPER, start_graph
 import pytest
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
@@ -44,13 +44,19 @@ def test_every_publisher_offers_the_table_qos(processes, rclpy_context, tmp_path
     skip = {names.DISTURBANCE_TIP} | ({names.CLOCK} if mode == 'realtime' else set())
     expected = [n for n in names.TOPICS if n not in skip]
     try:
+        def graph_publishers(name):
+            return [i for i in node.get_publishers_info_by_topic(_absolute(name))
+                    if i.node_name in NODES]
+
         def all_published():
-            return all(node.get_publishers_info_by_topic(_absolute(n)) for n in expected)
+            return all(graph_publishers(n) for n in expected)
         assert spin_until(executor, all_published, TIMEOUT), \
-            {n: len(node.get_publishers_info_by_topic(_absolute(n))) for n in expected}
+            {n: len(graph_publishers(n)) for n in expected}
         for name in expected:
             want = topics.qos_of(name, mode)
             for info in node.get_publishers_info_by_topic(_absolute(name)):
+                if info.node_name not in NODES:
+                    continue  # e.g. a recorder's status, or a test's own publisher
                 got = info.qos_profile
                 assert info.topic_type == names.TOPICS[name].msgtype, (name, info.topic_type)
                 # Discovery carries reliability and durability (history and depth not).

@@ -65,9 +65,9 @@ PAPER_PULSE_AMPLITUDE = 0.5
 REASONS = (
     'k2 (adaptation gain of eq. (54)) is not stated. It sets how fast phi_hat follows '
     'the friction and contact torques, hence the size and decay of the transient. In a '
-    'sampled loop at 1 kHz with zero-order hold, k2 <~ 1 makes the adaptation unstable, '
-    "so we use a larger k2; a continuous-time simulation such as the paper's has no such "
-    'limit.',
+    'sampled loop at 1 kHz with zero-order hold, k2 below about 1.49 makes the adaptation '
+    "unstable (about 1.0 with the config's friction and tip force; docs/PAPER.md), so we "
+    "use a larger k2; a continuous-time simulation such as the paper's has no such limit.",
     'The paper does not say how well the controller knows B, C and g. Our controller '
     'uses its own model of the arm, by default the exact Table 1 model; then phi_hat '
     'only has to learn friction, contact and the pulse, which favours small errors.',
@@ -79,8 +79,10 @@ REASONS = (
     'area 0.5 N m s would be a far larger kick than 0.5 N m held for a fraction of a '
     'second.',
     'The initial state is not stated. We start at rest at q(0) = q_d(0) = 0, so the '
-    "transient comes from the velocity error dq_d(0) = 0.5 rad/s only; the paper's "
-    'maxima at 1.6 s and 1.2 s suggest a different start or slower error dynamics.',
+    'transient comes from the velocity error dq_d(0) = 0.5 rad/s only. We found no '
+    "choice that gives the paper's maxima at 1.6 s and 1.2 s together with its "
+    'convergence by 2.8 s and 2.2 s: a start off the reference puts the maximum at '
+    't = 0, and a large k2 delays it but then the error does not converge by then.',
     'The paper simulates a continuous-time Simulink model; we run a sampled controller '
     'at 1 kHz with zero-order hold on an RK4 plant, as a ROS 2 graph would.',
     'The paper does not define its "mean square error" of phi_hat. We use the '

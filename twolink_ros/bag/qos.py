@@ -11,18 +11,19 @@ from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSPro
 from rosbags.interfaces import (Qos, QosDurability, QosHistory, QosLiveliness,
                                 QosReliability, QosTime)
 
+from twolink_ros.decode import NS, split_ns
+
 # A player's publisher keeps this many samples when the bag says KEEP_ALL or gives no
 # depth (bags recorded by rosbag2 from discovery carry history "unknown", depth 0).
 PLAYBACK_DEPTH = 1000
 
 
 def _time(d: Duration) -> QosTime:
-    ns = d.nanoseconds
-    return QosTime(int(ns // 1_000_000_000), int(ns % 1_000_000_000))
+    return QosTime(*split_ns(d.nanoseconds))
 
 
 def _duration(t: QosTime) -> Duration:
-    return Duration(nanoseconds=int(t.sec) * 1_000_000_000 + int(t.nsec))
+    return Duration(nanoseconds=int(t.sec) * NS + int(t.nsec))
 
 
 def _same_name(value, enum):

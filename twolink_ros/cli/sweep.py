@@ -35,6 +35,7 @@ import time
 
 import numpy as np
 
+from twolink_ros.analysis.tables import jsonable
 from twolink_ros.cli.progress import interruptible, Progress
 from twolink_ros.core import budget
 from twolink_ros.core.batch import Lanes, simulate_batch, WorkerError
@@ -223,14 +224,14 @@ def _sweep_and_report(args, scenario, axes, shape, lanes, kind, duration, worker
                    'env_steps_per_s': result.env_steps / seconds},
     }
     if args.json:
-        print(json.dumps(_json_safe(report), indent=2))
+        print(json.dumps(jsonable(report), indent=2))
     else:
         _print_table(report)
     if args.out:
         out = Path(args.out)
         out.mkdir(parents=True, exist_ok=True)
         _write_csv(out / 'sweep.csv', rows)
-        (out / 'sweep.json').write_text(json.dumps(_json_safe(report), indent=2) + '\n')
+        (out / 'sweep.json').write_text(json.dumps(jsonable(report), indent=2) + '\n')
         written = [out / 'sweep.csv', out / 'sweep.json']
         if plot_sweep(out / 'sweep.png', report):
             written.append(out / 'sweep.png')
@@ -258,17 +259,6 @@ def _rows(axes, shape, result, threshold):
         row['ok'] = bool(ok[i])
         rows.append(row)
     return rows
-
-
-def _json_safe(value):
-    """Replace NaN and inf (a diverged lane) by null: JSON has no non-finite numbers."""
-    if isinstance(value, dict):
-        return {k: _json_safe(v) for k, v in value.items()}
-    if isinstance(value, list):
-        return [_json_safe(v) for v in value]
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    return value
 
 
 def _write_csv(path, rows):

@@ -28,13 +28,12 @@ from rosgraph_msgs.msg import Clock
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from twolink_ros.core.params import joints_from_params
+from twolink_ros.decode import NS
 from twolink_ros.ros import compat
 from twolink_ros.ros import conversions as conv
 from twolink_ros.ros import topics
 from twolink_ros.ros.node_main import spin_until_done, tick_loop
 from twolink_ros.ros.parameters import declare
-
-NS = 1_000_000_000  # nanoseconds per second, for stamps
 
 
 def own_clock_topic(node: Node):
@@ -44,7 +43,7 @@ def own_clock_topic(node: Node):
     With ``use_sim_time`` rclpy's TimeSource subscribes to /clock (best-effort, depth 1)
     in every node. A node that already takes /clock reliably, or publishes it, gets
     every tick twice: one more DDS reader, one more message conversion and callback per
-    step (about 100 us of CPU each on this project's machines). The caller feeds the
+    step (BENCHMARKS.md, "Costs the code refers to"). The caller feeds the
     node clock instead with ``source.clock_callback(msg)``: the node clock still
     follows sim time and ``use_sim_time`` keeps its value. rclpy has no public accessor
     for a node's TimeSource; without one (another rclpy), nothing changes and None is
@@ -75,7 +74,7 @@ class ClockedSource(Node):
         self.joints = joints_from_params(self.params)
         self.mode = self.params['mode']
         self.qos = topics.control_qos(self.mode)
-        self.period_ns = int(round(1e9 / self.params['rate']))
+        self.period_ns = int(round(NS / self.params['rate']))
         self.points_per_message = self.params['points_per_message']
         self._next_stamp = None   # lockstep: the first stamp not yet published
         self._clock_feed = None

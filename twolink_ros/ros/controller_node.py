@@ -59,6 +59,7 @@ from twolink_ros.core.references import ReferenceSample
 from twolink_ros.core.safety import (check_magnitude, check_reference_jump, CommandRamp,
                                      ReferenceGate, safe_torque)
 from twolink_ros.core.windows import SampleWindow
+from twolink_ros.decode import NS
 from twolink_ros.names import STATE_FIELDS
 from twolink_ros.ros import conversions as conv
 from twolink_ros.ros import topics
@@ -277,7 +278,7 @@ class ControllerNode(Node):
             # ROS convention (joint_trajectory_controller): a zero stamp means "start now".
             stamps = [now + s for s in stamps]
         age = now - stamps[-1]
-        if age > self.safety.max_stamp_age * 1e9:
+        if age > self.safety.max_stamp_age * NS:
             raise InputError(f'reference ends {age * 1e-9:.3f} s ago (> max_stamp_age '
                              f'{self.safety.max_stamp_age:g} s)')
         return stamps
@@ -287,9 +288,9 @@ class ControllerNode(Node):
             raise InputError(f'joint_states stamp {stamp} ns is not after the last one '
                              f'({self.last_state_stamp} ns)')
         ahead = stamp - self.get_clock().now().nanoseconds
-        if ahead > self.safety.max_future_stamp * 1e9:
+        if ahead > self.safety.max_future_stamp * NS:
             raise InputError(f'joint_states stamp is {ahead * 1e-9:.3f} s in the future')
-        if -ahead > self.safety.max_stamp_age * 1e9:
+        if -ahead > self.safety.max_stamp_age * NS:
             raise InputError(f'joint_states stamp is {-ahead * 1e-9:.3f} s old (> '
                              f'max_stamp_age {self.safety.max_stamp_age:g} s)')
 
@@ -351,9 +352,8 @@ class ControllerNode(Node):
                                        'tau': tau}))
 
     def _publish_command(self, stamp, tau):
+        # Always finite: _compute drops a non-finite law output, safe_torque is finite.
         values = tau.tolist() if hasattr(tau, 'tolist') else list(tau)
-        if not all(map(math.isfinite, values)):  # unreachable by construction; never NaN
-            values = [0.0] * len(self.joints)
         if self.mode == 'realtime':
             self.ramp.sent(values)
         if self.command_format == 'float64_multi_array':

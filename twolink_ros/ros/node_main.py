@@ -5,8 +5,8 @@ Executors: ``'single'`` is rclpy's SingleThreadedExecutor; ``'events'`` is the C
 ``rclpy.experimental.EventsExecutor`` (backported to Jazzy in rclpy 7.1.4). The
 SingleThreadedExecutor rebuilds its wait set in Python from every entity of the node
 (parameter services, the /clock subscription of use_sim_time, timers, guard
-conditions) on each ``spin_once``: several hundred microseconds of CPU per callback on
-this project's nodes, more than the callbacks themselves. The EventsExecutor queues
+conditions) on each ``spin_once``, which costs more CPU per callback than the callbacks
+themselves (BENCHMARKS.md, "Costs the code refers to"). The EventsExecutor queues
 ready entities in C++ and calls the callback directly (its timers follow sim time
 too). In rclpy 7.1.6 its ``spin()`` without a timeout takes no work and ignores SIGINT,
 so it is only ever driven by ``spin_once(timeout_sec)`` here. It is opt-in per node
@@ -53,10 +53,10 @@ def tick_loop(node, executor, period_ns: int, tick) -> None:
 
     For fixed-rate loops instead of an executor timer: a timer of the EventsExecutor
     fires on its own thread, which then wakes the spinning thread (two wake-ups per
-    tick, measured here: 99 us of CPU per tick of an empty 1 kHz timer); here the wait
-    for the next message simply times out at the tick (57-62 us). Missed ticks are
-    skipped, keeping the phase, not run back to back. The thread's timer slack is set
-    to 1 us (Linux, PR_SET_TIMERSLACK; the default 50 us adds to the tick jitter).
+    tick); here the wait for the next message simply times out at the tick, which costs
+    less CPU (BENCHMARKS.md, "Costs the code refers to"). Missed ticks are skipped,
+    keeping the phase, not run back to back. The thread's timer slack is set to 1 us
+    (Linux, PR_SET_TIMERSLACK; the default 50 us adds to the tick jitter).
     """
     try:
         ctypes.CDLL(None).prctl(29, 1000, 0, 0, 0)  # PR_SET_TIMERSLACK, in ns

@@ -49,6 +49,7 @@ from twolink_ros.core.errors import InputError
 from twolink_ros.core.params import joints_from_params, PLANT, plant_from_params
 from twolink_ros.core.plant import PlantSimulator
 from twolink_ros.core.windows import SampleWindow
+from twolink_ros.decode import NS
 from twolink_ros.ros import conversions as conv
 from twolink_ros.ros import stop
 from twolink_ros.ros import topics
@@ -56,7 +57,6 @@ from twolink_ros.ros.clocked import own_clock_topic
 from twolink_ros.ros.node_main import run, spin_until_done, tick_loop
 from twolink_ros.ros.parameters import declare
 
-NS = 1_000_000_000
 # A Franka arm stops after this many consecutive late commands; the diagnostics turn
 # ERROR on such a run.
 MISS_RUN_LIMIT = 20
@@ -180,7 +180,7 @@ class PlantNode(Node):
         self.period_ns = self.config.period_ns
         self.last_step = int(round(p['duration'] * self.config.rate)) or None
         self.input_timeout = p['input_timeout']
-        self.command_timeout_ns = int(p['command_timeout'] * 1e9)
+        self.command_timeout_ns = int(p['command_timeout'] * NS)
         self.timeout_damping = (p['command_timeout_damping']
                                 if p['command_timeout_action'] == 'damping' else 0.0)
         self.wait_disturbance = p['disturbance_input']
@@ -601,7 +601,7 @@ class PlantNode(Node):
 
         In realtime the topic is volatile: a sample published before a reader matched
         is dropped by DDS anyway, so skipping it when there is no reader loses nothing
-        and saves the publish (about 60 us of CPU per tick here).
+        and saves the publish (BENCHMARKS.md, "Costs the code refers to").
         """
         if self.pub_truth.get_subscription_count() == 0:
             return None

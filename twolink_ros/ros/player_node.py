@@ -37,6 +37,7 @@ from twolink_ros.bag.qos import from_bag, PLAYBACK_DEPTH
 from twolink_ros.bag.reader import bag_info, raw_messages
 from twolink_ros.core.errors import ConfigError
 from twolink_ros.core.params import PLAYER
+from twolink_ros.decode import NS
 from twolink_ros.ros import topics as t
 from twolink_ros.ros.node_main import run
 from twolink_ros.ros.parameters import declare
@@ -136,7 +137,7 @@ class PlayerNode(Node):
                                    f'{lonely}; playing anyway')
 
     def _play_once(self) -> int:
-        start_ns = self.info.start_ns + int(round(self.start_offset * 1e9))
+        start_ns = self.info.start_ns + int(round(self.start_offset * NS))
         played = 0
         stamp0 = wall0 = None
         with closing(raw_messages(self.info.path, self.selected, start_ns)) as stream:
@@ -146,7 +147,7 @@ class PlayerNode(Node):
                     continue
                 if stamp0 is None:
                     stamp0, wall0 = stamp, time.monotonic()
-                due = wall0 + (stamp - stamp0) / 1e9 / self.rate
+                due = wall0 + (stamp - stamp0) / NS / self.rate
                 wait = due - time.monotonic()
                 if (wait > 0 and self._stop.wait(wait)) or self._stop.is_set():
                     break

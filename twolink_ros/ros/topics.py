@@ -21,8 +21,7 @@ from twolink_ros.names import (  # noqa: F401  (re-exported for the nodes)
 # history so that a reader that matches late, or takes more slowly than the graph runs
 # (a recorder, a test's collector), still receives every step as long as it is less
 # than 10000 steps behind (10 s at 1 kHz). The depth costs memory only (about 0.5 kB
-# per sample held), not publish time (measured: 26-29 us per publish for depths of
-# 1000, 10000 and 100000).
+# per sample held), not publish time (BENCHMARKS.md, "Costs the code refers to").
 LOCKSTEP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10000,
                           reliability=ReliabilityPolicy.RELIABLE,
                           durability=DurabilityPolicy.TRANSIENT_LOCAL)
