@@ -21,9 +21,11 @@ import time
 
 from bag_support import write_result_bag
 from mcap.reader import make_reader
+import numpy as np
 import pytest
 from rclpy.serialization import deserialize_message
 from rosbags.rosbag2 import Reader
+from rosbags.typesys import get_typestore, Stores
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
 from support import BIN
@@ -31,10 +33,13 @@ from test_recorder import Publisher, start_recorder
 from test_report import short_scenario
 
 from twolink_ros.analysis.bag_series import read_bag
+from twolink_ros.bag.gaps import find_gaps
 from twolink_ros.bag.reader import counts, raw_messages
 from twolink_ros.bag.reindex import reindex
+from twolink_ros.bag.writer import BagWriter
 from twolink_ros.cli.main import main
 from twolink_ros.core.simulation import simulate
+from twolink_ros.names import JOINT_STATE_TYPE
 from twolink_ros.ros import topics
 from twolink_ros.ros.recorder_node import BATCH, WRITE_FAILED
 
@@ -263,3 +268,27 @@ def test_full_disk_one_line_exit_1_and_reindexable(storage, tmp_path, processes,
     assert rosbags_counts(copy) == {'/fill': done.counts['/fill']}
     data = [deserialize_message(d, String).data for _, _, _, d in raw_messages(copy)]
     assert [x.split()[0] for x in data] == [str(k) for k in range(done.counts['/fill'])]
+
+
+def test_bag_info_lists_the_gaps(tmp_path, capsys):
+    """A topic silent for 0.5 s in a 200 Hz stream is one gap; /clock's rhythm is none."""
+    ms = 10**6
+    states = [i * 5 * ms for i in range(200)] + [1500 * ms + i * 5 * ms for i in range(200)]
+    clock = [i * 100 * ms for i in range(25)]
+    assert [(g.topic, g.start_ns, g.end_ns) for g in find_gaps(
+        {'/joint_states': states, '/clock': clock})] == [('/joint_states', 995 * ms, 1500 * ms)]
+    bag = tmp_path / 'bag'
+    store = get_typestore(Stores.ROS2_JAZZY)
+    types = store.types
+    header = types['std_msgs/msg/Header'](
+        stamp=types['builtin_interfaces/msg/Time'](sec=0, nanosec=0), frame_id='')
+    empty = store.serialize_cdr(types[JOINT_STATE_TYPE](
+        header=header, name=[], position=np.zeros(0), velocity=np.zeros(0),
+        effort=np.zeros(0)), JOINT_STATE_TYPE)
+    with BagWriter(bag) as writer:
+        conn = writer.connection('/joint_states', JOINT_STATE_TYPE)
+        for t in states:
+            writer.write(conn, t, empty)
+    assert main(['bag', 'info', str(bag)]) == 0
+    out = capsys.readouterr().out
+    assert 'gaps' in out and '/joint_states  at 0.995 s for 0.505 s' in out, out

@@ -46,6 +46,7 @@ from support import BIN, ProcessGroup, ROOT, spin_until
 from test_real_arm import drain, log_tail, REAL_ARM, realtime_priority
 from twolink_ros import netbed
 from twolink_ros.analysis.bag_series import read_bag
+from twolink_ros.bag.gaps import bag_gaps
 from twolink_ros.bag.reader import messages
 from twolink_ros.ros import conversions as conv
 from twolink_ros.ros import topics
@@ -381,10 +382,9 @@ def test_recorder_kept_what_it_received_and_the_gaps_show(loop):
         pytest.skip('no cable pull of 500 ms or more ran in this session')
     loop.group.stop(loop.recorder, signal.SIGINT, timeout=20)
     assert loop.recorder.returncode == 0, log_tail(loop.logs)
-    received, stamps, commands, stale = [], [], 0, 0
+    stamps, commands, stale = [], 0, 0
     for topic, t, msg in messages(loop.bag, [STATE_TOPIC, COMMAND_TOPIC, '/diagnostics']):
         if topic == STATE_TOPIC:
-            received.append(t * 1e-9)
             stamps.append(msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9)
         elif topic == COMMAND_TOPIC:
             commands += 1
@@ -394,13 +394,13 @@ def test_recorder_kept_what_it_received_and_the_gaps_show(loop):
     # The gap: no state received (the bag's log time) while the cable was out. In the
     # stamps it can look shorter: after a pull of more than ~3 s the kernel holds the
     # datagrams of the last seconds for an ARP answer and delivers them on reconnect.
-    gaps = np.diff(np.array(received))
-    big = sorted(gaps[gaps > 0.2].tolist())
+    big = sorted(g.seconds for g in bag_gaps(loop.bag, [STATE_TOPIC]) if g.seconds > 0.2)
     stamp_gaps = np.diff(np.array(stamps))
     print(f'\nbag: {len(stamps)} states, {commands} commands, receive gaps over 200 ms: '
           + ', '.join(f'{g * 1e3:.0f} ms' for g in big) + '; stamp gaps over 200 ms: '
           + ', '.join(f'{g * 1e3:.0f} ms' for g in stamp_gaps[stamp_gaps > 0.2])
           + f'; {stale} "joint_states stale" statuses')
+    # `twolink bag info` lists the same gaps (bag/gaps.py).
     for s, e in pulls:
         assert any(0.8 * (e - s) <= g for g in big), (e - s, big)
     assert stale >= 1 and commands > 0

@@ -9,15 +9,20 @@ kill or the full disk cut short; at most the recorder's flush_interval of writin
 Then rosbags, the mcap SeekingReader, ``twolink play`` and ``twolink report`` open it.
 It needs free space for one copy of the storage file. Exit codes: 0 done, 2 not a bag
 (or no space: the line says why).
+
+``info`` also lists the gaps: where a topic went silent (a pulled cable, a stalled
+node) for longer than 0.05 s and 10 times its usual interval (``bag/gaps.py``).
 """
 
 from twolink_ros.core.errors import ConfigError
+
+MAX_GAPS_SHOWN = 20
 
 
 def add_arguments(p):
     """Arguments of ``twolink bag``."""
     sub = p.add_subparsers(dest='verb', required=True)
-    info = sub.add_parser('info', help='storage, duration and messages per topic')
+    info = sub.add_parser('info', help='storage, duration, messages and gaps per topic')
     info.add_argument('bag', help='bag folder')
     reindex = sub.add_parser('reindex', help='rebuild summary and metadata.yaml of a cut bag')
     reindex.add_argument('bag', help='bag folder')
@@ -39,4 +44,13 @@ def run(args) -> int:
           f'{info.message_count} messages, {info.duration_ns * 1e-9:.3f} s')
     for topic in sorted(info.topics.values(), key=lambda t: t.name):
         print(f'  {topic.name}  {topic.msgtype}  {topic.count}')
+    from twolink_ros.bag.gaps import bag_gaps, FACTOR, MIN_GAP
+    gaps = bag_gaps(args.bag)
+    print(f'gaps (a topic silent for more than {MIN_GAP:g} s and {FACTOR:g} x its median '
+          f'interval, receive time from the start): {len(gaps) or "none"}')
+    for gap in gaps[:MAX_GAPS_SHOWN]:
+        print(f'  {gap.topic}  at {(gap.start_ns - info.start_ns) * 1e-9:.3f} s for '
+              f'{gap.seconds:.3f} s')
+    if len(gaps) > MAX_GAPS_SHOWN:
+        print(f'  ... and {len(gaps) - MAX_GAPS_SHOWN} more')
     return 0

@@ -1,0 +1,53 @@
+"""
+Gaps in a recorded stream: where a topic went silent (a pulled cable, a stalled node).
+
+A bag holds what the recorder received, stamped with its receive time; nothing is
+invented for the time between. A gap is a pause between two messages of one topic that
+is both longer than ``MIN_GAP`` and ``FACTOR`` times the topic's median interval, so a
+topic's own rhythm (windows published ahead, /clock at clock_rate) is not a gap.
+"""
+
+from dataclasses import dataclass
+from statistics import median
+from typing import Dict, Iterable, List, Optional
+
+from twolink_ros.bag.reader import raw_messages
+
+MIN_GAP = 0.05  # [s]
+FACTOR = 10.0
+MIN_MESSAGES = 10  # fewer than this give no rhythm to compare with
+
+
+@dataclass(frozen=True)
+class Gap:
+    """``topic`` received nothing from ``start_ns`` to ``end_ns`` (receive times)."""
+
+    topic: str
+    start_ns: int
+    end_ns: int
+
+    @property
+    def seconds(self) -> float:
+        """Return the length of the gap [s]."""
+        return (self.end_ns - self.start_ns) * 1e-9
+
+
+def find_gaps(times_by_topic: Dict[str, List[int]], min_gap: float = MIN_GAP,
+              factor: float = FACTOR) -> List[Gap]:
+    """Return the gaps of each topic's receive times [ns], in time order."""
+    gaps = []
+    for topic, times in times_by_topic.items():
+        if len(times) < MIN_MESSAGES:
+            continue
+        steps = [b - a for a, b in zip(times, times[1:])]
+        limit = max(min_gap * 1e9, factor * median(steps))
+        gaps += [Gap(topic, a, a + step) for a, step in zip(times, steps) if step > limit]
+    return sorted(gaps, key=lambda g: (g.start_ns, g.topic))
+
+
+def bag_gaps(path, topics: Optional[Iterable[str]] = None, **limits) -> List[Gap]:
+    """Return the gaps of the topics of the bag at ``path`` (all if ``topics`` is None)."""
+    times: Dict[str, List[int]] = {}
+    for topic, _, stamp, _ in raw_messages(path, topics):
+        times.setdefault(topic, []).append(stamp)  # in stamp order
+    return find_gaps(times, **limits)
