@@ -53,11 +53,12 @@ from trajectory_msgs.msg import JointTrajectory
 
 from twolink_ros.core.controllers import make_controller
 from twolink_ros.core.errors import ConfigError, InputError
+from twolink_ros.core.lockstep import CONFLICT, LATEST, NEW, SAME, StampJoin
 from twolink_ros.core.params import (CONTROLLER, controller_from_params, gains_from_params,
                                      joints_from_params, safety_from_params)
 from twolink_ros.core.references import ReferenceSample
 from twolink_ros.core.safety import (check_magnitude, check_reference_jump, CommandRamp,
-                                     ReferenceGate, safe_torque)
+                                     InputWatchdog, ReferenceGate, safe_torque)
 from twolink_ros.core.windows import SampleWindow
 from twolink_ros.decode import NS
 from twolink_ros.names import STATE_FIELDS
@@ -106,18 +107,18 @@ class ControllerNode(Node):
             0, self.joints, **{f: np.zeros(len(self.joints)) for f in STATE_FIELDS})
         self._subscribe(JointTrajectory, topics.REFERENCE, self.on_reference)
 
-        self.states = {}        # lockstep: stamp ns -> (q, v)
-        self.references = {}    # lockstep: stamp ns -> ReferenceSample, in stamp order
+        # lockstep: joint states and reference points joined by stamp (core.lockstep);
+        # the states of the last RECENT_STATES computed stamps are kept.
+        self.join = StampJoin({'state': SAME, 'reference': LATEST}, history=RECENT_STATES)
         self.latest_reference = None  # realtime: SampleWindow of ReferenceSample
         self.last_reference_q = None
         self.last_state = None  # (q, v) of the last accepted joint state
         self.last_state_stamp = None
         self.last_stamp = None  # stamp of the last computed command
-        self.state_rx = self.reference_rx = None   # steady receive times [s]
+        self.watchdog = InputWatchdog(self.safety)  # realtime: steady receive times
         self.stale = None       # what is stale, or None
         self.counters = dict.fromkeys(COUNTERS, 0)
         self.last_error = None
-        self.recent_states = {}  # lockstep: stamp ns -> (q, v) lists of computed stamps
         self.gate = ReferenceGate(self.safety.reacquire_samples,
                                   self.safety.max_reference_jump)
         self.ramp = CommandRamp(self.safety.max_torque_step, len(self.joints))
@@ -181,20 +182,17 @@ class ControllerNode(Node):
               flush=True)
 
     def _new_lockstep_state(self, stamp, q, v) -> bool:
-        """Return True for a state to use; ignore a repeat; fail on a second, different one."""
-        state = (q.tolist(), v.tolist())
-        pending = self.states.get(stamp)
-        seen = ((pending[0].tolist(), pending[1].tolist()) if pending is not None
-                else self.recent_states.get(stamp))
-        if seen is None and (self.last_stamp is None or stamp > self.last_stamp):
-            return True
-        if seen == state:
-            return False  # the same sample again: nothing new
-        before = f'q {seen[0]}' if seen is not None else 'a state already computed'
-        self._fail(f'a second, different joint state for stamp {stamp} ns (q {state[0]} '
-                   f'after {before}) on {self.resolve_topic_name(topics.JOINT_STATES)} '
-                   '(another graph on this ROS_DOMAIN_ID?)')
-        return False
+        """Join a state; True if new; ignore a repeat; fail on a second, different one."""
+        verdict = self.join.offer('state', stamp, (q, v))
+        if verdict == CONFLICT:
+            seen = self.join.previous
+            before = (f'q {seen[0].tolist()}' if seen is not None
+                      else 'a state already computed')
+            self._fail(f'a second, different joint state for stamp {stamp} ns (q '
+                       f'{q.tolist()} after {before}) on '
+                       f'{self.resolve_topic_name(topics.JOINT_STATES)} '
+                       '(another graph on this ROS_DOMAIN_ID?)')
+        return verdict == NEW  # a repeat: the same sample again, nothing new
 
     # --- callbacks check and store -----------------------------------------------------
     def on_joint_state(self, msg: JointState):
@@ -214,11 +212,10 @@ class ControllerNode(Node):
         q, v = js['position'], js['velocity']
         if self.mode == 'lockstep':
             if self._new_lockstep_state(stamp, q, v):
-                self.states[stamp] = (q, v)
                 self._compute_ready()
             return
         self.last_state, self.last_state_stamp = (q, v), stamp
-        self.state_rx = time.monotonic()
+        self.watchdog.state_in(time.monotonic())
         if self._reference_fresh():
             self._compute(stamp, q, v, self.latest_reference.at(stamp))
 
@@ -260,13 +257,12 @@ class ControllerNode(Node):
         samples = [ReferenceSample(*rows) for rows in
                    zip(positions, ref['velocities'], ref['accelerations'])]
         if self.mode == 'lockstep':
-            # Points of steps already computed can never be used.
-            last = -1 if self.last_stamp is None else self.last_stamp
-            self.references.update((s, r) for s, r in zip(stamps, samples) if s > last)
+            # Points of steps already computed are dropped by the join.
+            self.join.offer_window('reference', stamps, samples)
             self._compute_ready()
         else:
-            self.latest_reference = SampleWindow(stamps, samples)
-            self.reference_rx = time.monotonic()
+            self.latest_reference = window = SampleWindow(stamps, samples)
+            self.watchdog.reference_in(time.monotonic(), window.span_ns * 1e-9)
 
     def _check_realtime_reference(self, msg, stamps, positions):
         """Check a realtime reference window; return its stamps (a zero stamp: now)."""
@@ -296,42 +292,35 @@ class ControllerNode(Node):
 
     # --- one place computes ------------------------------------------------------------
     def _compute_ready(self):
-        # states holds the few joint states still waiting for their reference point;
-        # references may hold a window ahead, so it is only looked up, never scanned.
-        for stamp in sorted(s for s in self.states if s in self.references):
-            q, v = self.states.pop(stamp)
-            self._compute(stamp, q, v, self.references.pop(stamp))
-        if self.last_stamp is not None:
-            for old in [s for s in self.states if s <= self.last_stamp]:
-                del self.states[old]
-            refs = self.references
-            while refs and next(iter(refs)) <= self.last_stamp:  # oldest first
-                del refs[next(iter(refs))]
+        # The join scans the few states waiting for their reference point; the
+        # reference may hold a window ahead, only looked up.
+        join = self.join
+        for stamp in join.ready_stamps():
+            values = join.take(stamp)
+            q, v = values['state']
+            if self._compute(stamp, q, v, values['reference']):
+                join.done(stamp)  # keeps the state, forgets everything up to the stamp
 
-    def _compute(self, stamp, q, v, ref):
+    def _compute(self, stamp, q, v, ref) -> bool:
+        """Compute and publish the command of ``stamp``; False if the input is refused."""
         if self.last_stamp is not None and stamp <= self.last_stamp:
             self._reject(InputError(f'stamp {stamp} ns is not after the last one '
                                     f'({self.last_stamp} ns)'))
-            return
+            return False
         try:
             out = self.controller.update(stamp * 1e-9, q, v, ref)
         except InputError as err:
             self._reject(err)
-            return
+            return False
         signals = (*out.tau.tolist(), *out.s.tolist(), *out.phi_hat.tolist())
         if not all(map(math.isfinite, signals)):
             # Never keep a state that made a non-finite signal: restart the estimate.
             self.controller.reset()
             self._reject(InputError('non-finite control signal: controller state reset'))
-            return
+            return False
         self.last_stamp = stamp
         tau = out.tau
-        if self.mode == 'lockstep':
-            recent = self.recent_states
-            recent[stamp] = (q.tolist(), v.tolist())
-            if len(recent) > RECENT_STATES:
-                del recent[next(iter(recent))]  # oldest first
-        else:
+        if self.mode == 'realtime':
             tau, ramped = self.ramp.limit(tau.tolist())
             if ramped:  # the law's command was not applied: no adaptation over it
                 self.controller.skip_interval()
@@ -346,10 +335,11 @@ class ControllerNode(Node):
             self.get_logger().info(f'{self.stale} fresh again: control resumed')
             self.stale = None
         if self.mode == 'realtime' and self.pub_state.get_subscription_count() == 0:
-            return  # volatile in realtime: a sample nobody reads is dropped by DDS anyway
+            return True  # volatile in realtime: a sample nobody reads is dropped anyway
         self.pub_state.publish(conv.fill_controller_state(
             self._state_msg, stamp, **{**{f: getattr(out, f) for f in STATE_FIELDS},
                                        'tau': tau}))
+        return True
 
     def _publish_command(self, stamp, tau):
         # Always finite: _compute drops a non-finite law output, safe_torque is finite.
@@ -365,9 +355,7 @@ class ControllerNode(Node):
 
     # --- safety ------------------------------------------------------------------------
     def _reference_fresh(self) -> bool:
-        # A window covers its span ahead: it goes stale reference_timeout after its end.
-        return (self.reference_rx is not None and time.monotonic() - self.reference_rx
-                <= self.latest_reference.span_ns * 1e-9 + self.safety.reference_timeout)
+        return self.watchdog.reference_fresh(time.monotonic())
 
     def _resume(self):
         # Control resumes from what was sent (safe or held command): ramp it in, and let
@@ -377,15 +365,10 @@ class ControllerNode(Node):
 
     def _watchdog(self):
         now = time.monotonic()
-        stale = None
-        reference_fresh = self._reference_fresh()
-        if not reference_fresh:
+        if not self.watchdog.reference_fresh(now):
             self.gate.lost()  # what comes next is acquired anew, not a jump
-        if self.state_rx is None or now - self.state_rx > self.safety.state_timeout:
-            stale = 'joint_states'
-        elif not reference_fresh:
-            stale = 'reference'
-        if stale is None or self.counters['steps'] == 0 and self.state_rx is None:
+        stale = self.watchdog.stale(now)
+        if stale is None:
             return  # nothing is stale, or nothing ever arrived (no arm to protect yet)
         if self.stale != stale:
             self.counters['stale_events'] += 1
@@ -455,6 +438,7 @@ class ControllerNode(Node):
             self.controller.set_gains(gains)
             self.get_logger().info(f'new gains: {gains}')
         self.safety = safety_from_params(values)
+        self.watchdog.config = self.safety
         self.gate.needed = self.safety.reacquire_samples
         self.gate.bound = self.safety.max_reference_jump
         self.ramp.max_step = self.safety.max_torque_step
