@@ -121,6 +121,26 @@ def test_damaged_mcap_without_metadata_is_read_up_to_the_damage(bag, result, tmp
     assert_same_series(run.result, result, slice(0, run.stamps))
 
 
+def test_bag_series_reads_through_the_bag_layer(bag, tmp_path):
+    """Reading and recovery live in bag/ (RecoveringReader); bag_series only decodes."""
+    import ast
+    from twolink_ros.analysis import bag_series
+    from twolink_ros.bag.reader import RecoveringReader
+    tree = ast.parse(Path(bag_series.__file__).read_text())
+    modules = {n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)}
+    assert not modules & {'rosbags.rosbag2', 'twolink_ros.bag.salvage'}, modules
+    intact = RecoveringReader(bag.parent)  # a folder holding one bag
+    assert intact.path == bag and '/joint_states' in intact.topics()
+    assert sum(1 for _ in intact.messages(['/clock'])) > 0
+    assert intact.storage == 'mcap' and not intact.recovered
+    broken = tmp_path / 'broken'
+    shutil.copytree(bag, broken)
+    (broken / 'metadata.yaml').unlink()
+    reader = RecoveringReader(broken)
+    assert sum(1 for _ in reader.messages(None)) > 0
+    assert reader.recovered and 'no metadata.yaml' in reader.note
+
+
 def test_bag_without_ground_truth_or_disturbance(result, tmp_path):
     path = write_result_bag(result, tmp_path / 'bag', lumped=False, tip_wrench=False)
     run = read_bag(path)

@@ -32,8 +32,8 @@ topic                           type                                becomes
 A step is kept when every needed topic has a message stamped at it; the others are
 dropped and counted (a recorder stopped by Ctrl-C leaves the last steps incomplete).
 A bag whose metadata.yaml is missing or whose MCAP file is cut short (no summary, a
-partial last chunk) is read record by record up to the damage (``bag/salvage.py``, the
-reader ``twolink bag reindex`` uses too).
+partial last chunk) is read record by record up to the damage
+(``bag.reader.RecoveringReader``, over the salvage reader ``twolink bag reindex`` uses).
 
 The arm's parameters are not in the bag: tip positions use ``TwoLinkModel(arm)`` with
 ``arm`` defaulting to ``ArmParameters()`` (the paper's Table 1, as config/paper.yaml).
@@ -41,12 +41,12 @@ The arm's parameters are not in the bag: tip positions use ``TwoLinkModel(arm)``
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Dict, Iterator, List, Optional, Sequence, Tuple
+from typing import Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
-from twolink_ros.bag.salvage import Salvage, storage_files
-from twolink_ros.core.errors import TwolinkError
+from twolink_ros.bag.reader import RecoveringReader
+from twolink_ros.core.errors import ConfigError, TwolinkError
 from twolink_ros.core.model import ArmParameters, TwoLinkModel
 from twolink_ros.core.simulation import SimResult
 from twolink_ros.decode import (from_time, read_joint_state, read_tip_force,
@@ -145,91 +145,6 @@ def _steps(n: int) -> str:
     return f'{n} step' if n == 1 else f'{n} steps'
 
 
-# --- raw access -------------------------------------------------------------------------
-
-
-def _resolve(path: Path) -> Path:
-    if not path.exists():
-        raise BagError(f'{path}: no such bag')
-    if path.is_dir() and not (path / 'metadata.yaml').exists() \
-            and not storage_files(path):
-        subs = [p for p in path.iterdir() if p.is_dir() and (p / 'metadata.yaml').exists()]
-        if len(subs) == 1:
-            return subs[0]
-        raise BagError(f'{path}: not a rosbag2 bag (no metadata.yaml, .mcap or .db3)')
-    return path
-
-
-def _raw_rosbags(path: Path, topics: Optional[Sequence[str]]):
-    from rosbags.rosbag2 import Reader
-    reader = Reader(path)
-    reader.open()
-    try:
-        files = [f.suffix for f in storage_files(path)]
-        storage = 'mcap' if '.mcap' in files else 'sqlite3' if '.db3' in files else 'unknown'
-        conns = [c for c in reader.connections if topics is None or c.topic in topics]
-        for conn, _, raw in reader.messages(connections=conns):
-            yield storage, conn.topic, conn.msgtype, raw
-    finally:
-        reader.close()
-
-
-def _why(err: Exception) -> str:
-    return f'{type(err).__name__}: {err}' if str(err) else type(err).__name__
-
-
-class _RawReader:
-    """Iterate (topic, msgtype, raw CDR) of a bag, tolerating a damaged or partial one."""
-
-    def __init__(self, path: Path):
-        self.path = _resolve(Path(path))
-        self.storage = 'unknown'
-        self.recovered = False
-        self.note = ''
-
-    def topics(self) -> Dict[str, str]:
-        """Topic -> message type of every connection (reads the whole bag if damaged)."""
-        try:
-            from rosbags.rosbag2 import Reader
-            with Reader(self.path) as reader:
-                return {c.topic: c.msgtype for c in reader.connections}
-        except Exception:  # noqa: B902 -- any failure: fall back to scanning records
-            return {topic: msgtype for topic, msgtype, _ in self.messages(None)}
-
-    def messages(self, topics: Optional[Sequence[str]]) -> Iterator[Tuple[str, str, bytes]]:
-        """(topic, msgtype, raw) in recording order; stop quietly at damage."""
-        if self.path.is_dir() and (self.path / 'metadata.yaml').exists():
-            seen = 0
-            try:
-                for storage, topic, msgtype, raw in _raw_rosbags(self.path, topics):
-                    self.storage = storage
-                    seen += 1
-                    yield topic, msgtype, raw
-                return
-            except Exception as err:  # noqa: B902 -- rosbags raises many types on damage
-                if seen:
-                    self.recovered = True
-                    self.note = f'reading stopped after {seen} messages ({_why(err)}).'
-                    return
-                self.note = f'rosbags could not open it ({_why(err)}); read record by record. '
-        else:
-            self.note = 'no metadata.yaml; storage files read record by record. '
-        self.recovered = True
-        for file in storage_files(self.path):
-            salvage = Salvage(file)
-            self.storage = salvage.storage
-            try:
-                for channel, _, raw in salvage.messages(topics):
-                    yield channel.topic, channel.msgtype, raw
-            except Exception as err:  # noqa: B902 -- a damaged file raises many types
-                self.note += (f'{file.name}: stopped after {salvage.total} messages '
-                              f'({_why(err)}). ')
-            else:
-                if salvage.lost:
-                    self.note += (f'{file.name}: read {salvage.total} messages; lost '
-                                  f'{salvage.lost}. ')
-
-
 # --- decoding ---------------------------------------------------------------------------
 
 
@@ -286,7 +201,7 @@ def _namespace(topics: Dict[str, str], namespace: Optional[str]) -> str:
     return found[0] if len(found) == 1 else ''
 
 
-def _first_joint_names(raw: _RawReader, ns: str, store) -> Tuple[str, ...]:
+def _first_joint_names(raw: RecoveringReader, ns: str, store) -> Tuple[str, ...]:
     for want in (REFERENCE, JOINT_STATES):
         for topic, msgtype, data in raw.messages([f'{ns}/{want}']):
             msg = store.deserialize_cdr(data, msgtype)
@@ -305,7 +220,10 @@ def read_bag(path, arm: Optional[ArmParameters] = None, label: str = 'unknown',
     kind is not recorded). ``arm`` [Table 1 by default] is used for the tip positions.
     Raises BagError if the bag cannot be read or a needed topic is missing.
     """
-    raw = _RawReader(Path(path))
+    try:
+        raw = RecoveringReader(path)
+    except ConfigError as err:
+        raise BagError(str(err)) from None
     topics = raw.topics()
     ns = _namespace(topics, namespace)
     names = {kind: (kind if kind.startswith('/') else f'{ns}/{kind}') for kind in TYPES}

@@ -1,4 +1,10 @@
-"""Read a rosbag2 bag (MCAP or sqlite3, metadata version <= 9) without rclpy."""
+"""
+Read a rosbag2 bag (MCAP or sqlite3, metadata version <= 9) without rclpy.
+
+The one bag reader of the package: the player, `twolink bag`, and (through
+``RecoveringReader``, which also reads a damaged or cut bag) the bag -> SimResult
+reader ``twolink_ros.analysis.bag_series``.
+"""
 
 from dataclasses import dataclass
 from pathlib import Path
@@ -10,7 +16,7 @@ from rosbags.rosbag2.errors import ReaderError
 from rosbags.typesys import get_typestore, Stores
 from ruamel.yaml import YAML
 
-from twolink_ros.bag.salvage import storage_files
+from twolink_ros.bag.salvage import Salvage, storage_files
 from twolink_ros.core.errors import ConfigError
 
 
@@ -113,3 +119,85 @@ def counts(path) -> Dict[str, int]:
     for topic, _, _, _ in raw_messages(path):
         out[topic] += 1
     return out
+
+
+def resolve_bag(path) -> Path:
+    """
+    Return the bag at ``path``: a bag folder, a storage file, or a folder holding one bag.
+
+    Raises ConfigError (one line) if there is no such path or no bag in it.
+    """
+    path = Path(path)
+    if not path.exists():
+        raise ConfigError(f'{path}: no such bag')
+    if path.is_dir() and not (path / 'metadata.yaml').exists() and not storage_files(path):
+        subs = [p for p in path.iterdir() if p.is_dir() and (p / 'metadata.yaml').exists()]
+        if len(subs) == 1:
+            return subs[0]
+        raise ConfigError(f'{path}: not a rosbag2 bag (no metadata.yaml, .mcap or .db3)')
+    return path
+
+
+def _why(err: Exception) -> str:
+    return f'{type(err).__name__}: {err}' if str(err) else type(err).__name__
+
+
+class RecoveringReader:
+    """
+    (topic, type, CDR bytes) of a bag in recording order, also of a damaged or cut one.
+
+    An intact bag is read with rosbags (``raw_messages``); one without metadata.yaml, or
+    whose storage file rosbags cannot open, is read record by record (``Salvage``, the
+    reader of ``twolink bag reindex``), up to the damage. ``recovered`` then tells that
+    and ``note`` says in words what was read and lost. ``storage`` is 'mcap', 'sqlite3'
+    or 'unknown'.
+    """
+
+    def __init__(self, path):
+        self.path = resolve_bag(path)
+        self.storage = 'unknown'
+        self.recovered = False
+        self.note = ''
+
+    def topics(self) -> Dict[str, str]:
+        """Topic -> message type of every connection (reads the whole bag if damaged)."""
+        try:
+            with Reader(self.path) as reader:
+                return {c.topic: c.msgtype for c in reader.connections}
+        except Exception:  # noqa: B902 -- any failure: fall back to scanning records
+            return {topic: msgtype for topic, msgtype, _ in self.messages(None)}
+
+    def messages(self, topics: Optional[Iterable[str]]) -> Iterator[Tuple[str, str, bytes]]:
+        """Yield (topic, msgtype, raw) in recording order; stop quietly at damage."""
+        if self.path.is_dir() and (self.path / 'metadata.yaml').exists():
+            files = [f.suffix for f in storage_files(self.path)]
+            seen = 0
+            try:
+                for topic, msgtype, _, raw in raw_messages(self.path, topics):
+                    self.storage = ('mcap' if '.mcap' in files else
+                                    'sqlite3' if '.db3' in files else 'unknown')
+                    seen += 1
+                    yield topic, msgtype, raw
+                return
+            except Exception as err:  # noqa: B902 -- rosbags raises many types on damage
+                if seen:
+                    self.recovered = True
+                    self.note = f'reading stopped after {seen} messages ({_why(err)}).'
+                    return
+                self.note = f'rosbags could not open it ({_why(err)}); read record by record. '
+        else:
+            self.note = 'no metadata.yaml; storage files read record by record. '
+        self.recovered = True
+        for file in storage_files(self.path):
+            salvage = Salvage(file)
+            self.storage = salvage.storage
+            try:
+                for channel, _, raw in salvage.messages(topics):
+                    yield channel.topic, channel.msgtype, raw
+            except Exception as err:  # noqa: B902 -- a damaged file raises many types
+                self.note += (f'{file.name}: stopped after {salvage.total} messages '
+                              f'({_why(err)}). ')
+            else:
+                if salvage.lost:
+                    self.note += (f'{file.name}: read {salvage.total} messages; lost '
+                                  f'{salvage.lost}. ')
