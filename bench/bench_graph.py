@@ -44,6 +44,7 @@ sys.path.insert(0, str(HERE))
 sys.path.insert(0, str(ROOT))
 
 from bench_pingpong import bench_environment, machine, PingPong, spread  # noqa: E402
+from twolink_ros.procfs import cpu_seconds  # noqa: E402
 import yaml  # noqa: E402
 
 BIN = Path(sys.executable).parent
@@ -191,12 +192,6 @@ def stop(proc, timeout=10.0):
         except subprocess.TimeoutExpired:
             os.kill(proc.pid, signal.SIGKILL)
             proc.wait(timeout=timeout)
-
-
-def cpu_seconds(pid: int) -> float:
-    """User + system CPU of a live process and all its threads [s] (/proc/PID/stat)."""
-    fields = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
 
 
 def run_graph(duration: float, env: dict, folder: Path, params=(PAPER,), extra=None,

@@ -46,6 +46,8 @@ import sys
 import tempfile
 import time
 
+from twolink_ros.procfs import cpu_seconds
+
 ROOT = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
 TOPICS = ('joint_states', 'controller/state', 'plant/lumped_disturbance')
@@ -199,12 +201,6 @@ def sigkill_loss(storage: str, flush: float, env: dict, kill_after: float = 2.0)
                 'published_before_kill': published,
                 'lost_ms': {t: (killed_ns - last['/' + t]) / 1e6 if '/' + t in last
                             else kill_after * 1e3 for t in TOPICS}}
-
-
-def cpu_seconds(pid: int) -> float:
-    """Return the user + system CPU time of process ``pid`` so far (Linux /proc)."""
-    fields = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
 
 
 def _log_time(line: str) -> float:

@@ -21,6 +21,7 @@ import time
 import pytest
 
 from support import ProcessGroup
+from twolink_ros import procfs
 from twolink_ros.core import budget
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -287,21 +288,10 @@ class _sweep:
         self.group.stop_all()
 
 
-def _children(pid):
-    """Return the PIDs of the children of ``pid``, from /proc/<pid>/task/*/children."""
-    found = []
-    for task in Path(f'/proc/{pid}/task').glob('*'):
-        try:
-            found += [int(c) for c in (task / 'children').read_text().split()]
-        except OSError:
-            pass
-    return found
-
-
 def _wait_for_workers(proc, timeout=60.0):
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline and proc.poll() is None:
-        kids = _children(proc.pid)
+        kids = procfs.children(proc.pid)
         if kids:
             proc.workers += kids
             return kids
@@ -314,14 +304,7 @@ def _alive(pids, timeout):
     """Return the PIDs of ``pids`` still running (not zombies) after up to ``timeout`` s."""
     deadline = time.monotonic() + timeout
     while True:
-        alive = []
-        for pid in pids:
-            try:
-                state = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()[0]
-            except OSError:
-                continue
-            if state != 'Z':
-                alive.append(pid)
+        alive = [pid for pid in pids if procfs.running(pid)]
         if not alive or time.monotonic() > deadline:
             return alive
         time.sleep(0.05)

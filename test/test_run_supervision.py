@@ -21,6 +21,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray
 from support import BIN, ROOT
+from twolink_ros import procfs
 from twolink_ros.analysis.bag_series import read_bag
 from twolink_ros.bag.reader import messages
 from twolink_ros.core.config import load_scenario
@@ -39,12 +40,9 @@ def _twolink(args, **kwargs):
 
 
 def _children(pid):
-    try:
-        text = Path(f'/proc/{pid}/task/{pid}/children').read_text()
-    except OSError:
-        return {}
+    """Return {executable name: pid} of the children of ``pid``."""
     found = {}
-    for child in map(int, text.split()):
+    for child in procfs.children(pid):
         try:
             argv = Path(f'/proc/{child}/cmdline').read_bytes().decode().split('\0')
         except OSError:
@@ -55,12 +53,7 @@ def _children(pid):
     return found
 
 
-def _alive(pid):
-    try:
-        state = Path(f'/proc/{pid}/stat').read_text()
-    except OSError:
-        return False
-    return state[state.rindex(')') + 2] != 'Z'
+_alive = procfs.running
 
 
 def _wait_running(proc, logs: Path):

@@ -37,6 +37,7 @@ from twolink_ros.core.config import load_scenario
 from twolink_ros.core.controllers import LAWS
 from twolink_ros.core.errors import ConfigError, TwolinkError
 from twolink_ros.names import report_folder
+from twolink_ros.procfs import state as _state
 from twolink_ros.ros import stop
 import yaml
 
@@ -130,15 +131,6 @@ class Graph:
         """Last lines of a node's log."""
         text = (self.log_dir / f'{name}.log').read_text(errors='replace').splitlines()
         return '\n'.join(text[-lines:])
-
-
-def _state(pid: int) -> str:
-    # Field 3 of /proc/<pid>/stat: R, S, D, T (stopped), t (traced), Z, ...
-    try:
-        text = Path(f'/proc/{pid}/stat').read_text()
-    except OSError:
-        return '?'
-    return text[text.rindex(')') + 2]
 
 
 def exit_text(code: int) -> str:
