@@ -319,9 +319,10 @@ class PlantNode(Node):
 
     def on_tip(self, msg: WrenchStamped):
         """Cache the extra tip force (x, y) by stamp."""
-        force = np.array([msg.wrench.force.x, msg.wrench.force.y])
-        if not np.all(np.isfinite(force)):
-            self._reject(InputError(f'tip wrench: non-finite force {force.tolist()}'))
+        try:
+            force = conv.read_tip_force(msg)
+        except InputError as err:
+            self._reject(err)
             return
         if self.mode == 'lockstep':
             self.tip[conv.from_time(msg.header.stamp)] = force
