@@ -20,11 +20,10 @@ import xml.etree.ElementTree as ET
 import pytest
 from support import ROOT
 from twolink_ros.bag.reader import bag_info, messages
-from twolink_ros.names import STATE_FIELDS
+from twolink_ros.names import JOINT_STATE_TYPE, STATE_FIELDS
 
 FOXGLOVE = ROOT / 'layouts' / 'twolink.foxglove.json'
 PLOTJUGGLER = ROOT / 'layouts' / 'twolink.plotjuggler.xml'
-JOINT_STATE = 'sensor_msgs/msg/JointState'
 JOINTS = ('joint1', 'joint2')
 # A field, optionally indexed: 'position[3]' (the only path syntax the layouts use).
 TOKEN = re.compile(r'([A-Za-z_]\w*)(?:\[(\d+)\])?')
@@ -111,7 +110,7 @@ def test_plotjuggler_curves_resolve_on_the_recorded_messages(recorded):
         assert topic in selected, f'{curve}: topic {topic} is not subscribed by the layout'
         rest = curve[len(topic) + 1:]
         msg = last[topic]
-        if types[topic] == JOINT_STATE:
+        if types[topic] == JOINT_STATE_TYPE:
             # PlotJuggler's ROS 2 parser: <topic>/<name>/<field> for a JointState whose
             # field has one value per name.
             name, _, field = rest.rpartition('/')

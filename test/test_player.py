@@ -23,6 +23,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
 
 from support import BIN, ROOT, spin_until
+from twolink_ros import names
 from twolink_ros.bag.qos import to_bag
 from twolink_ros.bag.reader import bag_info, messages, raw_messages
 from twolink_ros.bag.writer import BagWriter
@@ -34,7 +35,9 @@ T0 = 1_700_000_000_000_000_000  # [ns] bag start, any epoch time
 STEP = 50_000_000  # [ns] spacing of /clock and /joint_states
 N = 20  # messages on /clock and /joint_states; half as many on /extra
 TIMEOUT = 30.0  # [s] start-up plus playback on a loaded machine
-QOS = {'/clock': topics.LOCKSTEP_QOS, '/joint_states': topics.LOCKSTEP_QOS,
+# Two graph topics as the lockstep graph publishes them (the topic table), one other.
+QOS = {'/clock': topics.qos_of(names.CLOCK, 'lockstep'),
+       '/joint_states': topics.qos_of(names.JOINT_STATES, 'lockstep'),
        '/extra': topics.MONITOR_QOS}
 
 
@@ -42,8 +45,8 @@ def write_bag(path):
     """Write the test bag; return its payloads per topic, in recording order."""
     with BagWriter(path) as bag:
         conns = {name: bag.connection(name, msgtype, [to_bag(QOS[name])]) for name, msgtype
-                 in (('/clock', 'rosgraph_msgs/msg/Clock'),
-                     ('/joint_states', 'sensor_msgs/msg/JointState'),
+                 in (('/clock', names.TYPES[names.CLOCK]),
+                     ('/joint_states', names.TYPES[names.JOINT_STATES]),
                      ('/extra', 'std_msgs/msg/String'))}
         for k in range(N):
             stamp = T0 + k * STEP

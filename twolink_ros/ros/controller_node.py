@@ -88,18 +88,22 @@ class ControllerNode(Node):
         self.safety = safety_from_params(p)
         self.controller = make_controller(self.config)
         self.command_format = p['command_format']
-        qos = topics.control_qos(self.mode)
         self.done = False       # node_main: stop spinning (lockstep: a second graph)
         self.exit_code = 0
         self.foreign = None     # lockstep: (topic, since) of a second publisher on an input
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         msg_type = Float64MultiArray if self.command_format == 'float64_multi_array' \
             else JointState
-        self.pub_command = self.create_publisher(msg_type, topics.COMMANDS_PRIVATE, qos)
+        # QoS by the topic table (names.TOPICS): ~/commands is COMMANDS, ~/state is
+        # CONTROLLER_STATE under the default node name.
+        self.pub_command = self.create_publisher(msg_type, topics.COMMANDS_PRIVATE,
+                                                 topics.qos_of(topics.COMMANDS, self.mode))
         self.pub_state = self.create_publisher(JointState, topics.CONTROLLER_STATE_PRIVATE,
-                                               topics.monitor_qos(self.mode))
+                                               topics.qos_of(topics.CONTROLLER_STATE,
+                                                             self.mode))
         self.pub_diagnostics = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS,
-                                                     topics.MONITOR_QOS)
+                                                     topics.qos_of(topics.DIAGNOSTICS,
+                                                                   self.mode))
         self._subscribe(JointState, topics.JOINT_STATES, self.on_joint_state)
         # The command and state messages are built once and refilled each step.
         self._command_msg = conv.command(np.zeros(len(self.joints)), self.joints)

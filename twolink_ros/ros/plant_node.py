@@ -196,10 +196,14 @@ class PlantNode(Node):
         self.exit_code = 0
 
         qos = topics.control_qos(self.mode)
-        self.pub_state = self.create_publisher(JointState, topics.JOINT_STATES, qos)
-        self.pub_truth = self.create_publisher(JointState, topics.LUMPED_DISTURBANCE_PRIVATE,
-                                               topics.monitor_qos(self.mode))
-        self.pub_clock = (self.create_publisher(ClockMsg, topics.CLOCK, qos)
+        # Publishers' QoS by the topic table (names.TOPICS); the inputs take ``qos``.
+        self.pub_state = self.create_publisher(
+            JointState, topics.JOINT_STATES, topics.qos_of(topics.JOINT_STATES, self.mode))
+        self.pub_truth = self.create_publisher(
+            JointState, topics.LUMPED_DISTURBANCE_PRIVATE,
+            topics.qos_of(topics.LUMPED_DISTURBANCE, self.mode))
+        self.pub_clock = (self.create_publisher(ClockMsg, topics.CLOCK,
+                                                topics.qos_of(topics.CLOCK, self.mode))
                           if self.mode == 'lockstep' else None)
         self.sub_command = self.create_subscription(Float64MultiArray, topics.COMMANDS,
                                                     self.on_command, qos)
@@ -250,7 +254,8 @@ class PlantNode(Node):
             self.stats = LoopStats()
             self._window = LoopStats()   # the last diagnostics period only
             self.pub_diagnostics = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS,
-                                                         topics.MONITOR_QOS)
+                                                         topics.qos_of(topics.DIAGNOSTICS,
+                                                                       self.mode))
             self._last_tick_ns = None    # steady clock
             self._ticks = 0
             self._last_step_ns = None    # node clock at the last tick

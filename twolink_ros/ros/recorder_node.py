@@ -154,7 +154,7 @@ class RecorderNode(Node):
         self.writer = BagWriter(prepare_output(bag, overwrite), storage, flush_interval)
         try:
             self.pub_status = self.create_publisher(DiagnosticArray, t.DIAGNOSTICS,
-                                                    t.MONITOR_QOS)
+                                                    t.qos_of(t.DIAGNOSTICS, self.mode))
             self._refresh_graph()
             # Wall-clock timers: with use_sim_time the node clock stands still until the
             # plant starts, and the plant waits for this node's matches.
