@@ -236,7 +236,7 @@ PHI_LIMIT = 0.005  # [N m], a phi_hat bound the estimate reaches in every case
 
 
 def _feature_scenario(paper, law, gravity, where, profile, projection, saturation):
-    """The paper scenario, 0.12 s from off the reference, with one disturbance profile."""
+    """Return the paper scenario, 0.12 s from off the reference, with one disturbance profile."""
     ctrl = paper.controller
     ctrl = replace(ctrl, kind=law, gravity_compensation=gravity,
                    torque_limit=SATURATING.get(law, (1.0, 0.4)) if saturation else (50.0, 50.0),
@@ -285,3 +285,14 @@ def test_gravity_compensation_changes_the_batch(paper):
     a = simulate_batch(on, lanes, record=True).series['tau']
     b = simulate_batch(off, lanes, record=True).series['tau']
     assert np.abs(a - b).max() > 0.1
+
+
+def test_sweep_command_takes_the_registered_stsmc(tmp_path, capsys):
+    """``twolink sweep --controller stsmc``: a law added through the registry sweeps."""
+    rc = main(['sweep', str(PAPER), '--controller', 'stsmc', '--mass-scale', '0.9', '1.1', '2',
+               '--duration', '0.5', '--settle', '0.3', '--out', str(tmp_path), '--quiet',
+               '--workers', '1'])
+    assert rc == 0
+    assert 'tracking ok at 2 of 2 points' in capsys.readouterr().out
+    report = json.loads((tmp_path / 'sweep.json').read_text())
+    assert report['controller'] == 'stsmc'

@@ -569,7 +569,7 @@ def test_bad_input_named_and_state_unchanged(kind, name, bad):
 # --- super-twisting SMC, added through the registry --------------------------------------------
 
 def test_stsmc_law_is_its_vector_form():
-    """tau = B (ddq_d - lam de - alpha |s|^1/2 sgn s + z) + C dq + g, z += -beta sgn(s) dt."""
+    """Check tau = B (ddq_d - lam de - alpha |s|^1/2 sgn s + z) + C dq + g, dz/dt = -beta sgn s."""
     gains = StsmcGains(lam=(4.0, 6.0), alpha=(3.0, 5.0), beta=(20.0, 30.0))
     arm = ArmParameters().with_mass_scale(1.2)
     model = TwoLinkModel(arm)
@@ -628,3 +628,13 @@ def test_registry_feeds_the_schema_and_the_command_line():
     p = argparse.ArgumentParser()
     sweep.add_arguments(p)
     assert p.parse_args(['x.yaml', '--controller', 'stsmc']).controller == 'stsmc'
+
+
+def test_twolink_sim_runs_the_registered_stsmc(capsys):
+    """``twolink sim --controller stsmc`` runs offline: exit 0, its metrics as JSON."""
+    import json
+    from twolink_ros.cli.main import main
+    assert main(['sim', str(PAPER), '--controller', 'stsmc', '--duration', '0.5',
+                 '--json']) == 0
+    metrics = json.loads(capsys.readouterr().out)
+    assert metrics['joint1']['max_abs_error'] < 0.05

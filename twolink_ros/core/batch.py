@@ -258,8 +258,8 @@ def simulate_batch(scenario: Scenario, lanes: Lanes, controller: Optional[str] =
     lanes : Lanes
         Per-lane variations, B lanes.
     controller : str, optional
-        Law to run (default: the scenario's): absmc, computed_torque, smc or
-        pd_gravity. ``k2`` only affects absmc.
+        Law to run (default: the scenario's), a name of ``controllers.LAWS``.
+        ``k2`` only affects absmc.
     substeps : int, optional
         RK4 substeps per control period (default: the scenario's). Fewer is faster;
         the error this adds is measured in bench/bench_core.py.

@@ -472,7 +472,7 @@ class Absmc(Controller):
 
     @property
     def phi_hat(self) -> np.ndarray:
-        """The estimate of the lumped disturbance [N m], (2,)."""
+        """Return the estimate of the lumped disturbance [N m], (2,)."""
         return np.array(self.state)
 
     @phi_hat.setter
