@@ -278,11 +278,6 @@ def read_bag(path, arm: Optional[ArmParameters] = None, label: str = 'unknown',
     return run
 
 
-def load_result(path, **kwargs) -> SimResult:
-    """``read_bag(path, **kwargs).result``."""
-    return read_bag(path, **kwargs).result
-
-
 def _assemble(kept, series, joints, arm, label) -> SimResult:
     n = len(kept)
 
