@@ -27,6 +27,11 @@ the ground truth and the statistics are published after joint_states, and every
 outgoing message is built once and refilled (building a message in rclpy costs more
 than publishing it). In lockstep the plant's node clock is set from the /clock it
 publishes (``clocked.own_clock_topic``), not by a subscription to itself.
+
+Two node classes over one base (``PlantBase``: parameters, simulator, topics, the
+callbacks that check inputs): ``LockstepPlant`` joins its inputs by stamp
+(``core.lockstep.StampJoin``), ``RealtimePlant`` ticks at ``rate``; ``main`` picks one
+by the ``mode`` parameter.
 """
 
 import array
@@ -45,7 +50,10 @@ from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
-from twolink_ros.core.errors import InputError
+from twolink_ros.core.config import check_node_arguments
+from twolink_ros.core.errors import ConfigError, InputError
+from twolink_ros.core.lockstep import CONFLICT, LATEST, ONCE, StampJoin
+from twolink_ros.core.loopstats import LoopStats
 from twolink_ros.core.params import joints_from_params, PLANT, plant_from_params
 from twolink_ros.core.plant import PlantSimulator
 from twolink_ros.core.windows import SampleWindow
@@ -57,6 +65,8 @@ from twolink_ros.ros.clocked import own_clock_topic
 from twolink_ros.ros.node_main import run, spin_until_done, tick_loop
 from twolink_ros.ros.parameters import declare
 
+__all__ = ['LockstepPlant', 'LoopStats', 'main', 'plant_class', 'PlantBase', 'RealtimePlant']
+
 # A Franka arm stops after this many consecutive late commands; the diagnostics turn
 # ERROR on such a run.
 MISS_RUN_LIMIT = 20
@@ -66,132 +76,22 @@ ACK_TIMEOUT = 10.0
 CLOCK_NUDGE = 0.05
 
 
-class LoopStats:
-    """
-    State-to-command latency and deadline misses of a real-time loop, seen by the plant.
-
-    ``state_sent(t)`` when a joint state goes out, ``command_in(t)`` when a command
-    arrives, ``deadline()`` at every tick before the held command is used (all times
-    integer ns of one steady clock). A latency sample runs from the oldest joint state
-    not yet answered to the next command, so a late reply is measured late, never
-    attributed to the state after it. A miss is a tick without a command since the
-    last joint state. Counting starts with the first command (``closed``): until the
-    controller has answered once, the loop is not closed and nothing is late (at
-    start-up the controller may still be waiting for its first reference). Latencies
-    go into a histogram of 10 us bins (percentiles to 10 us, O(1) per sample, cheap to
-    summarize inside the loop); the maximum is exact.
-    """
-
-    BIN_NS = 10_000
-    BINS = 5_000  # 50 ms; slower samples land in the last bin (the maximum stays exact)
-
-    def __init__(self, closed: bool = False):
-        self.closed = closed
-        self.hist = np.zeros(self.BINS + 1, dtype=np.int64)
-        self.samples = 0
-        self.max_ns = 0
-        self.ticks = 0
-        self.misses = 0
-        self.miss_run = 0
-        self.longest_miss_run = 0
-        self._unanswered_since = None
-        self._answered = True
-        self._sent_any = False
-
-    def state_sent(self, t_ns: int) -> None:
-        """Note that a joint state went out at ``t_ns``."""
-        if self._unanswered_since is None:
-            self._unanswered_since = t_ns
-        self._answered = False
-        self._sent_any = True
-
-    def command_in(self, t_ns: int) -> None:
-        """Note that a command arrived at ``t_ns``."""
-        self._answered = True
-        if not self.closed:
-            self.closed = True  # the first answer closes the loop; not a latency sample
-            self._unanswered_since = None
-            return
-        if self._unanswered_since is None:
-            return  # a second command for one state, or one before any state
-        latency = t_ns - self._unanswered_since
-        self._unanswered_since = None
-        self.hist[min(latency // self.BIN_NS, self.BINS)] += 1
-        self.samples += 1
-        if latency > self.max_ns:
-            self.max_ns = latency
-
-    def deadline(self) -> bool:
-        """Close the tick's window: True if it was a miss."""
-        if not self._sent_any or not self.closed:
-            return False
-        self.ticks += 1
-        if self._answered:
-            self.miss_run = 0
-            return False
-        self.misses += 1
-        self.miss_run += 1
-        self.longest_miss_run = max(self.longest_miss_run, self.miss_run)
-        return True
-
-    def percentile_us(self, q: float) -> float:
-        """Latency below which a fraction ``q`` of the samples lie [us] (bin upper edge)."""
-        if not self.samples:
-            return float('nan')
-        index = int(np.searchsorted(np.cumsum(self.hist), q * self.samples))
-        if index >= self.BINS:
-            return self.max_ns / 1e3
-        return min((index + 1) * self.BIN_NS, self.max_ns) / 1e3
-
-    def values(self) -> dict:
-        """Every figure, for the log and /diagnostics."""
-        return {'ticks': self.ticks, 'deadline_misses': self.misses,
-                'deadline_miss_percent': 100.0 * self.misses / self.ticks
-                if self.ticks else 0.0,
-                'longest_miss_run': self.longest_miss_run,
-                'current_miss_run': self.miss_run,
-                'latency_samples': self.samples,
-                'latency_p50_us': self.percentile_us(0.5),
-                'latency_p99_us': self.percentile_us(0.99),
-                'latency_p99.9_us': self.percentile_us(0.999),
-                'latency_max_us': self.max_ns / 1e3}
-
-    def summary(self) -> str:
-        """One log line."""
-        v = self.values()
-        return (f'{v["ticks"]} ticks, latency p50 {v["latency_p50_us"]:.0f} us, '
-                f'p99 {v["latency_p99_us"]:.0f} us, p99.9 {v["latency_p99.9_us"]:.0f} us, '
-                f'max {v["latency_max_us"]:.0f} us; deadline misses {v["deadline_misses"]} '
-                f'({v["deadline_miss_percent"]:.3f} %), longest run {v["longest_miss_run"]}')
-
-
-class PlantNode(Node):
-    """Thin shell over ``PlantSimulator``: inputs cached by callbacks, one step function."""
+class PlantBase(Node):
+    """Thin shell over ``PlantSimulator``: parameters, topics, checked inputs, outputs."""
 
     executor_kind = 'events'  # node_main: the C++ EventsExecutor (no Python wait set)
+    mode = None               # 'lockstep' or 'realtime': the subclass
 
     def __init__(self):
         super().__init__('plant')
         p = declare(self, PLANT, 'plant')
+        if p['mode'] != self.mode:
+            raise ConfigError(f'plant.mode: {p["mode"]} given to the {self.mode} plant')
         self.joints = joints_from_params(p)
         self.config = plant_from_params(p)
-        self.mode = p['mode']
         self.sim = PlantSimulator(self.config)
         self.period_ns = self.config.period_ns
         self.last_step = int(round(p['duration'] * self.config.rate)) or None
-        self.input_timeout = p['input_timeout']
-        self.command_timeout_ns = int(p['command_timeout'] * NS)
-        self.timeout_damping = (p['command_timeout_damping']
-                                if p['command_timeout_action'] == 'damping' else 0.0)
-        self.wait_disturbance = p['disturbance_input']
-        self.wait_tip = p['tip_wrench_input']
-        self.wait_subscribers = p['wait_for_subscribers']
-        self._start_requested = p['autostart']
-        clock_rate = p['clock_rate']
-        self.clock_every = (max(1, int(round(self.config.rate / clock_rate)))
-                            if clock_rate > 0 else 1)
-        self._clock_k = None         # last step whose /clock went out
-        self._truth_k = None         # the step whose ground truth went out already
         self.done = False
         self.exit_code = 0
 
@@ -202,9 +102,6 @@ class PlantNode(Node):
         self.pub_truth = self.create_publisher(
             JointState, topics.LUMPED_DISTURBANCE_PRIVATE,
             topics.qos_of(topics.LUMPED_DISTURBANCE, self.mode))
-        self.pub_clock = (self.create_publisher(ClockMsg, topics.CLOCK,
-                                                topics.qos_of(topics.CLOCK, self.mode))
-                          if self.mode == 'lockstep' else None)
         self.sub_command = self.create_subscription(Float64MultiArray, topics.COMMANDS,
                                                     self.on_command, qos)
         self.sub_disturbance = self.create_subscription(
@@ -220,82 +117,27 @@ class PlantNode(Node):
         # Outgoing messages, built once and refilled each step.
         self._state_msg = JointState(name=list(self.joints))
         self._truth_msg = JointState(name=list(self.joints))
-        self._clock_msg = ClockMsg()
 
-        self.k = 0
-        self.command = None          # lockstep: command for step k; realtime: latest
-        self.command_stamp_ns = None
         self.tau_applied = np.zeros(2)
-        self.tau_d = {}              # stamp ns -> disturbance torque
-        self.tip = {}                # stamp ns -> extra tip force
-        self.tau_d_window = None     # realtime: the newest disturbance window
-        self.latest_tip = np.zeros(2)
         self.counters = {'rejected_inputs': 0, 'late_commands': 0, 'stale_commands': 0}
-        self._waiting_since = None
-        self._last_warn = 0.0
         self._wall_start = None      # (time.monotonic(), time.process_time()) at start
+        self._steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._setup(p)
 
-        steady = Clock(clock_type=ClockType.STEADY_TIME)
-        if self.mode == 'lockstep':
-            # The plant publishes /clock: its node clock is set from what it publishes,
-            # not from a subscription to itself.
-            self._clock_feed = own_clock_topic(self)
-            self.get_logger().info('lockstep: waiting for the controller and disturbance '
-                                   'injector to connect')
-            # Wall-clock timers: sim time stands still until the plant starts it.
-            self._start_timer = self.create_timer(0.05, self._try_start, clock=steady)
-            if not self._start_requested:
-                self.create_service(Trigger, '~/start', self._on_start_request)
-            self._watch_timer = self.create_timer(1.0, self._report_silent_inputs,
-                                                  clock=steady)
-            if self.clock_every > 1:
-                self.create_timer(CLOCK_NUDGE, self._nudge_clock, clock=steady)
-        else:
-            self.stats = LoopStats()
-            self._window = LoopStats()   # the last diagnostics period only
-            self.pub_diagnostics = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS,
-                                                         topics.qos_of(topics.DIAGNOSTICS,
-                                                                       self.mode))
-            self._last_tick_ns = None    # steady clock
-            self._ticks = 0
-            self._last_step_ns = None    # node clock at the last tick
-            self._new_command = False
-            self._diagnostics_due = False
-            # The tick itself runs in spin_loop (node_main.tick_loop), not on a timer.
-            self.create_timer(5.0, self._report_counters, clock=steady)
-            self.create_timer(1.0, self._request_diagnostics, clock=steady)
+    def _setup(self, p: dict) -> None:
+        """Set up what only this mode has (parameters ``p``)."""
+        raise NotImplementedError
 
-    # --- callbacks store ---------------------------------------------------------------
+    # --- callbacks check, the mode stores ----------------------------------------------
     def on_command(self, msg: Float64MultiArray):
-        """Cache the effort command; malformed ones are rejected and counted."""
-        if self.mode == 'realtime':
-            arrived = time.monotonic_ns()
+        """Take the effort command; malformed ones are rejected and counted."""
+        arrived = time.monotonic_ns()
         try:
             tau = conv.read_command(msg, len(self.joints))
         except InputError as err:
             self._reject(err)
             return
-        if self.mode == 'lockstep':
-            if self.command is not None:
-                # Lockstep has one command per step: a second one means another
-                # controller on this domain (another graph), and every step after this
-                # would be computed from inputs nobody chose. Stop, loudly.
-                self._abort(f'a second command for step {self.k} (t = '
-                            f'{self._stamp() * 1e-9:.3f} s): another controller publishes '
-                            f'on {self.sub_command.topic_name}; '
-                            + self._publishers_text(self._command_topics()))
-                return
-            self.command = tau
-            self._maybe_advance()
-        else:
-            self.stats.command_in(arrived)
-            self._window.command_in(arrived)
-            self.command = tau
-            self.command_stamp_ns = arrived
-            self._new_command = True
-            if self._diagnostics_due:
-                # Here the next tick is furthest away: the loop has just been answered.
-                self._publish_diagnostics()
+        self._command_in(tau, arrived)
 
     def on_command_joint_state(self, msg: JointState):
         """Take a JointState effort command by joint name; then as ``on_command``."""
@@ -309,31 +151,27 @@ class PlantNode(Node):
         self.on_command(self._joint_command_msg)
 
     def on_disturbance(self, msg: JointTrajectory):
-        """Cache the joint disturbance torque by stamp (each point of the window)."""
+        """Take the joint disturbance torque by stamp (each point of the window)."""
         try:
             stamps, values = conv.read_trajectory(msg, self.joints, ('effort',),
                                                   'disturbance')
         except InputError as err:
             self._reject(err)
             return
-        if self.mode == 'lockstep':
-            self.tau_d.update(zip(stamps, values['effort']))
-            self._maybe_advance()
-        else:
-            self.tau_d_window = SampleWindow(stamps, values['effort'])
+        self._disturbance_in(stamps, values['effort'])
 
     def on_tip(self, msg: WrenchStamped):
-        """Cache the extra tip force (x, y) by stamp."""
+        """Take the extra tip force (x, y) by stamp."""
         try:
             force = conv.read_tip_force(msg)
         except InputError as err:
             self._reject(err)
             return
-        if self.mode == 'lockstep':
-            self.tip[conv.from_time(msg.header.stamp)] = force
-            self._maybe_advance()
-        else:
-            self.latest_tip = force
+        self._tip_in(conv.from_time(msg.header.stamp), force)
+
+    def _reject(self, err):
+        self.counters['rejected_inputs'] += 1
+        self.get_logger().warn(f'rejected input: {err}', throttle_duration_sec=1.0)
 
     # --- outgoing messages -------------------------------------------------------------
     def _publish_state(self, stamp_ns: int):
@@ -345,13 +183,6 @@ class PlantNode(Node):
         msg.effort = array.array('d', self.tau_applied.tolist())
         self.pub_state.publish(msg)
 
-    def _publish_clock(self, stamp_ns: int):
-        msg = self._clock_msg
-        msg.clock.sec, msg.clock.nanosec = divmod(stamp_ns, NS)
-        self.pub_clock.publish(msg)
-        if self._clock_feed is not None:
-            self._clock_feed.clock_callback(msg)
-
     def _publish_truth(self, stamp_ns: int, phi: np.ndarray):
         msg = self._truth_msg
         msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp_ns, NS)
@@ -362,19 +193,179 @@ class PlantNode(Node):
         """Lumped disturbance phi at the current state (before the step, as offline)."""
         return self.sim.lumped_disturbance(self.sim.q, self.sim.v, tau_d, tip)
 
-    # --- lockstep ----------------------------------------------------------------------
+    def _outputs(self) -> list:
+        """Return the publishers whose last samples readers should have before the exit."""
+        return [self.pub_state, self.pub_truth]
+
+    def finish(self):
+        """
+        After a completed run, wait (bounded) until every reader has what was published.
+
+        Called by node_main once spinning stops. A reliable sample that a slow reader
+        (a recorder, a test) has not acknowledged yet is lost when the writer goes away
+        with the process.
+        """
+        if not self.done or self.exit_code or not self.context.ok():
+            return
+        deadline = time.monotonic() + ACK_TIMEOUT
+        for pub in self._outputs():
+            left = deadline - time.monotonic()
+            if left > 0 and not pub.wait_for_all_acked(Duration(nanoseconds=int(left * NS))):
+                self.get_logger().warn(f'{pub.topic_name}: not every reader acknowledged '
+                                       f'the last samples within {ACK_TIMEOUT:g} s')
+
+
+class LockstepPlant(PlantBase):
+    """The plant owns sim time: step k once its inputs of step k's stamp are joined."""
+
+    mode = 'lockstep'
+
+    def _setup(self, p):
+        self.input_timeout = p['input_timeout']
+        self.wait_subscribers = p['wait_for_subscribers']
+        self._start_requested = p['autostart']
+        clock_rate = p['clock_rate']
+        self.clock_every = (max(1, int(round(self.config.rate / clock_rate)))
+                            if clock_rate > 0 else 1)
+        self._clock_k = None         # last step whose /clock went out
+        self._truth_k = None         # the step whose ground truth went out already
+        self.pub_clock = self.create_publisher(ClockMsg, topics.CLOCK,
+                                               topics.qos_of(topics.CLOCK, self.mode))
+        self._clock_msg = ClockMsg()
+        self.k = 0
+        # One command per step; the disturbances by stamp, waited for if so configured.
+        required = (('command',) + ('disturbance',) * bool(p['disturbance_input'])
+                    + ('tip',) * bool(p['tip_wrench_input']))
+        self.join = StampJoin({'command': ONCE, 'disturbance': LATEST, 'tip': LATEST},
+                              required)
+        self._topic_of = {'command': self.sub_command.topic_name,
+                          'disturbance': self.sub_disturbance.topic_name,
+                          'tip': self.sub_tip.topic_name}
+        self._waiting_since = None
+        self._last_warn = 0.0
+        # The plant publishes /clock: its node clock is set from what it publishes,
+        # not from a subscription to itself.
+        self._clock_feed = own_clock_topic(self)
+        self.get_logger().info('lockstep: waiting for the controller and disturbance '
+                               'injector to connect')
+        # Wall-clock timers: sim time stands still until the plant starts it.
+        steady = self._steady
+        self._start_timer = self.create_timer(0.05, self._try_start, clock=steady)
+        if not self._start_requested:
+            self.create_service(Trigger, '~/start', self._on_start_request)
+        self._watch_timer = self.create_timer(1.0, self._report_silent_inputs, clock=steady)
+        if self.clock_every > 1:
+            self.create_timer(CLOCK_NUDGE, self._nudge_clock, clock=steady)
+
+    def spin_loop(self, executor):
+        """Spin (node_main) until the run is done."""
+        spin_until_done(self, executor)
+
+    # --- inputs: joined by stamp -------------------------------------------------------
+    def _command_in(self, tau, arrived):
+        stamp = self._stamp()
+        if self.join.offer('command', stamp, tau) == CONFLICT:
+            # Lockstep has one command per step: a second one means another controller
+            # on this domain (another graph), and every step after this would be
+            # computed from inputs nobody chose. Stop, loudly.
+            self._abort(f'a second command for step {self.k} (t = {stamp * 1e-9:.3f} s): '
+                        f'another controller publishes on {self.sub_command.topic_name}; '
+                        + self._publishers_text(self._command_topics()))
+            return
+        self._maybe_advance()
+
+    def _disturbance_in(self, stamps, values):
+        self.join.offer_window('disturbance', stamps, values)
+        self._maybe_advance()
+
+    def _tip_in(self, stamp, force):
+        self.join.offer('tip', stamp, force)
+        self._maybe_advance()
+
+    def _stamp(self) -> int:
+        return self.k * self.period_ns
+
+    def _maybe_advance(self):
+        """Advance one period once every input of step k is here (the one compute site)."""
+        if self.done or self._waiting_since is None:
+            return
+        stamp = self._stamp()
+        join = self.join
+        if not join.ready(stamp):
+            return
+        inputs = join.take(stamp)
+        tau_d, tip, tau = inputs['disturbance'], inputs['tip'], inputs['command']
+        if tau_d is None:
+            tau_d = np.zeros(2)
+        if tip is None:
+            tip = np.zeros(2)
+        if self._truth_k != self.k:
+            # Ground truth of step k needs the disturbance of step k, as offline: it has
+            # just arrived, and the state has not moved on yet.
+            self._publish_truth(stamp, self._truth(tau_d, tip))
+        if self.last_step is not None and self.k >= self.last_step:
+            self._finish()
+            return
+        self.sim.step(stamp * 1e-9, self.period_ns * 1e-9, tau, tau_d, tip)
+        self.tau_applied = tau
+        join.done(stamp)  # forgets every input up to step k
+        self.k += 1
+        self._publish_step()
+        if self.k % int(self.config.rate) == 0:
+            self._log_progress()
+
+    # --- outputs -----------------------------------------------------------------------
+    def _publish_step(self):
+        # joint_states first: it is the only message on the critical path (the
+        # trajectory and disturbance nodes publish ahead of /clock).
+        stamp = self._stamp()
+        self._waiting_since = time.monotonic()
+        self._publish_state(stamp)
+        missing = self.join.missing(stamp, ('disturbance', 'tip'))
+        if missing or self.k % self.clock_every == 0:
+            self._publish_clock(stamp)
+            self._clock_k = self.k
+        self._truth_k = None
+        if not missing:  # the ground truth of step k, while the controller computes
+            pending = self.join.pending
+            self._publish_truth(stamp, self._truth(pending['disturbance'].get(stamp, np.zeros(2)),
+                                                   pending['tip'].get(stamp, np.zeros(2))))
+            self._truth_k = self.k
+
+    def _publish_clock(self, stamp_ns: int):
+        msg = self._clock_msg
+        msg.clock.sec, msg.clock.nanosec = divmod(stamp_ns, NS)
+        self.pub_clock.publish(msg)
+        if self._clock_feed is not None:
+            self._clock_feed.clock_callback(msg)
+
+    def _nudge_clock(self):
+        """Publish /clock for a step that waits without one (see the module docstring)."""
+        if (self._waiting_since is None or self.done or self._clock_k == self.k
+                or time.monotonic() - self._waiting_since < CLOCK_NUDGE):
+            return
+        self.get_logger().warn(
+            f'step {self.k} waited {CLOCK_NUDGE * 1e3:.0f} ms without a /clock: published '
+            'one; clock_rate is too low for the trajectory/disturbance points_per_message',
+            throttle_duration_sec=5.0)
+        self._publish_clock(self._stamp())
+        self._clock_k = self.k
+
+    def _outputs(self):
+        return super()._outputs() + [self.pub_clock]
+
+    # --- start, progress, end ----------------------------------------------------------
     def _missing_connections(self):
         missing = []
         have = self.pub_state.get_subscription_count()
         if have < self.wait_subscribers:
             missing.append(f'{self.wait_subscribers - have} more subscriber(s) on '
                            f'{self.pub_state.topic_name}')
-        inputs = ((self.sub_disturbance, self.wait_disturbance), (self.sub_tip, self.wait_tip))
-        for sub, needed in inputs:
-            if needed and self.count_publishers(sub.topic_name) < 1:
+        for name, sub in (('disturbance', self.sub_disturbance), ('tip', self.sub_tip)):
+            if name in self.join.required and self.count_publishers(sub.topic_name) < 1:
                 missing.append(f'a publisher on {sub.topic_name}')
         # The command comes on either topic (Float64MultiArray or JointState).
-        commands = [s.topic_name for s in (self.sub_command, self.sub_joint_command) if s]
+        commands = self._command_topics()
         if not any(self.count_publishers(name) for name in commands):
             missing.insert(0, f'a publisher on {" or ".join(commands)}')
         if self.pub_clock.get_subscription_count() < 1:
@@ -410,73 +401,6 @@ class PlantNode(Node):
         self._wall_start = (time.monotonic(), time.process_time())
         self._publish_step()
 
-    def _stamp(self) -> int:
-        return self.k * self.period_ns
-
-    def _publish_step(self):
-        # joint_states first: it is the only message on the critical path (the
-        # trajectory and disturbance nodes publish ahead of /clock).
-        stamp = self._stamp()
-        self._waiting_since = time.monotonic()
-        self._publish_state(stamp)
-        missing = (self.wait_disturbance and stamp not in self.tau_d
-                   or self.wait_tip and stamp not in self.tip)
-        if missing or self.k % self.clock_every == 0:
-            self._publish_clock(stamp)
-            self._clock_k = self.k
-        self._truth_k = None
-        if not missing:  # the ground truth of step k, while the controller computes
-            self._publish_truth(stamp, self._truth(self.tau_d.get(stamp, np.zeros(2)),
-                                                   self.tip.get(stamp, np.zeros(2))))
-            self._truth_k = self.k
-
-    def _nudge_clock(self):
-        """Publish /clock for a step that waits without one (see the module docstring)."""
-        if (self._waiting_since is None or self.done or self._clock_k == self.k
-                or time.monotonic() - self._waiting_since < CLOCK_NUDGE):
-            return
-        self.get_logger().warn(
-            f'step {self.k} waited {CLOCK_NUDGE * 1e3:.0f} ms without a /clock: published '
-            'one; clock_rate is too low for the trajectory/disturbance points_per_message',
-            throttle_duration_sec=5.0)
-        self._publish_clock(self._stamp())
-        self._clock_k = self.k
-
-    def _maybe_advance(self):
-        """Advance one period once every input of step k is here (the one compute site)."""
-        if self.command is None or self.done or self._waiting_since is None:
-            return
-        stamp = self._stamp()
-        if self.wait_disturbance and stamp not in self.tau_d:
-            return
-        if self.wait_tip and stamp not in self.tip:
-            return
-        tau_d = self.tau_d.pop(stamp) if stamp in self.tau_d else np.zeros(2)
-        tip = self.tip.pop(stamp) if stamp in self.tip else np.zeros(2)
-        tau, self.command = self.command, None
-        if self._truth_k != self.k:
-            # Ground truth of step k needs the disturbance of step k, as offline: it has
-            # just arrived, and the state has not moved on yet.
-            self._publish_truth(stamp, self._truth(tau_d, tip))
-        if self.last_step is not None and self.k >= self.last_step:
-            self._finish()
-            return
-        self.sim.step(stamp * 1e-9, self.period_ns * 1e-9, tau, tau_d, tip)
-        self.tau_applied = tau
-        self.k += 1
-        self._drop_older_than(self._stamp())
-        self._publish_step()
-        if self.k % int(self.config.rate) == 0:
-            self._log_progress()
-
-    def _drop_older_than(self, stamp):
-        # Inputs arrive in stamp order, so the oldest is first: only look further if the
-        # first entry is older (a stamp off the step grid, or a step's input resent).
-        for cache in (self.tau_d, self.tip):
-            if cache and next(iter(cache)) < stamp:
-                for old in [s for s in cache if s < stamp]:
-                    del cache[old]
-
     def _log_progress(self):
         now = time.monotonic()
         last = getattr(self, '_progress_mark', None)
@@ -495,6 +419,14 @@ class PlantNode(Node):
                                f'{took}, rejected inputs: {self.counters["rejected_inputs"]}')
         self.done = True
 
+    def finish(self):
+        """Say where a stopped run stopped; then as ``PlantBase.finish``."""
+        if stop.requested() and self._waiting_since is not None:
+            self.get_logger().info(f'stopped by {stop.first_signal().name} at step {self.k} '
+                                   f'(t = {self._stamp() * 1e-9:g} s)')
+        super().finish()
+
+    # --- one graph per domain, silent inputs -------------------------------------------
     def _command_topics(self):
         return [s.topic_name for s in (self.sub_command, self.sub_joint_command) if s]
 
@@ -515,10 +447,9 @@ class PlantNode(Node):
     def _check_single_publishers(self) -> None:
         # One graph per domain: each lockstep input has exactly one publisher.
         inputs = [self._command_topics()]
-        if self.wait_disturbance:
-            inputs.append([self.sub_disturbance.topic_name])
-        if self.wait_tip:
-            inputs.append([self.sub_tip.topic_name])
+        for name in ('disturbance', 'tip'):
+            if name in self.join.required:
+                inputs.append([self._topic_of[name]])
         for topic_names in inputs:
             if sum(self.count_publishers(name) for name in topic_names) > 1:
                 self._abort(f'{" / ".join(topic_names)} has more than one publisher '
@@ -536,27 +467,62 @@ class PlantNode(Node):
         if waited < self.input_timeout:
             return
         stamp = self._stamp()
-        silent = []
-        if self.command is None:
-            silent.append(self.sub_command.topic_name)
-        if self.wait_disturbance and stamp not in self.tau_d:
-            silent.append(self.sub_disturbance.topic_name)
-        if self.wait_tip and stamp not in self.tip:
-            silent.append(self.sub_tip.topic_name)
-        for topic in silent:
+        for name in self.join.missing(stamp):
+            topic = self._topic_of[name]
             nodes = [i.node_name for i in self.get_publishers_info_by_topic(topic)]
             who = ', '.join(nodes) if nodes else 'no publisher at all'
             self.get_logger().error(f'step {self.k} (t = {stamp * 1e-9:.3f} s): nothing on '
                                     f'{topic} for {waited:.1f} s (from: {who})')
 
-    # --- realtime ----------------------------------------------------------------------
-    def spin_loop(self, executor):
-        """Spin (node_main): realtime ticks at ``rate`` on this thread, else until done."""
-        if self.mode == 'realtime':
-            tick_loop(self, executor, self.period_ns, self._realtime_tick)
-        else:
-            spin_until_done(self, executor)
 
+class RealtimePlant(PlantBase):
+    """A steady-clock tick at ``rate`` integrates the elapsed time with the held command."""
+
+    mode = 'realtime'
+
+    def _setup(self, p):
+        self.command_timeout_ns = int(p['command_timeout'] * NS)
+        self.timeout_damping = (p['command_timeout_damping']
+                                if p['command_timeout_action'] == 'damping' else 0.0)
+        self.command = None          # the latest command
+        self.command_stamp_ns = None
+        self.tau_d_window = None     # the newest disturbance window
+        self.latest_tip = np.zeros(2)
+        self.stats = LoopStats()
+        self._window = LoopStats()   # the last diagnostics period only
+        self.pub_diagnostics = self.create_publisher(
+            DiagnosticArray, topics.DIAGNOSTICS, topics.qos_of(topics.DIAGNOSTICS, self.mode))
+        self._last_tick_ns = None    # steady clock
+        self._ticks = 0
+        self._last_step_ns = None    # node clock at the last tick
+        self._new_command = False
+        self._diagnostics_due = False
+        # The tick itself runs in spin_loop (node_main.tick_loop), not on a timer.
+        self.create_timer(5.0, self._report_counters, clock=self._steady)
+        self.create_timer(1.0, self._request_diagnostics, clock=self._steady)
+
+    def spin_loop(self, executor):
+        """Spin (node_main): ticks at ``rate`` on this thread."""
+        tick_loop(self, executor, self.period_ns, self._realtime_tick)
+
+    # --- inputs: the latest of each ----------------------------------------------------
+    def _command_in(self, tau, arrived):
+        self.stats.command_in(arrived)
+        self._window.command_in(arrived)
+        self.command = tau
+        self.command_stamp_ns = arrived
+        self._new_command = True
+        if self._diagnostics_due:
+            # Here the next tick is furthest away: the loop has just been answered.
+            self._publish_diagnostics()
+
+    def _disturbance_in(self, stamps, values):
+        self.tau_d_window = SampleWindow(stamps, values)
+
+    def _tip_in(self, stamp, force):
+        self.latest_tip = force
+
+    # --- the tick ----------------------------------------------------------------------
     def _realtime_tick(self):
         if self.done:
             return
@@ -613,6 +579,7 @@ class PlantNode(Node):
             return None
         return self._truth(self._realtime_tau_d(stamp_ns), self.latest_tip)
 
+    # --- statistics, end ---------------------------------------------------------------
     def _request_diagnostics(self):
         if self._diagnostics_due:
             self._publish_diagnostics()  # no command for a whole period: report anyway
@@ -655,31 +622,8 @@ class PlantNode(Node):
                                ', '.join(f'{k} {v}' for k, v in self.counters.items()))
         self.done = True
 
-    def finish(self):
-        """
-        After a completed run, wait (bounded) until every reader has what was published.
-
-        Called by node_main once spinning stops. A reliable sample that a slow reader
-        (a recorder, a test) has not acknowledged yet is lost when the writer goes away
-        with the process.
-        """
-        if stop.requested() and self._waiting_since is not None:
-            self.get_logger().info(f'stopped by {stop.first_signal().name} at step {self.k} '
-                                   f'(t = {self._stamp() * 1e-9:g} s)')
-        if not self.done or self.exit_code or not self.context.ok():
-            return
-        deadline = time.monotonic() + ACK_TIMEOUT
-        for pub in (self.pub_state, self.pub_clock, self.pub_truth,
-                    getattr(self, 'pub_diagnostics', None)):
-            left = deadline - time.monotonic()
-            if pub is not None and left > 0 and not pub.wait_for_all_acked(
-                    Duration(nanoseconds=int(left * NS))):
-                self.get_logger().warn(f'{pub.topic_name}: not every reader acknowledged '
-                                       f'the last samples within {ACK_TIMEOUT:g} s')
-
-    def _reject(self, err):
-        self.counters['rejected_inputs'] += 1
-        self.get_logger().warn(f'rejected input: {err}', throttle_duration_sec=1.0)
+    def _outputs(self):
+        return super()._outputs() + [self.pub_diagnostics]
 
 
 def _text(value) -> str:
@@ -687,6 +631,15 @@ def _text(value) -> str:
     return f'{value:.4g}' if isinstance(value, float) else str(value)
 
 
+def plant_class(argv) -> type:
+    """Return the plant class for the ``mode`` parameter in the node's arguments."""
+    try:
+        mode = check_node_arguments(argv, 'plant').get('mode')
+    except ConfigError:
+        mode = None  # run() reports the bad argument (one line, exit code 2)
+    return RealtimePlant if mode == 'realtime' else LockstepPlant
+
+
 def main(args=None):
     """Entry point of ``ros2 run twolink_ros plant``."""
-    return run(PlantNode, args)
+    return run(plant_class(sys.argv if args is None else args), args)
