@@ -12,7 +12,6 @@ import dataclasses
 import signal
 import subprocess
 
-from builtin_interfaces.msg import Time
 import numpy as np
 import pytest
 from rclpy.executors import SingleThreadedExecutor
@@ -29,7 +28,9 @@ from twolink_ros.bag.reader import bag_info, messages, raw_messages
 from twolink_ros.bag.writer import BagWriter
 from twolink_ros.core.config import load_scenario, read_params_files
 from twolink_ros.core.simulation import simulate
+from twolink_ros.decode import from_time, NS
 from twolink_ros.ros import topics
+from twolink_ros.ros.conversions import to_time
 
 T0 = 1_700_000_000_000_000_000  # [ns] bag start, any epoch time
 STEP = 50_000_000  # [ns] spacing of /clock and /joint_states
@@ -50,7 +51,7 @@ def write_bag(path):
                      ('/extra', 'std_msgs/msg/String'))}
         for k in range(N):
             stamp = T0 + k * STEP
-            sim = Time(sec=k * STEP // 10**9, nanosec=k * STEP % 10**9)
+            sim = to_time(k * STEP)
             bag.write(conns['/clock'], stamp, serialize_message(Clock(clock=sim)))
             bag.write(conns['/joint_states'], stamp, serialize_message(
                 JointState(name=['joint1'], position=[float(k)])))
@@ -125,8 +126,8 @@ def test_rate_order_bytes_and_clock(tmp_path, processes, rclpy_context):
                 assert sent[:len(data)] == data and not any(sent[len(data):]), name
         assert f'played {total} messages in 1 pass(es)' in outputs[prefix[1:]]
     clock = [deserialize_message(d, Clock).clock for d in listener.payloads('/fast/clock')]
-    assert [c.sec * 10**9 + c.nanosec for c in clock] == [k * STEP for k in range(N)]
-    nominal = (N - 1) * STEP / 1e9
+    assert [from_time(c) for c in clock] == [k * STEP for k in range(N)]
+    nominal = (N - 1) * STEP / NS
     slow_span, fast_span = listener.span('/slow/joint_states'), listener.span(
         '/fast/joint_states')
     assert slow_span > 0.75 * nominal / 0.5, slow_span  # never early
@@ -199,7 +200,7 @@ def lockstep_run(tmp_path_factory):
 
 def _stamp(msg) -> int:
     stamp = msg.clock if hasattr(msg, 'clock') else msg.header.stamp
-    return stamp.sec * 10**9 + stamp.nanosec
+    return from_time(stamp)
 
 
 def test_lockstep_run_is_recorded_completely(lockstep_run):
@@ -235,8 +236,8 @@ def test_lockstep_run_is_recorded_completely(lockstep_run):
                 topic  # strictly increasing, none missing, none twice
     for topic in ('/reference', '/disturbance/torque'):  # each window: consecutive steps
         for msg in by_topic[topic]:
-            assert [p.time_from_start.sec * 10**9 + p.time_from_start.nanosec
-                    for p in msg.points] == [i * period for i in range(window)], topic
+            assert [from_time(p.time_from_start) for p in msg.points] == \
+                [i * period for i in range(window)], topic
     js = by_topic['/joint_states']
     np.testing.assert_allclose([m.position for m in js], expected.q, rtol=0, atol=1e-9)
     np.testing.assert_allclose([m.velocity for m in js], expected.v, rtol=0, atol=1e-9)
