@@ -149,7 +149,7 @@ def test_report_reasons_claim_only_what_was_measured():
 
 def test_k2_boundary_figures_agree_across_docs_and_config():
     text = _text(DOCS / 'PAPER.md')
-    rows = dict(re.findall(r'\| (\d+ k?Hz) \| ([\d.]+) \| [\d.]+ \|', text))
+    rows = dict(re.findall(r'\| (\d+ k?Hz) \| ([\d.]+) \|', text))
     assert rows['250 Hz'] == '4.85' and rows['500 Hz'] == '2.69' and rows['1 kHz'] == '1.49'
     config = (ROOT / 'config' / 'paper.yaml').read_text()
     assert 'k2 <~ 1' not in config and '1.49' in config
