@@ -34,6 +34,13 @@ NEW, REPEAT, CONFLICT, LATE = 'new', 'repeat', 'conflict', 'late'
 _MISSING = object()
 
 
+def _sort(pending: dict) -> None:
+    """Put ``pending`` in increasing stamp order, in place."""
+    items = sorted(pending.items())
+    pending.clear()
+    pending.update(items)
+
+
 def _plain(value):
     """Return ``value`` comparable with ``==`` (arrays as lists, tuples element-wise)."""
     if isinstance(value, (tuple, list)):
@@ -57,6 +64,8 @@ class StampJoin:
         self.history = history
         # name -> {stamp: value}, kept in increasing stamp order (pruned from the front).
         self.pending = {name: {} for name in self.policies}
+        self._pendings = tuple(self.pending.values())  # the same dicts, for done()
+        self._same = tuple(n for n, p in self.policies.items() if p == SAME)
         self._newest = dict.fromkeys(self.policies)  # largest stamp ever pending, by name
         self.last = None        # the last computed stamp
         self.kept = {}          # computed stamp -> {name: value} of the SAME inputs
@@ -102,7 +111,7 @@ class StampJoin:
         pending.update(zip(stamps, values))
         if newest is not None and stamps[0] <= newest:
             # Overlaps what is pending: new stamps may lie before pending ones.
-            self.pending[name] = dict(sorted(pending.items()))
+            _sort(pending)
         self._newest[name] = stamps[-1] if newest is None else max(newest, stamps[-1])
 
     def _put(self, name, pending, stamp, value):
@@ -112,7 +121,7 @@ class StampJoin:
             self._newest[name] = stamp
         elif len(pending) > 1 and next(reversed(pending)) == stamp:
             # A stamp before pending ones (out of order): keep the stamp order.
-            self.pending[name] = dict(sorted(pending.items()))
+            _sort(pending)
 
     # --- steps -------------------------------------------------------------------------
     def ready(self, stamp: int) -> bool:
@@ -144,16 +153,15 @@ class StampJoin:
         if self.last is None or stamp > self.last:
             self.last = stamp
         taken = self._taken
-        if taken is not None and taken[0] == stamp:
-            kept = {n: v for n, v in taken[1].items()
-                    if self.policies[n] == SAME and v is not None}
+        if self._same and taken is not None and taken[0] == stamp:
+            kept = {n: taken[1][n] for n in self._same if taken[1][n] is not None}
             if kept:
                 self.kept[stamp] = kept
                 while len(self.kept) > self.history:
                     del self.kept[next(iter(self.kept))]  # oldest first
         self._taken = None
         last = self.last
-        for pending in self.pending.values():
+        for pending in self._pendings:
             while pending:
                 oldest = next(iter(pending))
                 if oldest > last:
