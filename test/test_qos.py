@@ -86,7 +86,9 @@ def test_qos_override_in_the_params_file_is_applied(processes, rclpy_context, tm
             'reliability': 'reliable', 'depth': 3}}}}}}))
     proc = start_controller(processes, '/qos_b', override)
     feeder = Feeder(rclpy_context, '/qos_b', topics.REALTIME_QOS, 'override')
-    assert feeder.spin_until(lambda: controller_reader(feeder, '/qos_b/joint_states'),
+    # Both readers: discovery reports a node's subscriptions one by one.
+    assert feeder.spin_until(lambda: controller_reader(feeder, '/qos_b/joint_states')
+                             and controller_reader(feeder, '/qos_b/reference'),
                              START_TIMEOUT), processes.stop(proc)
     reader = controller_reader(feeder, '/qos_b/joint_states')
     assert reader.reliability == ReliabilityPolicy.RELIABLE, processes.stop(proc)
