@@ -50,8 +50,11 @@ def test_foreign_joint_states_publisher_stops_the_lockstep_controller(
     collector.spin_until(lambda: procs['controller'].poll() is not None, STOP_TIMEOUT)
     out = processes.stop(procs['controller'])
     assert procs['controller'].returncode == 1, out[-2000:]
+    # Whichever the controller sees first stops it: the second publisher, or the foreign
+    # state for a stamp it already has from the plant.
     line = stopped_line(out, '/joint_states')
-    assert line and 'foreign_plant' in line and '/plant' in line, out[-2000:]
+    assert line and ('foreign_plant' in line and '/plant' in line
+                     or 'second, different joint state' in line), out[-2000:]
     print('\n' + line)
 
 

@@ -286,7 +286,7 @@ def first_law_command(arm, since_ns, switch=None):
 
 def ramp_steps(arm, stamp):
     """
-    Return max_j |tau_k - tau_k-1| [N m] from the command before the law's one at ``stamp``.
+    Return max_j |tau_k - tau_k-1| [N m] per period from the command before the law's one.
 
     The command before is the safe or held one; the list goes on over the ramp, whose
     steps are max_torque_step on some joint, to the first other step, where the law's
@@ -298,7 +298,11 @@ def ramp_steps(arm, stamp):
         return []
     steps = []
     for k in range(first, len(cmds)):
-        step = float(np.max(np.abs(cmds[k][1] - cmds[k - 1][1])))
+        # Per control period: on a loaded machine this reader may miss a command (the
+        # controller's real-time writer keeps only the newest), and a ramp may then move
+        # n * max_torque_step between the two commands it did see, n periods apart.
+        periods = max(1, round((cmds[k][0] - cmds[k - 1][0]) / PERIOD_NS))
+        step = float(np.max(np.abs(cmds[k][1] - cmds[k - 1][1]))) / periods
         steps.append(step)
         if abs(step - STEP) > EPS or cmds[k][0] > stamp + int(2e9):
             break
