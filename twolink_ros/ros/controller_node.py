@@ -10,17 +10,18 @@ internal signals go to ``~/state`` and its health to /diagnostics.
 The reference is a JointTrajectory; each of its points is valid at header stamp +
 time_from_start (one point per message, or a window of them published ahead).
 lockstep: computes once per stamp, when the joint state and the reference point of
-that stamp have both arrived (sim time stands still meanwhile, so there is no
-watchdog).
+that stamp have both arrived (``core.lockstep.StampJoin``; sim time stands still
+meanwhile, so there is no watchdog).
 realtime: computes on every joint state with the newest reference message, at the
 point valid at the state's stamp (its last point held past its end); a watchdog on the
-steady clock sends the safe command while joint_states or the reference are older than
-their timeout, and says so. Re-acquisition: the first fresh joint state resumes control;
-a reference that jumped, or resumed after a gap, is taken once ``reacquire_samples``
-messages in a row continue each other (``core.safety.ReferenceGate``); whenever control
-resumes (start-up included) the command ramps from the last one sent by at most
-``max_torque_step`` per command (``core.safety.CommandRamp``), and the law integrates
-nothing over the interval (``skip_interval``). The inputs are subscribed best-effort
+steady clock (``core.safety.InputWatchdog``) sends the safe command while joint_states
+or the reference are older than their timeout, and says so. Re-acquisition: the first
+fresh joint state resumes control; a reference that jumped, or resumed after a gap, is
+taken once ``reacquire_samples`` messages in a row continue each other
+(``core.safety.ReferenceGate``); whenever control resumes (start-up included) the
+command ramps from the last one sent by at most ``max_torque_step`` per command
+(``core.safety.CommandRamp``), and the law integrates nothing over the interval
+(``skip_interval``). The inputs are subscribed best-effort
 (``topics.input_qos``): reliable and best-effort publishers both match; the params file
 may override it (``qos_overrides.<topic>.subscription.reliability``).
 lockstep: one graph's plant and trajectory feed the controller; a second publisher on
