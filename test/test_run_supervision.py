@@ -183,15 +183,17 @@ def test_busy_domain_refused_and_isolated_runs_equal_their_offline(tmp_path, run
                for name, k2 in (('k2-10', 10.0), ('k2-40', 40.0))}
     pair = {}
     for name, config in configs.items():
+        # One report is enough to show where it goes (each takes seconds to draw).
+        report = [] if name == 'k2-10' else ['--no-report']
         pair[name] = _twolink(['run', str(config), '--duration', str(duration), '--bag',
                                str(tmp_path / f'iso-{name}'), '--isolated',
-                               '--timeout', '240'])
+                               '--timeout', '240', *report])
         runs.append(pair[name])
     for name, proc in pair.items():
         out, err = proc.communicate(timeout=300)
         assert proc.returncode == 0, out + err
         assert 'isolated: ROS_DOMAIN_ID=' in err
-        assert (tmp_path / f'iso-{name}-report' / 'report.md').is_file()
+    assert (tmp_path / 'iso-k2-10-report' / 'report.md').is_file()
     finals = []
     for name, config in configs.items():
         run = read_bag(tmp_path / f'iso-{name}')

@@ -51,12 +51,12 @@ class Progress:
         print('\r' + line.ljust(79), end='', file=self.stream, flush=True)
         self.drawn = True
 
-    def done(self) -> None:
-        """End the line on a terminal; print the one summary line."""
+    def done(self, complete: bool = True) -> None:
+        """End the line on a terminal; print the one summary line (how far, if not)."""
         if not self.enabled:
             return
         elapsed = time.perf_counter() - self.start
-        steps = self.n - 1 if self.n > 1 else self.k
+        steps = self.n - 1 if self.n > 1 and complete else self.k
         rate = steps / elapsed if elapsed > 0 else float('inf')
         extra = (f', {rate * self.lanes:.3g} lane-steps/s ({self.lanes} lanes)'
                  if self.lanes > 1 else '')

@@ -382,6 +382,7 @@ def _supervise(graph, watch, scenario, expected, timeout) -> int:
     next_check = start + 1.0
     told_stopped = set()
     last_ns, last_change, stall_told = None, start, False
+    complete = False
     try:
         while True:
             _check_interrupt()
@@ -393,6 +394,7 @@ def _supervise(graph, watch, scenario, expected, timeout) -> int:
                     print(f'\nnode plant failed ({exit_text(rc)}):\n{graph.tail("plant")}',
                           file=sys.stderr)
                     return 1
+                complete = True
                 return 0
             if ended:
                 name, rc = next(iter(ended.items()))
@@ -430,7 +432,7 @@ def _supervise(graph, watch, scenario, expected, timeout) -> int:
                 return 1
             watch.spin(POLL)
     finally:
-        progress.done()
+        progress.done(complete)
 
 
 def run_comparison(args) -> int:

@@ -72,6 +72,7 @@ __all__ = ['LockstepPlant', 'LoopStats', 'main', 'plant_class', 'PlantBase', 'Re
 MISS_RUN_LIMIT = 20
 # At the end of a run, wait at most this long [s] for readers to acknowledge.
 ACK_TIMEOUT = 10.0
+STOPPED_ACK_TIMEOUT = 1.0  # [s] the same wait when a signal stopped the run
 # Lockstep: publish /clock when a step has waited this long [s] (wall) without one.
 CLOCK_NUDGE = 0.05
 
@@ -207,12 +208,16 @@ class PlantBase(Node):
         """
         if not self.done or self.exit_code or not self.context.ok():
             return
-        deadline = time.monotonic() + ACK_TIMEOUT
+        # Stopped by a signal, the peers are stopping too: a killed reader stays matched
+        # until its DDS lease ends (20 s), and would hold the stop up for the whole wait.
+        wait = STOPPED_ACK_TIMEOUT if stop.requested() else ACK_TIMEOUT
+        deadline = time.monotonic() + wait
         for pub in self._outputs():
             left = deadline - time.monotonic()
             if left > 0 and not pub.wait_for_all_acked(Duration(nanoseconds=int(left * NS))):
                 self.get_logger().warn(f'{pub.topic_name}: not every reader acknowledged '
-                                       f'the last samples within {ACK_TIMEOUT:g} s')
+                                       f'the last samples within {wait:g} s')
+                return
 
 
 class LockstepPlant(PlantBase):
