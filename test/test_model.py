@@ -1,5 +1,6 @@
 """Properties of the arm model, the friction law, the plant and the RK4 integrator."""
 
+from dataclasses import replace
 import math
 
 import numpy as np
@@ -341,3 +342,61 @@ def test_arm_dynamics_equals_the_reference():
             u[4:] = -np.asarray(plant.config.tip_force)  # no contact force at all
         got = arm_dynamics(0.0, x.tolist(), u.tolist(), plant.dynamics_params())
         np.testing.assert_allclose(got, plant.dynamics(0.0, x, u), rtol=0, atol=1e-12)
+
+
+def test_non_finite_state_runs_the_same_dynamics_on_numpy():
+    """An infinite angle gives a (4,) NaN state through arm_dynamics on ArrayOps, no error."""
+    plant = PlantSimulator(PlantConfig(friction=Friction((0.02, 0.03), (0.01, 0.02)),
+                                       tip_force=(0.1, 0.2)))
+    plant.x = np.array([np.inf, 0.0, 0.0, 0.0])
+    plant.step(0.0, 1e-3, [0.1, 0.0], [0.0, 0.2], [0.3, 0.0])
+    assert plant.x.shape == (4,) and np.all(np.isnan(plant.x))
+    # A finite state whose sum overflows takes the same path.
+    plant.x = np.array([1e308, 1e308, 0.0, 0.0])
+    plant.step(0.0, 1e-3, [0.0, 0.0])
+    assert plant.x.shape == (4,) and np.isnan(plant.x).any()
+
+
+def test_plant_follows_a_replaced_model_friction_or_config():
+    """The float constants are cached per object; each replacement is used at once."""
+    base = PlantConfig(friction=Friction((0.02, 0.03), (0.01, 0.02)), substeps=2)
+    other = PlantConfig(arm=ArmParameters(m2=0.3, I2=0.03), substeps=2,
+                        friction=Friction((0.5, 0.4), (0.2, 0.1)), tip_force=(0.3, -0.2))
+    x0 = np.array([0.4, -0.3, 0.2, -0.1])
+    for swap in ('model', 'friction', 'config'):
+        plant = PlantSimulator(base)
+        plant.x = x0.copy()
+        plant.step(0.0, 1e-3, [0.1, 0.2])  # fills the cache
+        ref = PlantSimulator(base)
+        value = {'model': TwoLinkModel(other.arm), 'friction': other.friction,
+                 'config': replace(base, tip_force=other.tip_force)}[swap]
+        setattr(plant, swap, value)
+        setattr(ref, swap, value)
+        plant.x, ref.x = x0.copy(), x0.copy()
+        plant.step(0.0, 1e-3, [0.1, 0.2])
+        expected = rk4(lambda t, x, u, p: ref.dynamics(t, x, u), 0.0, x0, [0.1, 0.2] + [0.0] * 4,
+                       1e-3, 2)
+        np.testing.assert_allclose(plant.x, expected, rtol=0, atol=1e-13, err_msg=swap)
+
+
+def test_phi_series_equals_lumped_disturbance_with_tip_forces():
+    """simulate's whole-run phi equals lumped_disturbance row by row, tip forces included."""
+    plant = PlantSimulator(PlantConfig(friction=Friction((0.02, 0.03), (0.01, 0.02)),
+                                       tip_force=(0.1, -0.2)))
+    rng = np.random.default_rng(11)
+    q, v, tau_d, tip = (rng.uniform(-2.0, 2.0, (30, 2)) for _ in range(4))
+    series = plant._lumped_disturbance_series(q, v, tau_d, tip)
+    for k in range(30):
+        np.testing.assert_allclose(series[k], plant.lumped_disturbance(q[k], v[k], tau_d[k],
+                                                                       tip[k]), atol=1e-14)
+
+
+def test_float_dynamics_of_the_bench_is_arm_dynamics():
+    """The bench's f(q1, q2, v1, v2) -> ddq is arm_dynamics with the inputs held."""
+    plant = PlantSimulator(PlantConfig(friction=Friction((0.02, 0.03), (0.01, 0.02))))
+    u = [0.1, -0.2, 0.05, 0.0, 0.3, 0.1]
+    f = plant._float_dynamics(u)
+    x = (0.3, -0.6, 0.2, 0.4)
+    assert f(*x) == arm_dynamics(0.0, x, u, plant.dynamics_params())[2:]
+    np.testing.assert_allclose(f(*x), plant.dynamics(0.0, np.array(x), np.array(u))[2:],
+                               atol=1e-12)

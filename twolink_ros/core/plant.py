@@ -13,8 +13,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from twolink_ros.core.integrate import rk4
-from twolink_ros.core.model import (ArmParameters, ArrayOps, FloatOps, Friction,
-                                    rigid_body_terms, TwoLinkModel)
+from twolink_ros.core.model import (ArmParameters, FloatOps, Friction, rigid_body_terms,
+                                    TwoLinkModel)
 from twolink_ros.core.validate import integer, positive, vector
 
 
@@ -95,24 +95,17 @@ class PlantSimulator:
         """
         Advance the state by ``dt`` seconds holding all inputs (zero-order hold).
 
-        This is ``rk4(arm_dynamics, ...)`` on Python floats; a non-finite state runs the
-        same function on numpy scalars (NaN instead of math's ValueError). A subclass
-        that overrides ``dynamics`` is integrated through it instead.
+        This is ``rk4(arm_dynamics, ...)`` on Python floats (a non-finite state gives NaN:
+        ``FloatOps.trig``). A subclass that overrides ``dynamics`` is integrated through it
+        instead.
         """
         u = np.concatenate([tau, tau_d, tip_force]).astype(float)
         if type(self).dynamics is not PlantSimulator.dynamics:
             self.x = np.array(rk4(lambda t, x, u, p: self.dynamics(t, x, u), t, self.x, u, dt,
                                   self.config.substeps))
             return
-        params = self.dynamics_params()
-        try:
-            x = rk4(arm_dynamics, t, self.x.tolist(), u.tolist(), dt, self.config.substeps,
-                    params)
-        except (ValueError, ZeroDivisionError):  # math.sin(inf): numpy gives NaN instead
-            with np.errstate(all='ignore'):
-                x = rk4(arm_dynamics, t, tuple(self.x), tuple(u), dt, self.config.substeps,
-                        params[:-1] + (ArrayOps,))
-        self.x = np.array(x, dtype=float)
+        self.x = np.array(rk4(arm_dynamics, t, self.x.tolist(), u.tolist(), dt,
+                              self.config.substeps, self.dynamics_params()), dtype=float)
 
     def dynamics_params(self) -> tuple:
         """Return the ``params`` of ``arm_dynamics`` for this plant on floats, cached."""
