@@ -380,7 +380,7 @@ def test_plant_follows_a_replaced_model_friction_or_config():
 
 
 def test_phi_series_equals_lumped_disturbance_with_tip_forces():
-    """simulate's whole-run phi equals lumped_disturbance row by row, tip forces included."""
+    """The whole-run phi of simulate equals lumped_disturbance row by row, tip forces included."""
     plant = PlantSimulator(PlantConfig(friction=Friction((0.02, 0.03), (0.01, 0.02)),
                                        tip_force=(0.1, -0.2)))
     rng = np.random.default_rng(11)
