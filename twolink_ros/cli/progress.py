@@ -35,11 +35,12 @@ class Progress:
         self.last_draw = -float('inf')
         self.k, self.n = 0, 1
         self.drawn = False
+        self.last_call = None  # when the last step was told (a graph ends after it)
 
     def __call__(self, k: int, n: int) -> None:
         """Record step ``k`` of ``n``; redraw the line on a terminal (throttled)."""
         self.k, self.n = k, n
-        now = time.perf_counter()
+        now = self.last_call = time.perf_counter()
         if not self.tty or now - self.last_draw < self.interval:
             return
         self.last_draw = now
@@ -55,7 +56,7 @@ class Progress:
         """End the line on a terminal; print the one summary line (how far, if not)."""
         if not self.enabled:
             return
-        elapsed = time.perf_counter() - self.start
+        elapsed = (self.last_call or time.perf_counter()) - self.start
         steps = self.n - 1 if self.n > 1 and complete else self.k
         rate = steps / elapsed if elapsed > 0 else float('inf')
         extra = (f', {rate * self.lanes:.3g} lane-steps/s ({self.lanes} lanes)'

@@ -106,26 +106,39 @@ class Graph:
         return [n for n, p in self.procs.items() if p.poll() is None and _state(p.pid) in 'Tt']
 
     def stop_all(self):
-        """Stop every process in order: SIGINT, SIGTERM, SIGKILL, with bounded waits."""
-        order = [n for n in ('plant', 'controller', 'trajectory', 'disturbance', 'player')
-                 if n in self.procs] + [n for n in ('recorder',) if n in self.procs]
-        for name in order:
-            proc = self.procs[name]
-            for sig, wait in zip((signal.SIGINT, signal.SIGTERM, signal.SIGKILL),
-                                 STOP_WAITS):
-                if proc.poll() is not None:
-                    break
+        """
+        Stop every process: the plant, then its peers together, the recorder last.
+
+        Each group gets SIGINT, then SIGTERM, then SIGKILL, with bounded waits; the plant
+        first so that it publishes nothing more, the recorder last so it sees everything.
+        """
+        for group in (('plant',), ('controller', 'trajectory', 'disturbance', 'player'),
+                      ('recorder',)):
+            self._stop_group([n for n in group if n in self.procs])
+        for log in self._logs.values():
+            log.close()
+
+    def _stop_group(self, names):
+        for sig, wait in zip((signal.SIGINT, signal.SIGTERM, signal.SIGKILL), STOP_WAITS):
+            running = [n for n in names if self.procs[n].poll() is None]
+            if not running:
+                return
+            for name in running:
+                proc = self.procs[name]
+                if sig != signal.SIGINT:
+                    print(f'{name} did not stop on SIGINT; sent {sig.name}', file=sys.stderr)
                 try:
                     proc.send_signal(sig)
                     if sig != signal.SIGKILL and _state(proc.pid) in 'Tt':
                         proc.send_signal(signal.SIGCONT)  # a stopped process cannot stop
-                    proc.wait(timeout=wait)
-                except (ProcessLookupError, subprocess.TimeoutExpired):
-                    continue
-                if sig != signal.SIGINT:
-                    print(f'{name} did not stop on SIGINT; sent {sig.name}', file=sys.stderr)
-        for log in self._logs.values():
-            log.close()
+                except ProcessLookupError:
+                    pass
+            deadline = time.monotonic() + wait
+            for name in running:
+                try:
+                    self.procs[name].wait(timeout=max(0.0, deadline - time.monotonic()))
+                except subprocess.TimeoutExpired:
+                    pass
 
     def tail(self, name: str, lines: int = 5) -> str:
         """Last lines of a node's log."""
@@ -275,13 +288,15 @@ def _run(graph, watch, scenario, config, overrides, bag_path, timeout) -> int:
             _check_interrupt()
             expected = _expected_publishers(scenario, _publishes_tip(config))
             watch.follow_clock()
+            lockstep = scenario.mode == 'lockstep'
             if bag_path is not None:
                 watch.follow_recorder()
                 graph.start('recorder', ros_args + ['-p', f'bag:={bag_path.resolve()}'])
-                _wait(graph, watch, lambda: _recorder_subscribed(watch), 'the recorder')
+                if not lockstep:  # the real-time plant starts at once: record from then
+                    _wait(graph, watch, lambda: _recorder_subscribed(watch), 'the recorder')
             for name in NODES:
                 graph.start(name, ros_args)
-            if scenario.mode == 'lockstep':
+            if lockstep:  # everything waits for the plant, which waits for us
                 if bag_path is not None:
                     _wait(graph, watch, lambda: _recorder_matched(watch, expected),
                           'the recorder to match every publisher',
