@@ -400,3 +400,23 @@ def test_float_dynamics_of_the_bench_is_arm_dynamics():
     assert f(*x) == arm_dynamics(0.0, x, u, plant.dynamics_params())[2:]
     np.testing.assert_allclose(f(*x), plant.dynamics(0.0, np.array(x), np.array(u))[2:],
                                atol=1e-12)
+
+
+def test_plant_config_defaults_are_the_schema_defaults_and_errors_name_the_field():
+    """PlantConfig() is the plant node's default; a bad value is refused naming its field."""
+    from twolink_ros.core import params
+    spec = {s.name: s.default for s in params.PLANT}
+    cfg = PlantConfig()
+    assert (cfg.rate, cfg.substeps) == (spec['rate'], spec['substeps'])
+    for name in ('initial_position', 'initial_velocity', 'tip_force'):
+        assert getattr(cfg, name) == tuple(spec[name]), name
+    for name, bad in (('rate', -1.0), ('substeps', 0), ('initial_position', (0.0,)),
+                      ('initial_velocity', (0.0,)), ('tip_force', (0.0,))):
+        with pytest.raises(ConfigError, match=f'^{name}: '):
+            PlantConfig(**{name: bad})
+    with pytest.raises(AttributeError):
+        cfg.rate = 2.0  # frozen: the plant's constant cache relies on it
+    normalised = PlantConfig(initial_position=[0.1, 0.2], initial_velocity=[0.3, 0.4],
+                             tip_force=[0.5, 0.6])
+    for name in ('initial_position', 'initial_velocity', 'tip_force'):
+        assert type(getattr(normalised, name)) is tuple, name
