@@ -155,8 +155,9 @@ def arm_dynamics(t, x, u, params) -> tuple:
     groups, l1, l2, fv1, fv2, fs1, fs2, hc1, hc2, ops = params
     s1, c1, s2, c2, s12, c12 = ops.trig(q1, q2)
     he1, he2 = hc1 + he1, hc2 + he2
-    phi1 = fv1 * v1 + fs1 * ops.sign(v1)
-    phi2 = fv2 * v2 + fs2 * ops.sign(v2)
+    # sgn(dq) written out (0 at 0): the same on floats and arrays, cheaper than a call
+    phi1 = fv1 * v1 + fs1 * ((v1 > 0.0) * 1.0 - (v1 < 0.0))
+    phi2 = fv2 * v2 + fs2 * ((v2 > 0.0) * 1.0 - (v2 < 0.0))
     if he1 or he2:  # J^T h_e; no contact force is the common case (a sweep's every step)
         phi1 = phi1 + ((-l1 * s1 - l2 * s12) * he1 + (l1 * c1 + l2 * c12) * he2)
         phi2 = phi2 + ((-l2 * s12) * he1 + (l2 * c12) * he2)
