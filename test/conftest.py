@@ -2,7 +2,11 @@
 Test-session isolation for DDS: a private domain, localhost-only discovery.
 
 Set at import, before any rclpy.init, so in-process nodes and every child process
-started by the tests inherit it.
+started by the tests inherit it. The suite runs on two pytest-xdist workers
+(pytest.ini): the session draws an even base in 102-164 (or takes
+TWOLINK_TEST_DOMAIN_ID), the workers inherit it and take base and base + 1.
+``twolink run --isolated`` draws from 167-232 (``watch.ISOLATED_DOMAINS``), so a test's
+isolated run never lands on the other worker's domain.
 """
 
 import gc
@@ -13,8 +17,11 @@ import pytest
 
 # Domain IDs above 101 keep Fast DDS ports clear of the ephemeral range on Linux;
 # a random pick per session keeps parallel sessions on one machine apart.
-os.environ['ROS_DOMAIN_ID'] = str(os.environ.get('TWOLINK_TEST_DOMAIN_ID')
-                                  or 102 + secrets.randbelow(130))
+if not os.environ.get('TWOLINK_TEST_DOMAIN_ID'):
+    os.environ['TWOLINK_TEST_DOMAIN_ID'] = str(102 + 2 * secrets.randbelow(32))
+_worker = os.environ.get('PYTEST_XDIST_WORKER', 'gw0')  # gw0, gw1, ...
+os.environ['ROS_DOMAIN_ID'] = str(int(os.environ['TWOLINK_TEST_DOMAIN_ID'])
+                                  + int(_worker[2:] or 0))
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 os.environ.setdefault('RMW_IMPLEMENTATION', 'rmw_fastrtps_cpp')
 os.environ.setdefault('MPLBACKEND', 'Agg')

@@ -28,8 +28,9 @@ from twolink_ros.ros import conversions as conv
 GRAPH_NODES = ('plant', 'trajectory', 'disturbance', 'controller', 'recorder', 'player')
 DISCOVERY_TIME = 1.5  # [s] to see the nodes already on the domain (localhost: ~0.1 s)
 MAX_DOMAIN_ID = 232   # Fast DDS: the ports of higher ids collide (ROS 2 docs)
-# Above 101 the DDS ports stay clear of Linux's ephemeral range (ROS 2 docs).
-PRIVATE_DOMAINS = range(102, MAX_DOMAIN_ID + 1)
+# --isolated draws from these: above 101 the DDS ports stay clear of Linux's ephemeral
+# range (ROS 2 docs); 102-166 are left to the test suite's sessions (test/conftest.py).
+ISOLATED_DOMAINS = range(167, MAX_DOMAIN_ID + 1)
 _NEWEST = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                      reliability=ReliabilityPolicy.BEST_EFFORT,
                      durability=DurabilityPolicy.VOLATILE)
@@ -65,7 +66,7 @@ class DomainWatch:
     def free(cls, attempts: int = 8) -> 'DomainWatch':
         """Return a watch on a private domain with no other participant (tried at random)."""
         for _ in range(attempts):
-            watch = cls(PRIVATE_DOMAINS[secrets.randbelow(len(PRIVATE_DOMAINS))])
+            watch = cls(ISOLATED_DOMAINS[secrets.randbelow(len(ISOLATED_DOMAINS))])
             watch.spin(DISCOVERY_TIME)
             if not [n for n, _ in watch.node.get_node_names_and_namespaces()
                     if n != watch.node.get_name()]:
