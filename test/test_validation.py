@@ -19,6 +19,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
 from support import BIN, ROOT, spin_until
+from test_config import node, write
 from twolink_ros.core import params as schema
 from twolink_ros.core.config import (check_node_arguments, load_scenario, merge_sections,
                                      node_values, parse_params_text, rcl_scalar,
@@ -26,19 +27,6 @@ from twolink_ros.core.config import (check_node_arguments, load_scenario, merge_
 from twolink_ros.core.errors import ConfigError
 
 REAL_ARM = ROOT / 'config' / 'real_arm.yaml'
-
-
-def write(tmp_path, text, name='params.yaml'):
-    """Write ``text`` to ``tmp_path / name`` and return the path."""
-    path = tmp_path / name
-    path.write_text(text)
-    return path
-
-
-def node(name, body):
-    """Return the params-file section ``name: ros__parameters: body`` (body indented)."""
-    lines = ''.join(f'    {line}\n' for line in body.strip('\n').splitlines())
-    return f'{name}:\n  ros__parameters:\n{lines}'
 
 
 # --- sections and keys ---------------------------------------------------------------------
