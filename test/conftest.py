@@ -81,3 +81,17 @@ def rclpy_context():
         # as subscribers and may start before that test's own reader has matched.
         gc.collect()
         context.destroy()
+
+
+@pytest.fixture
+def runs():
+    """Collect started ``twolink run`` processes; any left is killed with its nodes."""
+    from run_support import children, kill_all
+    started = []
+    yield started
+    for proc in started:
+        kids = children(proc.pid).values()
+        if proc.poll() is None:
+            proc.kill()
+        kill_all(kids)
+        proc.communicate(timeout=10)

@@ -1,0 +1,134 @@
+"""
+``twolink run`` and the domain it runs on: other graphs, isolated runs, bad input.
+
+Started as test_run_supervision starts it (run_support): the real command in a session
+of its own, its nodes found among its children by PID.
+"""
+
+import dataclasses
+import signal
+import subprocess
+import time
+
+from graph_support import PAPER
+import numpy as np
+import pytest
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from run_support import alive, GRAPH, start_run, STOP_TIMEOUT, twolink, wait_running
+from std_msgs.msg import Float64MultiArray
+from support import BIN, ROOT
+from twolink_ros.analysis.bag_series import read_bag
+from twolink_ros.bag.reader import messages
+from twolink_ros.core.config import load_scenario
+from twolink_ros.core.simulation import simulate
+from twolink_ros.ros import topics
+
+
+def _config_with_k2(tmp_path, name, k2):
+    text = PAPER.read_text()
+    assert text.count('k2: 10.0') == 1
+    path = tmp_path / f'{name}.yaml'
+    path.write_text(text.replace('k2: 10.0', f'k2: {k2}'))
+    return path
+
+
+def test_busy_domain_refused_and_isolated_runs_equal_their_offline(tmp_path, runs):
+    duration = 1.5
+    first, _, logs_a = start_run(runs, tmp_path, 'a')
+    wait_running(first, logs_a)
+    # Same domain, nothing isolated: refused before any process starts.
+    second = twolink(['run', str(PAPER), '--duration', str(duration), '--bag',
+                      str(tmp_path / 'b')])
+    runs.append(second)
+    out, err = second.communicate(timeout=60)
+    assert second.returncode == 2, out + err
+    # Discovery may not have seen every node yet; any one of them is named.
+    assert 'another graph' in err and any(f'/{n}' in err for n in GRAPH), err
+    assert len(err.strip().splitlines()) == 1, err
+    assert not (tmp_path / 'b-logs').exists()
+    first.send_signal(signal.SIGINT)
+    first.communicate(timeout=STOP_TIMEOUT)
+    # Two isolated runs at once, with different gains: each equals its own offline run,
+    # and each report sits beside its own bag.
+    configs = {name: _config_with_k2(tmp_path, name, k2)
+               for name, k2 in (('k2-10', 10.0), ('k2-40', 40.0))}
+    pair = {}
+    for name, config in configs.items():
+        # One report is enough to show where it goes (each takes seconds to draw).
+        report = [] if name == 'k2-10' else ['--no-report']
+        pair[name] = twolink(['run', str(config), '--duration', str(duration), '--bag',
+                              str(tmp_path / f'iso-{name}'), '--isolated',
+                              '--timeout', '240', *report])
+        runs.append(pair[name])
+    for name, proc in pair.items():
+        out, err = proc.communicate(timeout=300)
+        assert proc.returncode == 0, out + err
+        assert 'isolated: ROS_DOMAIN_ID=' in err
+    assert (tmp_path / 'iso-k2-10-report' / 'report.md').is_file()
+    finals = []
+    for name, config in configs.items():
+        run = read_bag(tmp_path / f'iso-{name}')
+        offline = simulate(dataclasses.replace(load_scenario(config), duration=duration))
+        np.testing.assert_allclose(run.result.q, offline.q, rtol=0, atol=1e-9)
+        finals.append(offline.q[-1])
+        # The recorder had matched every publisher before the first step: the first
+        # state was received as it was sent, not replayed from the history seconds
+        # later (later ones may wait in its queue on a loaded machine).
+        lags = [log_ns - (m.header.stamp.sec * 10**9 + m.header.stamp.nanosec)
+                for _, log_ns, m in messages(tmp_path / f'iso-{name}', ['/joint_states'])]
+        assert len(lags) == offline.t.size and abs(lags[0]) < 0.25e9, lags[:5]
+    assert np.abs(finals[0] - finals[1]).max() > 1e-9  # the gains did differ
+
+
+class _Rogue(Node):
+    def __init__(self, context):
+        super().__init__('rogue_controller', context=context)
+        self.pub = self.create_publisher(Float64MultiArray, topics.COMMANDS,
+                                         topics.LOCKSTEP_QOS)
+
+
+def test_foreign_publisher_mid_run_stops_it_without_report(tmp_path, runs, rclpy_context):
+    proc, bag, logs = start_run(runs, tmp_path)
+    pids = wait_running(proc, logs)
+    rogue = _Rogue(rclpy_context)
+    executor = SingleThreadedExecutor(context=rclpy_context)
+    executor.add_node(rogue)
+    deadline = time.monotonic() + STOP_TIMEOUT
+    while proc.poll() is None and time.monotonic() < deadline:
+        rogue.pub.publish(Float64MultiArray(data=[5.0, 5.0]))
+        executor.spin_once(timeout_sec=0.01)
+    out, err = proc.communicate(timeout=STOP_TIMEOUT)
+    assert proc.returncode == 1, out + err
+    assert 'controller/commands' in err, err
+    assert 'no report' in err
+    assert not (tmp_path / 'bag-report').exists()
+    assert not [n for n, p in pids.items() if alive(p)]
+
+
+@pytest.mark.parametrize('args, field', [
+    (['--duration', '-5'], 'plant.duration'),
+    (['--duration', 'nan'], 'plant.duration'),
+    (['--duration', 'inf'], 'plant.duration'),
+    (['--bag', '/proc/twolink-bag'], '/proc'),
+    (['--domain-id', '500'], '--domain-id'),
+])
+def test_bad_input_is_one_line_before_any_process(tmp_path, args, field):
+    if '--bag' not in args:
+        args += ['--bag', str(tmp_path / 'bag')]
+    proc = subprocess.run([str(BIN / 'twolink'), 'run', str(PAPER), *args], cwd=ROOT,
+                          capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 2, proc.stdout + proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and field in lines[0], proc.stderr
+    assert not list(tmp_path.iterdir())
+
+
+def test_bag_under_a_regular_file_is_one_line(tmp_path):
+    (tmp_path / 'file').write_text('not a folder')
+    proc = subprocess.run([str(BIN / 'twolink'), 'run', str(PAPER), '--bag',
+                           str(tmp_path / 'file' / 'bag')], cwd=ROOT,
+                          capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 2, proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1
+    assert 'is not a folder' in proc.stderr
