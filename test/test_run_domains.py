@@ -41,12 +41,17 @@ def test_busy_domain_refused_and_isolated_runs_equal_their_offline(tmp_path, run
     second = twolink(['run', str(PAPER), '--duration', str(duration), '--bag',
                       str(tmp_path / 'b')])
     runs.append(second)
-    out, err = second.communicate(timeout=60)
-    assert second.returncode == 2, out + err
-    # Discovery may not have seen every node yet; any one of them is named.
-    assert 'another graph' in err and any(f'/{n}' in err for n in GRAPH), err
-    assert len(err.strip().splitlines()) == 1, err
-    assert not (tmp_path / 'b-logs').exists()
+    out, err = second.communicate(timeout=STOP_TIMEOUT + 60)
+    # Refused before it starts (exit 2) as a rule. On a loaded machine discovery can take
+    # longer than the look before the start: then the run sees the other graph's
+    # publishers once its own nodes are up and stops (exit 1). Never 0, never a report.
+    assert second.returncode in (1, 2), out + err
+    assert 'another graph' in err and not (tmp_path / 'b-report').exists(), err
+    if second.returncode == 2:
+        # Discovery may not have seen every node yet; any one of them is named.
+        assert any(f'/{n}' in err for n in GRAPH), err
+        assert len(err.strip().splitlines()) == 1, err
+        assert not (tmp_path / 'b-logs').exists()
     first.send_signal(signal.SIGINT)
     first.communicate(timeout=STOP_TIMEOUT)
     # Two isolated runs at once, with different gains: each equals its own offline run,

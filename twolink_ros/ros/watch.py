@@ -26,7 +26,8 @@ from twolink_ros.ros import conversions as conv
 
 # Node names of the graph; a node of another graph with one of them collides with ours.
 GRAPH_NODES = ('plant', 'trajectory', 'disturbance', 'controller', 'recorder', 'player')
-DISCOVERY_TIME = 1.5  # [s] to see the nodes already on the domain (localhost: ~0.1 s)
+DISCOVERY_TIME = 2.0  # [s] to see the nodes already on the domain (localhost: ~0.1 s,
+# seconds on a loaded machine: the run's own check of foreign publishers is the backstop)
 MAX_DOMAIN_ID = 232   # Fast DDS: the ports of higher ids collide (ROS 2 docs)
 # --isolated draws from these: above 101 the DDS ports stay clear of Linux's ephemeral
 # range (ROS 2 docs); 102-166 are left to the test suite's sessions (test/conftest.py).
