@@ -401,8 +401,10 @@ def test_recorder_kept_what_it_received_and_the_gaps_show(loop):
           + ', '.join(f'{g * 1e3:.0f} ms' for g in stamp_gaps[stamp_gaps > 0.2])
           + f'; {stale} "joint_states stale" statuses')
     # `twolink bag info` lists the same gaps (bag/gaps.py).
+    # On a loaded machine the recorder takes what arrived just before the pull up to a
+    # few hundred ms late (its receive time is the take), which shortens the gap.
     for s, e in pulls:
-        assert any(0.8 * (e - s) <= g for g in big), (e - s, big)
+        assert any(0.5 * (e - s) <= g for g in big), (e - s, big)
     assert stale >= 1 and commands > 0
 
 

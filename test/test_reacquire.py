@@ -460,10 +460,12 @@ def test_old_stamps_rejected_and_diagnostics_clear_once_input_is_good(processes,
     reasons = {d['last rejected input'] for _, d, _ in feeder.diagnostics}
     assert any('max_stamp_age' in r for r in reasons), (reasons, processes.stop(proc))
     good = time.monotonic()
-    feeder.feed(2.5)
-    assert feeder.spin_until(lambda: any(t > good + 2.2 for t, _, _ in feeder.diagnostics),
+    feeder.feed(3.5)
+    assert feeder.spin_until(lambda: any(t > good + 3.2 for t, _, _ in feeder.diagnostics),
                              5.0)
-    late = [(d, m) for t, d, m in feeder.diagnostics if t > good + 1.2]
+    # Two diagnostics periods on: on a loaded machine the controller may still be taking
+    # the old-stamped backlog during the first.
+    late = [(d, m) for t, d, m in feeder.diagnostics if t > good + 2.2]
     assert late and [tau for t, tau in feeder.commands if t > good], processes.stop(proc)
     assert all(d['last rejected input'] == '' for d, _ in late), late
     assert all(m != 'rejected input' for _, m in late), late
