@@ -27,6 +27,7 @@ import time
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from twolink_ros import procfs  # noqa: E402
 from twolink_ros.core import budget  # noqa: E402
 
 PAPER = ROOT / 'config' / 'paper.yaml'
@@ -44,11 +45,7 @@ def tree_rss(pid: int) -> int:
         for line in status.splitlines():
             if line.startswith('VmRSS:'):
                 total += int(line.split()[1]) * 1024
-        for task in Path(f'/proc/{p}/task').glob('*'):
-            try:
-                todo += [int(c) for c in (task / 'children').read_text().split()]
-            except OSError:
-                pass
+        todo += procfs.children(p)
     return total
 
 
