@@ -9,9 +9,13 @@ TWOLINK_TEST_DOMAIN_ID), the workers inherit it and take base and base + 1.
 isolated run never lands on the other worker's domain.
 """
 
+import fcntl
 import gc
 import os
+from pathlib import Path
 import secrets
+import tempfile
+import time
 
 import pytest
 
@@ -25,6 +29,37 @@ os.environ['ROS_DOMAIN_ID'] = str(int(os.environ['TWOLINK_TEST_DOMAIN_ID'])
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 os.environ.setdefault('RMW_IMPLEMENTATION', 'rmw_fastrtps_cpp')
 os.environ.setdefault('MPLBACKEND', 'Agg')
+
+
+REALTIME_LOCK_TIMEOUT = 600.0  # [s] the longest real-time module of the other worker
+
+
+@pytest.fixture(scope='module')
+def realtime_exclusive():
+    """
+    Hold the session's real-time lock while a module's real-time loop runs.
+
+    Two loops at 200 Hz at once, one per worker, on two cores of a slow machine delayed
+    each other's watchdogs by hundreds of ms (commands 400-700 ms late); the other
+    worker's lockstep tests it bears. The lock is per test session (its domain base).
+    """
+    path = Path(tempfile.gettempdir()) / (
+        f'twolink-test-{os.environ["TWOLINK_TEST_DOMAIN_ID"]}-realtime.lock')
+    with open(path, 'w') as lock:
+        deadline = time.monotonic() + REALTIME_LOCK_TIMEOUT
+        while True:
+            try:
+                fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                break
+            except BlockingIOError:
+                if time.monotonic() > deadline:
+                    pytest.fail(f'the real-time lock {path} was held for '
+                                f'{REALTIME_LOCK_TIMEOUT:g} s')
+                time.sleep(0.2)
+        try:
+            yield
+        finally:
+            fcntl.flock(lock, fcntl.LOCK_UN)
 
 
 @pytest.fixture

@@ -197,7 +197,7 @@ class RampReference:
 
 
 @pytest.fixture(scope='module')
-def loop(tmp_path_factory):
+def loop(realtime_exclusive, tmp_path_factory):
     """Stand-in driver and controller running on the test's reference; the loop closed."""
     override = tmp_path_factory.mktemp('reacquire') / 'joint_state_format.yaml'
     override.write_text(yaml.safe_dump(

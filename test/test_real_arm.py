@@ -157,7 +157,7 @@ def log_tail(logs, n=30):
 
 
 @pytest.fixture(scope='module')
-def arm(tmp_path_factory):
+def arm(realtime_exclusive, tmp_path_factory):
     """Stand-in driver, trajectory and controller running; the loop closed."""
     override = tmp_path_factory.mktemp('real_arm') / 'joint_state_format.yaml'
     override.write_text(yaml.safe_dump(
