@@ -44,6 +44,7 @@ from twolink_ros import netbed
 from twolink_ros.analysis.bag_series import read_bag
 from twolink_ros.bag.gaps import bag_gaps
 from twolink_ros.bag.reader import messages
+from twolink_ros.names import RECORDER_STATUS
 
 WHY = netbed.available()  # the bed fixture skips with it (not root, no ip netns)
 
@@ -53,8 +54,9 @@ RATE = 200.0                # [Hz] the stand-in's rate: the control rate
 ARM_TIMEOUT = 0.03          # [s] the stand-in's command_timeout (6 periods)
 STATE_TIMEOUT = 0.03        # [s] the controller's safety.state_timeout
 MAX_TORQUE_STEP = 0.05      # [N m] the controller's safety.max_torque_step (default)
-SLACK = 0.5                 # [s] scheduling slack of every reaction bound (a loaded,
-                            # slow 2-core machine: 0.39 s seen, 0.1 s when quiet)
+# [s] scheduling slack of every reaction bound (a loaded, slow 2-core machine: 0.39 s seen;
+# 0.1 s when quiet)
+SLACK = 0.5
 STATE_TOPIC = f'{standin.NAMESPACE}/{standin.STATE_TOPIC}'
 COMMAND_TOPIC = f'{standin.NAMESPACE}/{standin.COMMAND_TOPIC}'
 START_TIMEOUT = 60.0        # [s] processes up, discovery across the bed, loop closed
@@ -173,6 +175,10 @@ class ProbeLog:
             {'state': self.states, 'command': self.commands,
              'diagnostics': self.diagnostics}[rec['kind']].append(rec)
 
+    def recorder_matched(self):
+        """Return True once the recorder's status says every topic has its publisher."""
+        return any(d['name'] == RECORDER_STATUS and d['level'] == 0 for d in self.diagnostics)
+
     def controller_status(self, since=0.0):
         return [d for d in self.diagnostics
                 if d['name'].startswith('controller') and d['rx'] > since]
@@ -264,6 +270,10 @@ def loop(realtime_exclusive, bed, tmp_path_factory):
         lp = Loop(bed, group, tmp_path_factory.mktemp('multihost'))
         ok = lp.wait(lambda: len(lp.probe.commands) > RATE and lp.closed(0.0), START_TIMEOUT)
         assert ok, 'the loop across the bed did not close\n' + log_tail(lp.logs)
+        # The recorder's readers match the arm's publisher seconds after the probe's
+        # (discovery across the bed, seen: 8 s): the faults start once it records.
+        ok = lp.wait(lambda: lp.probe.recorder_matched(), START_TIMEOUT)
+        assert ok, 'the recorder did not match every publisher\n' + log_tail(lp.logs)
         yield lp
     finally:
         group.stop_all()
