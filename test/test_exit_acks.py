@@ -18,8 +18,9 @@ import time
 
 from graph_support import overrides, PAPER
 import pytest
+from support import ROOT
 from twolink_ros import names
-from twolink_ros.ros.node_main import STOPPED_ACK_TIMEOUT
+from twolink_ros.ros.node_main import ACK_TIMEOUT, STOPPED_ACK_TIMEOUT
 
 READER = r"""
 import sys
@@ -75,3 +76,9 @@ def test_stopped_node_waits_for_a_reader_that_cannot_acknowledge(tmp_path, proce
     out, _ = node.communicate(timeout=STOPPED_ACK_TIMEOUT + 10)
     assert node.returncode == 0, out
     assert 'not every reader acknowledged' not in out, out
+
+
+def test_readme_states_the_waits():
+    text = ' '.join((ROOT / 'README.md').read_text().split())
+    assert f'at most {STOPPED_ACK_TIMEOUT:g} s after a signal' in text
+    assert f'{ACK_TIMEOUT:g} s after its own end' in text
