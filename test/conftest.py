@@ -31,6 +31,20 @@ os.environ.setdefault('RMW_IMPLEMENTATION', 'rmw_fastrtps_cpp')
 os.environ.setdefault('MPLBACKEND', 'Agg')
 
 
+# The longest files first (about 40-90 s each): with --dist loadfile a long file handed
+# out last runs alone on one worker at the end of the session (seen: its last 60-90 s).
+# Real-time modules (realtime_exclusive) are kept apart so that they rarely wait.
+LONGEST_FIRST = ('test_run_supervision.py', 'test_run_domains.py', 'test_multihost.py',
+                 'test_player.py', 'test_bag_reindex.py', 'test_signals.py',
+                 'test_reacquire.py', 'test_report.py', 'test_recorder.py', 'test_budget.py')
+
+
+def pytest_collection_modifyitems(items):
+    """Order the files longest first; tests keep their order within a file."""
+    rank = {name: i for i, name in enumerate(LONGEST_FIRST)}
+    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))
+
+
 REALTIME_LOCK_TIMEOUT = 600.0  # [s] the longest real-time module of the other worker
 
 

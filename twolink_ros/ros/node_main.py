@@ -16,19 +16,65 @@ tested with it.
 """
 
 import ctypes
+import faulthandler
 import gc
 import sys
 import time
 
 import rclpy
+from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
 
+from twolink_ros import names
 from twolink_ros.core.config import check_node_arguments
 from twolink_ros.core.errors import ConfigError
 from twolink_ros.ros import stop
 
 EXECUTORS = ('single', 'events')
+# At exit, how long [s] a node waits for its readers to acknowledge what it published: a
+# reliable sample not yet acknowledged (a slow recorder, a sample lost and not yet
+# repaired) is lost when the writer goes away with the process. After the node's own end
+# of work (the plant's last step) the readers are alive and catching up.
+ACK_TIMEOUT = 10.0
+# After a stop signal: longer than Fast DDS's heartbeat period (3 s), the longest a lost
+# sample waits for its repair, and short of the supervisor's escalation (10 s). A killed
+# reader stays matched until its lease ends (20 s): this bounds the stop then.
+STOPPED_ACK_TIMEOUT = 4.0
+ACK_POLL = 0.02  # [s] between two checks of the acknowledgements
+SHUTDOWN_MARGIN = 4.0  # [s] beyond the wait, before a shutdown counts as hung
+
+
+# Monitors: a reader that misses their last sample loses nothing, and a dead one (a
+# killed supervisor's watch) must not hold the stop up.
+MONITOR_TOPICS = ('/parameter_events', names.DIAGNOSTICS)
+
+
+def outputs(node) -> list:
+    """Return the publishers whose samples readers should have before ``node`` exits."""
+    own = getattr(node, 'outputs', None)
+    if own is not None:
+        return own()
+    return [p for p in node.publishers if not p.topic_name.endswith(MONITOR_TOPICS)]
+
+
+def wait_for_readers(node) -> bool:
+    """Wait (bounded) until every reader acknowledged ``outputs(node)``; False if not."""
+    wait = STOPPED_ACK_TIMEOUT if stop.requested() else ACK_TIMEOUT
+    deadline = time.monotonic() + wait
+    pending = list(outputs(node))
+    now = Duration()
+    while True:
+        # Non-blocking checks: rclpy keeps the GIL through a blocking wait_for_all_acked,
+        # and a stopping node once hung past the timeout in one (1 full test run in 4).
+        pending = [p for p in pending if not p.wait_for_all_acked(now)]
+        if not pending:
+            return True
+        if time.monotonic() >= deadline:
+            node.get_logger().warn(f'{pending[0].topic_name}: not every reader acknowledged '
+                                   f'the last samples within {wait:g} s')
+            return False
+        time.sleep(ACK_POLL)
 
 
 def make_executor(kind: str = 'single', context=None):
@@ -82,7 +128,10 @@ def run(node_factory, args=None, executor=None) -> int:
     (``stop.py``): the loop ends within one spin period, ``finish()`` runs, exit 0.
     A ConfigError at start-up (bad parameter) is printed on one line and gives exit
     code 2, as the CLI does. ``node_factory`` may define ``finish()``, called once after
-    spinning stops (for example to close a bag), and may set ``done`` to stop spinning
+    spinning stops (for example to close a bag); then, unless the node failed, the
+    node waits for its readers to acknowledge what it published (``wait_for_readers``,
+    over ``outputs()`` if the node defines it, else all its publishers but the
+    monitors, ``MONITOR_TOPICS``). It may set ``done`` to stop spinning
     and ``exit_code`` to report failure. ``executor`` ('single' or 'events') defaults
     to the factory's ``executor_kind`` attribute, else 'single'. A node with a
     ``spin_loop(executor)`` method spins itself (e.g. with ``tick_loop``); otherwise
@@ -122,12 +171,20 @@ def run(node_factory, args=None, executor=None) -> int:
         print(f'error: {err}', file=sys.stderr)
         code = 2
     finally:
+        # A shutdown that takes longer than its waits allow prints every thread's stack
+        # (faulthandler's own thread needs no GIL), so a hang says where it is.
+        faulthandler.dump_traceback_later(ACK_TIMEOUT + SHUTDOWN_MARGIN if not
+                                          stop.requested() else
+                                          STOPPED_ACK_TIMEOUT + SHUTDOWN_MARGIN)
         stop.clear_callbacks()
         if node is not None:
             finish = getattr(node, 'finish', None)
             if finish is not None:
                 finish()
             code = code or getattr(node, 'exit_code', 0)
+            if code == 0 and node.context.ok():
+                wait_for_readers(node)
             node.destroy_node()
         rclpy.try_shutdown()
+        faulthandler.cancel_dump_traceback_later()
     return code

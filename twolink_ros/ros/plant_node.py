@@ -42,7 +42,6 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import WrenchStamped
 import numpy as np
 from rclpy.clock import Clock, ClockType
-from rclpy.duration import Duration
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
@@ -70,9 +69,6 @@ __all__ = ['LockstepPlant', 'LoopStats', 'main', 'plant_class', 'PlantBase', 'Re
 # A Franka arm stops after this many consecutive late commands; the diagnostics turn
 # ERROR on such a run.
 MISS_RUN_LIMIT = 20
-# At the end of a run, wait at most this long [s] for readers to acknowledge.
-ACK_TIMEOUT = 10.0
-STOPPED_ACK_TIMEOUT = 1.0  # [s] the same wait when a signal stopped the run
 # Lockstep: publish /clock when a step has waited this long [s] (wall) without one.
 CLOCK_NUDGE = 0.05
 
@@ -194,30 +190,9 @@ class PlantBase(Node):
         """Lumped disturbance phi at the current state (before the step, as offline)."""
         return self.sim.lumped_disturbance(self.sim.q, self.sim.v, tau_d, tip)
 
-    def _outputs(self) -> list:
-        """Return the publishers whose last samples readers should have before the exit."""
+    def outputs(self) -> list:
+        """Return the publishers readers should have every sample of (node_main waits)."""
         return [self.pub_state, self.pub_truth]
-
-    def finish(self):
-        """
-        After a completed run, wait (bounded) until every reader has what was published.
-
-        Called by node_main once spinning stops. A reliable sample that a slow reader
-        (a recorder, a test) has not acknowledged yet is lost when the writer goes away
-        with the process.
-        """
-        if not self.done or self.exit_code or not self.context.ok():
-            return
-        # Stopped by a signal, the peers are stopping too: a killed reader stays matched
-        # until its DDS lease ends (20 s), and would hold the stop up for the whole wait.
-        wait = STOPPED_ACK_TIMEOUT if stop.requested() else ACK_TIMEOUT
-        deadline = time.monotonic() + wait
-        for pub in self._outputs():
-            left = deadline - time.monotonic()
-            if left > 0 and not pub.wait_for_all_acked(Duration(nanoseconds=int(left * NS))):
-                self.get_logger().warn(f'{pub.topic_name}: not every reader acknowledged '
-                                       f'the last samples within {wait:g} s')
-                return
 
 
 class LockstepPlant(PlantBase):
@@ -356,8 +331,9 @@ class LockstepPlant(PlantBase):
         self._publish_clock(self._stamp())
         self._clock_k = self.k
 
-    def _outputs(self):
-        return super()._outputs() + [self.pub_clock]
+    def outputs(self):
+        """As PlantBase, and /clock."""
+        return super().outputs() + [self.pub_clock]
 
     # --- start, progress, end ----------------------------------------------------------
     def _missing_connections(self):
@@ -425,11 +401,10 @@ class LockstepPlant(PlantBase):
         self.done = True
 
     def finish(self):
-        """Say where a stopped run stopped; then as ``PlantBase.finish``."""
+        """Say where a stopped run stopped."""
         if stop.requested() and self._waiting_since is not None:
             self.get_logger().info(f'stopped by {stop.first_signal().name} at step {self.k} '
                                    f'(t = {self._stamp() * 1e-9:g} s)')
-        super().finish()
 
     # --- one graph per domain, silent inputs -------------------------------------------
     def _command_topics(self):
@@ -627,8 +602,9 @@ class RealtimePlant(PlantBase):
                                ', '.join(f'{k} {v}' for k, v in self.counters.items()))
         self.done = True
 
-    def _outputs(self):
-        return super()._outputs() + [self.pub_diagnostics]
+    def outputs(self):
+        """As PlantBase, and the diagnostics."""
+        return super().outputs() + [self.pub_diagnostics]
 
 
 def _text(value) -> str:
