@@ -149,17 +149,26 @@ def test_sim_out_larger_than_the_free_disk_is_refused(tmp_path):
     assert not out.exists()
 
 
-@pytest.mark.parametrize('sig, code', [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
-def test_sim_stops_on_a_signal_with_one_line(sig, code):
+def _sigint_ignored():
+    # As a background job of a non-interactive shell (or `nohup ... &`) starts.
+    _limit_address_space()
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+@pytest.mark.parametrize('sig, code, start', [
+    (signal.SIGINT, 130, _limit_address_space), (signal.SIGTERM, 143, _limit_address_space),
+    (signal.SIGINT, 130, _sigint_ignored)])
+def test_sim_stops_on_a_signal_with_one_line(sig, code, start):
     group = ProcessGroup()
     try:
         proc = group.start([sys.executable, '-m', 'twolink_ros.cli.main', 'sim', str(PAPER),
                             '--duration', '300', '--json'], start_new_session=True,
-                           preexec_fn=_limit_address_space)
-        time.sleep(3.0)
-        assert proc.poll() is None, proc.stdout.read()
+                           preexec_fn=start)
+        first = proc.stdout.readline()  # the estimate: the run starts right after it
+        time.sleep(1.0)
+        assert proc.poll() is None, first + proc.stdout.read()
         os.killpg(proc.pid, sig)
-        out = proc.communicate(timeout=30)[0]
+        out = first + proc.communicate(timeout=30)[0]
     finally:
         group.stop_all()
     assert proc.returncode == code, out

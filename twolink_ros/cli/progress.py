@@ -87,6 +87,9 @@ def interruptible(label: str, body, progress=None) -> int:
     its way out, and a second Ctrl-C must not turn into a traceback.
     """
     saved = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
+    # Also when started with SIGINT ignored (a background job of a script, `nohup ... &`):
+    # then Python leaves it ignored, and `kill -INT` would not stop the run.
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     signal.signal(signal.SIGTERM, _raise_terminated)
     try:
         code = body()
