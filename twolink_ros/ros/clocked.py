@@ -66,7 +66,11 @@ class ClockedSource(Node):
     once spinning starts.
     """
 
-    executor_kind = 'events'  # node_main: the C++ EventsExecutor (no Python wait set)
+    # rclpy's SingleThreadedExecutor, not the C++ EventsExecutor: a trajectory and a
+    # disturbance node on it each once hung at a stop, spinning at full CPU inside
+    # rclpy's EventHandler.__exit__ (py-spy), never back in the loop that sees `done`.
+    # These nodes wake once per window, so the Python wait set costs little here.
+    executor_kind = 'single'
 
     def __init__(self, name: str, schema):
         super().__init__(name)

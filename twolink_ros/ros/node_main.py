@@ -11,8 +11,9 @@ ready entities in C++ and calls the callback directly (its timers follow sim tim
 too). In rclpy 7.1.6 its ``spin()`` without a timeout takes no work and ignores SIGINT,
 so it is only ever driven by ``spin_once(timeout_sec)`` here. It is opt-in per node
 class (attribute ``executor_kind = 'events'``; ``Node.executor`` is rclpy's): the
-control-loop nodes use it; the others keep the SingleThreadedExecutor until they are
-tested with it.
+plant and the controller use it; the others keep the SingleThreadedExecutor (a
+trajectory and a disturbance node on the EventsExecutor each once hung at a stop,
+spinning inside rclpy's EventHandler.__exit__: clocked.py).
 """
 
 import ctypes
