@@ -64,11 +64,11 @@ def wait_for_readers(node) -> bool:
     wait = STOPPED_ACK_TIMEOUT if stop.requested() else ACK_TIMEOUT
     deadline = time.monotonic() + wait
     pending = list(outputs(node))
-    now = Duration()
+    no_wait = Duration()
     while True:
         # Non-blocking checks: rclpy keeps the GIL through a blocking wait_for_all_acked,
-        # and a stopping node once hung past the timeout in one (1 full test run in 4).
-        pending = [p for p in pending if not p.wait_for_all_acked(now)]
+        # so nothing else of the process (faulthandler aside) could run meanwhile.
+        pending = [p for p in pending if not p.wait_for_all_acked(no_wait)]
         if not pending:
             return True
         if time.monotonic() >= deadline:

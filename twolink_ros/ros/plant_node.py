@@ -602,10 +602,6 @@ class RealtimePlant(PlantBase):
                                ', '.join(f'{k} {v}' for k, v in self.counters.items()))
         self.done = True
 
-    def outputs(self):
-        """As PlantBase, and the diagnostics."""
-        return super().outputs() + [self.pub_diagnostics]
-
 
 def _text(value) -> str:
     """Diagnostics value text: floats to 4 significant digits."""
