@@ -270,6 +270,48 @@ def plot(path, a, b) -> None:
     fig.savefig(path, dpi=110)
 
 
+def bench_versus(rev: str, rounds: int, log) -> dict:
+    """
+    Time the working tree against revision ``rev`` in alternating fresh processes.
+
+    Each round runs ``core_timings.py`` once per tree, the order alternating between
+    rounds; figures are the medians over the rounds, ratios are working tree / ``rev``.
+    """
+    import tempfile
+    from bench_pingpong import export_revision
+    trees = {'working tree': str(ROOT)}
+    with tempfile.TemporaryDirectory(prefix='bench-core-') as tmp:
+        trees[rev] = export_revision(rev, Path(tmp))
+        rows = {name: [] for name in trees}
+        for i in range(rounds):
+            for name in (list(trees) if i % 2 == 0 else list(trees)[::-1]):
+                line = subprocess.run([sys.executable, str(Path(__file__).with_name(
+                    'core_timings.py')), trees[name]], check=True, capture_output=True,
+                    text=True).stdout
+                rows[name].append(json.loads(line))
+                log(f'(v) round {i + 1} {name}: simulate {rows[name][-1]["simulate_s"]:.3f} s')
+
+    def median(name, *path):
+        values = []
+        for row in rows[name]:
+            for key in path:
+                row = row[key]
+            values.append(row)
+        return statistics.median(values)
+
+    figures = {'simulate_s': ('simulate_s',)}
+    for key in rows['working tree'][0]['per_call_us']:
+        figures[f'{key}_us'] = ('per_call_us', key)
+    for key in rows['working tree'][0]['batch_M_env_steps_per_s']:
+        figures[f'batch_{key}_substeps_M_per_s'] = ('batch_M_env_steps_per_s', key)
+    table = {}
+    for label, path in figures.items():
+        new, old = median('working tree', *path), median(rev, *path)
+        table[label] = {'after': new, 'before': old, 'after_over_before': new / old}
+        log(f'(v) {label:34s} before {old:9.3f}  after {new:9.3f}  after/before {new / old:.3f}')
+    return {'rev': rev, 'rounds': rounds, 'medians': table, 'runs': rows}
+
+
 def main(argv=None) -> int:
     """Parse arguments, run the parts, print, write JSON and the figure."""
     p = argparse.ArgumentParser(description=__doc__,
@@ -292,6 +334,11 @@ def main(argv=None) -> int:
                    help='runs per throughput figure (best and median are reported)')
     p.add_argument('--duration', type=float, help='override the scenario duration [s]')
     p.add_argument('--out', default=str(ROOT / 'bench' / 'results'))
+    p.add_argument('--versus', metavar='REV',
+                   help='instead of (a) and (b): time the working tree against git revision '
+                        'REV (simulate, its per-step parts, the batch), alternating fresh '
+                        'processes; writes core_versus.json')
+    p.add_argument('--rounds', type=int, default=3, help='rounds of --versus')
     args = p.parse_args(argv)
 
     def log(msg):
@@ -305,6 +352,14 @@ def main(argv=None) -> int:
         f"numpy {info['numpy']}, scipy {info['scipy']}, load {info['loadavg_start']}")
     result = {'command': ' '.join([Path(sys.executable).name, *sys.argv]),
               'machine': info, 'config': args.config}
+    if args.versus:
+        result['versus'] = bench_versus(args.versus, args.rounds, log)
+        info['loadavg_end'] = list(os.getloadavg())
+        out = Path(args.out)
+        out.mkdir(parents=True, exist_ok=True)
+        (out / 'core_versus.json').write_text(json.dumps(result, indent=2) + '\n')
+        log(f"wrote {out / 'core_versus.json'}")
+        return 0
     a = b = None
     q_ref = None
     if args.part in ('a', 'all'):

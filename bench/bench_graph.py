@@ -43,7 +43,8 @@ ROOT = HERE.parent
 sys.path.insert(0, str(HERE))
 sys.path.insert(0, str(ROOT))
 
-from bench_pingpong import bench_environment, machine, PingPong, spread  # noqa: E402
+from bench_pingpong import (bench_environment, export_revision, machine, PingPong,  # noqa: E402
+                            spread)
 from twolink_ros.procfs import cpu_seconds  # noqa: E402
 import yaml  # noqa: E402
 
@@ -118,12 +119,7 @@ class Variant:
         """Export ``rev`` once (no-op for the working tree)."""
         if self.rev is None or self.src is not None:
             return
-        out = folder / f'src-{self.rev.replace("/", "_")}'
-        out.mkdir(parents=True, exist_ok=True)
-        archive = subprocess.run(['git', '-C', str(ROOT), 'archive', self.rev, 'twolink_ros'],
-                                 check=True, capture_output=True).stdout
-        subprocess.run(['tar', '-x', '-C', str(out)], input=archive, check=True)
-        self.src = str(out)
+        self.src = export_revision(self.rev, folder)
 
 
 def node_command(name: str, params_files, profile: Path = None, executor: str = None,

@@ -271,6 +271,21 @@ def cpu_model(unknown: str = 'unknown CPU') -> str:
     return unknown
 
 
+def export_revision(rev: str, folder: Path) -> str:
+    """
+    Export the package as committed at ``rev`` into ``folder`` (``git archive``); return it.
+
+    The repository is not touched, so old and new code can be timed in the same run.
+    """
+    root = Path(__file__).resolve().parents[1]
+    out = Path(folder) / f'src-{rev.replace("/", "_")}'
+    out.mkdir(parents=True, exist_ok=True)
+    archive = subprocess.run(['git', '-C', str(root), 'archive', rev, 'twolink_ros'],
+                             check=True, capture_output=True).stdout
+    subprocess.run(['tar', '-x', '-C', str(out)], input=archive, check=True)
+    return str(out)
+
+
 def machine() -> str:
     """One line naming the machine: CPU model, cores, kernel, load average."""
     load = ', '.join(f'{x:.2f}' for x in os.getloadavg())

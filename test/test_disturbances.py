@@ -1,5 +1,7 @@
 """Disturbance profiles: values, the sum of a set, deterministic noise, validation."""
 
+import itertools
+
 import numpy as np
 import pytest
 
@@ -99,6 +101,19 @@ def test_set_is_sum_of_profiles():
         np.testing.assert_allclose(dset.value(t), sum(p.value(t) for p in parts.values()),
                                    rtol=0, atol=1e-15)
     np.testing.assert_array_equal(DisturbanceSet().value(6.05), [0.0, 0.0])
+
+
+@pytest.mark.parametrize('on', list(itertools.product((False, True), repeat=5)))
+def test_set_sums_its_active_profiles_as_the_sum_of_all_five(on):
+    """Skipping the zero profiles (value samples only the active ones) changes no bit."""
+    active = (Pulse(1.0, 0.5, (0.5, -0.1)), Impulse(1.2, 0.01, (0.01, -0.003)),
+              Step(0.5, (0.1, -0.1)), Sine(0.0, (0.2, -0.3), 1.5), Noise((0.01, 0.02), 1))
+    parts = [p if flag else type(p)() for p, flag in zip(active, on)]
+    dset = DisturbanceSet(*parts)
+    for t in grid(0.0, 2.0)[::13]:
+        full = parts[0].value(t) + parts[1].value(t) + parts[2].value(t) + parts[3].value(t) \
+            + parts[4].value(t)
+        np.testing.assert_array_equal(dset.value(t), full)
 
 
 def test_shortest_width_counts_active_features_only():

@@ -9,7 +9,7 @@ import pytest
 from twolink_ros.core.errors import ConfigError
 from twolink_ros.core.integrate import rk4
 from twolink_ros.core.model import (ArmParameters, ArrayOps, FloatOps, Friction, inertia_groups,
-                                    rigid_body_terms, TwoLinkModel)
+                                    LaneOps, rigid_body_terms, TwoLinkModel)
 from twolink_ros.core.plant import arm_dynamics, PlantConfig, PlantSimulator
 
 ARM = TwoLinkModel(ArmParameters())
@@ -169,8 +169,8 @@ def test_rk4_fourth_order_on_arm_dynamics():
         return plant.dynamics(t, x, u)
 
     exact = solve_ivp(f, (0.0, 1.0), x0, method='DOP853', rtol=1e-13, atol=1e-14).y[:, -1]
-    errors = [np.abs(np.array(rk4(arm_dynamics, 0.0, x0.tolist(), u.tolist(), 1.0, n,
-                                  plant.dynamics_params())) - exact).max()
+    errors = [np.abs(np.array(rk4(arm_dynamics, 0.0, x0.tolist(), plant.arm_inputs(u[:2]), 1.0,
+                                  n, plant.dynamics_params())) - exact).max()
               for n in (20, 40, 80)]
     ratios = [errors[i] / errors[i + 1] for i in range(2)]
     assert errors[-1] > 1e-11  # well above the reference's own error
@@ -340,8 +340,25 @@ def test_arm_dynamics_equals_the_reference():
         u = rng.uniform(-2.0, 2.0, 6)
         if i % 4 == 0:
             u[4:] = -np.asarray(plant.config.tip_force)  # no contact force at all
-        got = arm_dynamics(0.0, x.tolist(), u.tolist(), plant.dynamics_params())
+        got = arm_dynamics(0.0, x.tolist(), plant.arm_inputs(u[:2], u[2:4], u[4:]),
+                           plant.dynamics_params())
         np.testing.assert_allclose(got, plant.dynamics(0.0, x, u), rtol=0, atol=1e-12)
+
+
+def test_lane_ops_reuse_trig_only_for_the_same_arrays():
+    """LaneOps.trig returns ArrayOps.trig; a second call on the same arrays reuses it."""
+    ops = LaneOps()
+    q1, q2 = np.array([0.1, -2.0, 3.0]), np.array([0.5, 0.2, -1.0])
+    first = ops.trig(q1, q2)
+    assert ops.trig(q1, q2) is first
+    for got, want in zip(first, ArrayOps.trig(q1, q2)):
+        np.testing.assert_array_equal(got, want)
+    for other in ((q1.copy(), q2), (q1, q2 + 1.0), (q2, q1)):  # equal values or not: new
+        ops.trig(q1, q2)
+        got = ops.trig(*other)
+        assert got is not first
+        for a, b in zip(got, ArrayOps.trig(*other)):
+            np.testing.assert_array_equal(a, b)
 
 
 def test_non_finite_state_runs_the_same_dynamics_on_numpy():
@@ -397,7 +414,8 @@ def test_float_dynamics_of_the_bench_is_arm_dynamics():
     u = [0.1, -0.2, 0.05, 0.0, 0.3, 0.1]
     f = plant._float_dynamics(u)
     x = (0.3, -0.6, 0.2, 0.4)
-    assert f(*x) == arm_dynamics(0.0, x, u, plant.dynamics_params())[2:]
+    held = plant.arm_inputs(u[:2], u[2:4], u[4:])
+    assert f(*x) == arm_dynamics(0.0, x, held, plant.dynamics_params())[2:]
     np.testing.assert_allclose(f(*x), plant.dynamics(0.0, np.array(x), np.array(u))[2:],
                                atol=1e-12)
 

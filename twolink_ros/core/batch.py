@@ -37,7 +37,7 @@ from twolink_ros.core.config import Scenario
 from twolink_ros.core.controllers import control_step, LAWS
 from twolink_ros.core.errors import ConfigError
 from twolink_ros.core.integrate import rk4
-from twolink_ros.core.model import ArrayOps, Friction, inertia_groups, rigid_body_terms
+from twolink_ros.core.model import Friction, inertia_groups, LaneOps, rigid_body_terms
 from twolink_ros.core.plant import arm_dynamics
 
 LANE_FIELDS = ('mass_scale', 'pulse_amplitude', 'viscous_scale', 'coulomb_scale', 'k2')
@@ -232,7 +232,9 @@ class _Shared:
         pulse = torque.pulse
         self.pulse_on = np.array([pulse.start <= tk < pulse.start + pulse.width
                                   for tk in self.t])
-        self.tip = np.array([tip.value(tk) for tk in self.t], dtype=float).reshape(n, 2)
+        # the total force at the tip: the plant's constant contact force plus the profile's
+        self.h_e = (np.array([tip.value(tk) for tk in self.t], dtype=float).reshape(n, 2)
+                    + np.asarray(scenario.plant.tip_force, dtype=float))
 
 
 SHARED_WINDOW = 4096
@@ -461,10 +463,10 @@ class _Loop:
         # Plant: the parameters of ``arm_dynamics``, friction per lane (B,).
         fv = np.asarray(plant.friction.viscous)[:, None] * lanes.viscous_scale[None, :]
         fs = np.asarray(plant.friction.coulomb)[:, None] * lanes.coulomb_scale[None, :]
-        tip = np.asarray(plant.tip_force, dtype=float)
+        self.ops = LaneOps()  # one per loop: the controller and the plant share its trig
         self.plant_params = (
             inertia_groups(p.m1, p.m2, p.l1, p.p1, p.p2, p.I1, p.I2, p.g), p.l1, p.l2,
-            fv[0], fv[1], fs[0], fs[1], tip[0], tip[1], ArrayOps)
+            fv[0], fv[1], fs[0], fs[1], self.ops)
         self.pulse_amp = lanes.pulse_amplitude.T.copy()  # (2, B)
         # Controller model per lane (B,): the scaled masses, as Lanes.scenario scales them.
         ctrl = scenario.controller
@@ -510,13 +512,14 @@ class _Loop:
             j = k - shared.k0  # index in the window
             tk = shared.t[j]
             q1, q2, v1, v2 = X
-            s1, _, s2, c2, s12, _ = ArrayOps.trig(q1, q2)
+            ops = self.ops
+            s1, _, s2, c2, s12, _ = ops.trig(q1, q2)
             terms = rigid_body_terms(groups, s1, s2, c2, s12, v1, v2)
             qd, vd, ad = shared.q_d[j], shared.v_d[j], shared.a_d[j]
             e1, e2 = q1 - qd[0], q2 - qd[1]
             (tau1, tau2, _, _, _, _, p1, p2, sat1, sat2, xc, rate) = control_step(
                 law, gains, lims, xc, rate, 0.0 if last_t is None else tk - last_t,
-                (e1, e2, v1 - vd[0], v2 - vd[1], ad[0], ad[1]), terms, ArrayOps)
+                (e1, e2, v1 - vd[0], v2 - vd[1], ad[0], ad[1]), terms, ops)
             last_t = tk
             E1 = np.array((e1, e2))
             tau = np.array((tau1, tau2))
@@ -543,7 +546,7 @@ class _Loop:
                 td = shared.tau_d_others[j]
                 if shared.pulse_on[j]:
                     td = (self.pulse_amp[0] + td[0], self.pulse_amp[1] + td[1])
-                he = shared.tip[j]
+                he = shared.h_e[j]
                 X = rk4(arm_dynamics, tk, X, (tau1, tau2, td[0], td[1], he[0], he[1]), dt,
                         self.substeps, self.plant_params)
             if progress is not None and k % 200 == 0:

@@ -302,7 +302,7 @@ def control_step(law: Law, k, lims, xc, rate, dt, errors, terms, ops) -> tuple:
     (tau1, tau2, x1, x2, s1, s2, phi_hat1, phi_hat2, sat1, sat2, xc, rate).
     """
     if law.state_size:
-        xc = tuple(x + dt * r for x, r in zip(xc, rate))
+        xc = tuple([x + dt * r for x, r in zip(xc, rate)])  # a list: cheaper than a generator
         if law.project is not None:
             xc = law.project(k, xc, ops)
     tau1, tau2, x1, x2, s1, s2, p1, p2, rate = law.output(k, xc, *errors, terms, ops)
@@ -310,7 +310,7 @@ def control_step(law: Law, k, lims, xc, rate, dt, errors, terms, ops) -> tuple:
     sat1, sat2 = abs(tau1) > lim1, abs(tau2) > lim2
     if law.state_size:
         frozen = ops.either(sat1, sat2)
-        rate = tuple(ops.where(frozen, 0.0, r) for r in rate)
+        rate = tuple([ops.where(frozen, 0.0, r) for r in rate])
     return (ops.clip(tau1, -lim1, lim1), ops.clip(tau2, -lim2, lim2), x1, x2, s1, s2, p1, p2,
             sat1, sat2, xc, rate)
 

@@ -9,6 +9,7 @@ adds to the contact force ``h_e`` and reaches the joints as J^T(q) h_e, eq. (36)
 """
 
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
@@ -27,6 +28,11 @@ class Pulse:
         object.__setattr__(self, 'start', finite('pulse.start', self.start))
         object.__setattr__(self, 'width', positive('pulse.width', self.width))
         object.__setattr__(self, 'amplitude', vector('pulse.amplitude', self.amplitude))
+
+    @property
+    def active(self) -> bool:
+        """Whether the profile can be non-zero (its ``amplitude`` is)."""
+        return any(self.amplitude)
 
     def value(self, t: float) -> np.ndarray:
         """Value at ``t`` [s]."""
@@ -47,6 +53,11 @@ class Impulse:
         object.__setattr__(self, 'width', positive('impulse.width', self.width))
         object.__setattr__(self, 'area', vector('impulse.area', self.area))
 
+    @property
+    def active(self) -> bool:
+        """Whether the profile can be non-zero (its ``area`` is)."""
+        return any(self.area)
+
     def value(self, t: float) -> np.ndarray:
         """Value at ``t`` [s]: area / width inside the window, else zero."""
         on = self.time <= t < self.time + self.width
@@ -63,6 +74,11 @@ class Step:
     def __post_init__(self):
         object.__setattr__(self, 'start', finite('step.start', self.start))
         object.__setattr__(self, 'amplitude', vector('step.amplitude', self.amplitude))
+
+    @property
+    def active(self) -> bool:
+        """Whether the profile can be non-zero (its ``amplitude`` is)."""
+        return any(self.amplitude)
 
     def value(self, t: float) -> np.ndarray:
         """Value at ``t`` [s]."""
@@ -81,6 +97,11 @@ class Sine:
         object.__setattr__(self, 'start', finite('sine.start', self.start))
         object.__setattr__(self, 'amplitude', vector('sine.amplitude', self.amplitude))
         object.__setattr__(self, 'frequency', non_negative('sine.frequency', self.frequency))
+
+    @property
+    def active(self) -> bool:
+        """Whether the profile can be non-zero (its ``amplitude`` is)."""
+        return any(self.amplitude)
 
     def value(self, t: float) -> np.ndarray:
         """Value at ``t`` [s]."""
@@ -105,6 +126,11 @@ class Noise:
         object.__setattr__(self, 'std', vector('noise.std', self.std, check=non_negative))
         object.__setattr__(self, 'seed', integer('noise.seed', self.seed, minimum=0))
 
+    @property
+    def active(self) -> bool:
+        """Whether the profile can be non-zero (its ``std`` is)."""
+        return any(self.std)
+
     def value(self, t: float) -> np.ndarray:
         """Value at ``t`` [s]."""
         std = np.asarray(self.std)
@@ -126,14 +152,21 @@ class DisturbanceSet:
 
     def value(self, t: float) -> np.ndarray:
         """Total value at ``t`` [s], shape (2,)."""
-        return (self.pulse.value(t) + self.impulse.value(t) + self.step.value(t)
-                + self.sine.value(t) + self.noise.value(t))
+        total = np.zeros(2)
+        for profile in self._active:  # the same sum as over all five: a zero adds nothing
+            total = total + profile.value(t)
+        return total
+
+    @cached_property
+    def _active(self) -> tuple:
+        """Return the profiles that can be non-zero, in the order of the sum."""
+        return tuple(p for p in (self.pulse, self.impulse, self.step, self.sine, self.noise)
+                     if p.active)
 
     def shortest_width(self) -> float:
         """Shortest active feature width [s] (inf if none), to check against the period."""
-        widths = [p.width for p in (self.pulse, self.impulse)
-                  if np.any(np.asarray(getattr(p, 'amplitude', getattr(p, 'area', 0))))]
-        return min(widths, default=float('inf'))
+        return min((p.width for p in (self.pulse, self.impulse) if p.active),
+                   default=float('inf'))
 
 
 @dataclass(frozen=True)

@@ -216,3 +216,25 @@ class ArrayOps:
     clip = staticmethod(np.clip)
     where = staticmethod(np.where)
     either = staticmethod(np.logical_or)
+
+
+class LaneOps(ArrayOps):
+    """
+    ``ArrayOps`` whose ``trig`` keeps its last result, for one batch loop.
+
+    Each step the controller and the plant's first RK4 stage take the sines of the same
+    state arrays; on lane arrays they are the dearest part of a stage, so the second
+    call reuses the first's (matched by identity: the loop never changes an array in
+    place, and holding the arrays keeps their ids from being reused).
+    """
+
+    def __init__(self):
+        self._last = (None, None, None)
+
+    def trig(self, q1, q2):
+        """Return the sines and cosines of ArrayOps, reused for the last two arrays."""
+        last1, last2, out = self._last
+        if q1 is not last1 or q2 is not last2:
+            out = ArrayOps.trig(q1, q2)
+            self._last = (q1, q2, out)
+        return out

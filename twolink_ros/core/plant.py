@@ -99,24 +99,38 @@ class PlantSimulator:
         ``FloatOps.trig``). A subclass that overrides ``dynamics`` is integrated through it
         instead.
         """
-        u = np.concatenate([tau, tau_d, tip_force]).astype(float)
         if type(self).dynamics is not PlantSimulator.dynamics:
+            u = np.concatenate([tau, tau_d, tip_force]).astype(float)
             self.x = np.array(rk4(lambda t, x, u, p: self.dynamics(t, x, u), t, self.x, u, dt,
                                   self.config.substeps))
             return
-        self.x = np.array(rk4(arm_dynamics, t, self.x.tolist(), u.tolist(), dt,
+        self.x = np.array(rk4(arm_dynamics, t, self.x.tolist(),
+                              self.arm_inputs(tau, tau_d, tip_force), dt,
                               self.config.substeps, self.dynamics_params()), dtype=float)
+
+    def arm_inputs(self, tau, tau_d=(0.0, 0.0), tip_force=(0.0, 0.0)) -> tuple:
+        """
+        Return the ``u`` of ``arm_dynamics`` as floats: tau, tau_d and the total tip force.
+
+        The total is the plant's constant contact force plus ``tip_force``, added once
+        per held period rather than in every evaluation of the dynamics.
+        """
+        (tau1, tau2), (td1, td2), (he1, he2) = (np.asarray(a, float).tolist()
+                                                for a in (tau, tau_d, tip_force))
+        hc1, hc2 = self.config.tip_force
+        return tau1, tau2, td1, td2, hc1 + he1, hc2 + he2
 
     def dynamics_params(self) -> tuple:
         """Return the ``params`` of ``arm_dynamics`` for this plant on floats, cached."""
-        key, consts = self.__dict__.get('_fast_cache', ((None, None, None), None))
-        if key[0] is not self.model or key[1] is not self.friction or key[2] is not self.config:
+        key, consts = self.__dict__.get('_fast_cache', ((None, None), None))
+        if key[0] is not self.model or key[1] is not self.friction:
             consts = self._fast_constants()
         return consts
 
     def _float_dynamics(self, u):
         """Return ``f(q1, q2, v1, v2) -> (ddq1, ddq2)`` of ``arm_dynamics``, ``u`` (6,) held."""
         params = self.dynamics_params()
+        u = self.arm_inputs(u[:2], u[2:4], u[4:6])
 
         def f(q1, q2, v1, v2):
             return arm_dynamics(0.0, (q1, q2, v1, v2), u, params)[2:]
@@ -125,17 +139,17 @@ class PlantSimulator:
 
     def _fast_constants(self) -> tuple:
         """
-        Return model, friction and contact constants as Python floats, cached.
+        Return model and friction constants as Python floats, cached.
 
-        The cache holds the ``model``, ``friction`` and ``config`` objects it was built
-        from, so replacing any of them (they are immutable) refreshes it.
+        The cache holds the ``model`` and ``friction`` objects it was built from, so
+        replacing either (they are immutable) refreshes it.
         """
         m, fr = self.model, self.friction
         p = m.params
         consts = ((float(m._a), float(m._b), float(m._d), float(m._g1), float(m._g2)),
                   float(p.l1), float(p.l2), *map(float, fr.viscous), *map(float, fr.coulomb),
-                  *map(float, self.config.tip_force), FloatOps)
-        self._fast_cache = ((m, fr, self.config), consts)
+                  FloatOps)
+        self._fast_cache = ((m, fr), consts)
         return consts
 
 
@@ -143,21 +157,20 @@ def arm_dynamics(t, x, u, params) -> tuple:
     """
     dx/dt of eq. (27)/(36): the one implementation, for one arm and for a batch.
 
-    ``x = (q1, q2, dq1, dq2)``, ``u = (tau1, tau2, tau_d1, tau_d2, h_e1, h_e2)`` (the tip
-    force on top of the constant one), ``params = (inertia_groups, l1, l2, F_v1, F_v2,
-    F_s1, F_s2, constant h_e1, h_e2, ops)``. Each entry is a float or a lane array (the
-    tip force is shared by all lanes); ``ops`` is ``FloatOps`` or ``ArrayOps``.
-    Term by term: phi = F_v dq + F_s sgn(dq) + J^T h_e + tau_d, then
+    ``x = (q1, q2, dq1, dq2)``, ``u = (tau1, tau2, tau_d1, tau_d2, h_e1, h_e2)`` with
+    h_e the total force at the tip (``PlantSimulator.arm_inputs``), ``params =
+    (inertia_groups, l1, l2, F_v1, F_v2, F_s1, F_s2, ops)``. Each entry is a float or a
+    lane array (the tip force is shared by all lanes); ``ops`` is ``FloatOps`` or
+    ``ArrayOps``. Term by term: phi = F_v dq + F_s sgn(dq) + J^T h_e + tau_d, then
     ddq = B^-1 (tau - phi - C dq - g) by the closed-form 2x2 solve.
     """
     q1, q2, v1, v2 = x
     tau1, tau2, td1, td2, he1, he2 = u
-    groups, l1, l2, fv1, fv2, fs1, fs2, hc1, hc2, ops = params
+    groups, l1, l2, fv1, fv2, fs1, fs2, ops = params
     s1, c1, s2, c2, s12, c12 = ops.trig(q1, q2)
-    he1, he2 = hc1 + he1, hc2 + he2
-    # sgn(dq) written out (0 at 0): the same on floats and arrays, cheaper than a call
-    phi1 = fv1 * v1 + fs1 * ((v1 > 0.0) * 1.0 - (v1 < 0.0))
-    phi2 = fv2 * v2 + fs2 * ((v2 > 0.0) * 1.0 - (v2 < 0.0))
+    sign = ops.sign
+    phi1 = fv1 * v1 + fs1 * sign(v1)
+    phi2 = fv2 * v2 + fs2 * sign(v2)
     if he1 or he2:  # J^T h_e; no contact force is the common case (a sweep's every step)
         phi1 = phi1 + ((-l1 * s1 - l2 * s12) * he1 + (l1 * c1 + l2 * c12) * he2)
         phi2 = phi2 + ((-l2 * s12) * he1 + (l2 * c12) * he2)

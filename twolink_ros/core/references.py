@@ -7,6 +7,7 @@ JointTrajectory) are provided for work beyond the paper.
 """
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -38,11 +39,16 @@ class SineReference:
 
     def sample(self, t: float) -> ReferenceSample:
         """Sample the reference at time ``t`` [s]."""
+        w, phase, offset, amp, amp_w, amp_w2 = self._arrays
+        arg = w * t + phase
+        sin = np.sin(arg)
+        return ReferenceSample(q=offset + amp * sin, v=amp_w * np.cos(arg), a=amp_w2 * sin)
+
+    @cached_property
+    def _arrays(self) -> tuple:
+        """frequency, phase, offset, amplitude and its products with the frequency."""
         amp, w = np.asarray(self.amplitude), np.asarray(self.frequency)
-        arg = w * t + np.asarray(self.phase)
-        return ReferenceSample(q=np.asarray(self.offset) + amp * np.sin(arg),
-                               v=amp * w * np.cos(arg),
-                               a=-amp * w ** 2 * np.sin(arg))
+        return w, np.asarray(self.phase), np.asarray(self.offset), amp, amp * w, -amp * w ** 2
 
 
 def _quintic(s: float):
