@@ -25,7 +25,8 @@ DEFAULT_GRAVITY = (0.0, 0.0, -9.81)
 
 
 class JointFriction(NamedTuple):
-    """Per-joint friction coefficients of a URDF's ``<dynamics>``, arrays of shape (n,).
+    """
+    Per-joint friction coefficients of a URDF's ``<dynamics>``, arrays of shape (n,).
 
     ``viscous`` F_v [N m s/rad] is ``damping``, ``coulomb`` F_s [N m] is ``friction``; the
     torque is the one of ``model.Friction``, F_v dq + F_s sgn(dq).
@@ -39,21 +40,26 @@ class UrdfModel:
     """
     B(q), C(q, v), g(q), dynamics, the tip Jacobian and limits of a serial arm's URDF.
 
-    Parameters
-    ----------
-    urdf : path of the URDF file.
-    joints : names of the joints to model, in chain order; default every joint of the
-        URDF. Joints left out are locked at 0 (``pin.buildReducedModel``).
-    tip_frame : link or frame whose position and Jacobian ``tip_position`` and
-        ``jacobian`` give; default the URDF's last link.
-    gravity : gravity vector in the base frame [m/s^2]; the paper arm's frame has it
-        along base +x, i.e. (9.81, 0, 0) for urdf/twolink.urdf.
-
     Attributes ``joint_names``, ``n``, and per joint (arrays of shape (n,), from the URDF's
     ``<limit>`` and ``<dynamics damping friction>``, zeros where absent): ``effort_limit``
     [N m], ``velocity_limit`` [rad/s], ``position_lower``, ``position_upper`` [rad], and
     ``friction`` (``JointFriction``: viscous [N m s/rad], Coulomb [N m]). Prismatic joints
     read N and m where revolute ones read N m and rad.
+
+    Parameters
+    ----------
+    urdf : str or Path
+        The URDF file.
+    joints : list of str, optional
+        The joints to model, in chain order; default every joint of the URDF. Joints
+        left out are locked at 0 (``pin.buildReducedModel``).
+    tip_frame : str, optional
+        Link or frame that ``tip_position`` and ``jacobian`` are of; default the URDF's
+        last link.
+    gravity : 3 floats
+        Gravity in the base frame [m/s^2]; the paper arm's frame has it along base +x,
+        (9.81, 0, 0) for urdf/twolink.urdf.
+
     """
 
     def __init__(self, urdf, joints=None, tip_frame=None, gravity=DEFAULT_GRAVITY):
@@ -121,7 +127,7 @@ class UrdfModel:
                        self._vec('tau', tau))
 
     def jacobian(self, q) -> np.ndarray:
-        """Translational Jacobian of the tip frame in base axes (LOCAL_WORLD_ALIGNED), (3, n)."""
+        """Return the tip's translational Jacobian, base axes (LOCAL_WORLD_ALIGNED), (3, n)."""
         jac = pin.computeFrameJacobian(self.model, self.data, self._vec('q', q), self._tip_id,
                                        pin.LOCAL_WORLD_ALIGNED)
         return jac[:3]
@@ -137,7 +143,7 @@ class UrdfModel:
                                               self._vec('v', v)))
 
     def potential_energy(self, q) -> float:
-        """Potential energy -sum m_i g . c_i(q) [J] (zero with every centre of mass at the base)."""
+        """Potential energy -sum_i m_i g . c_i(q) [J], c_i the centres of mass (base frame)."""
         return float(pin.computePotentialEnergy(self.model, self.data, self._vec('q', q)))
 
 

@@ -1,0 +1,376 @@
+"""
+UrdfModel: the n-joint model from a URDF, against the closed form and its own properties.
+
+On urdf/twolink.urdf (gravity along base +x) every method equals TwoLinkModel to 1e-12.
+On the paper arm, the UR5 and the Panda the model has the properties any rigid-body model
+must have: B symmetric positive definite, dB/dt - 2C skew, ABA the inverse of RNEA, CRBA
+and RNEA consistent, and the power balance dE/dt = v^T tau.
+"""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from twolink_ros.core.controllers import URDF_EFFORT_LIMITS
+from twolink_ros.core.errors import ConfigError, InputError
+from twolink_ros.core.model import ArmParameters, TwoLinkModel
+from twolink_ros.core.urdf_model import UrdfModel
+
+URDF_DIR = Path(__file__).resolve().parents[1] / 'urdf'
+TWOLINK = URDF_DIR / 'twolink.urdf'
+PAPER_GRAVITY = (ArmParameters().g, 0.0, 0.0)
+TOL = 1e-12
+N_STATES = 300
+
+ARMS = {'twolink': (TWOLINK, PAPER_GRAVITY), 'ur5': (URDF_DIR / 'ur5.urdf', None),
+        'panda': (URDF_DIR / 'panda.urdf', None)}
+
+
+def load(name, **kwargs):
+    """Return the UrdfModel of one of ``ARMS`` (gravity the file's own frame)."""
+    path, gravity = ARMS[name]
+    if gravity is not None:
+        kwargs.setdefault('gravity', gravity)
+    return UrdfModel(path, **kwargs)
+
+
+@pytest.fixture(scope='module')
+def twolink():
+    """Return the URDF model of the paper arm and its closed form."""
+    return load('twolink'), TwoLinkModel(ArmParameters())
+
+
+@pytest.fixture(scope='module', params=sorted(ARMS))
+def arm(request):
+    """Return each shipped arm's model."""
+    return load(request.param)
+
+
+def states(seed, n_joints, count=N_STATES):
+    """Yield ``count`` seeded random (q, v, a) triples, angles over a full turn."""
+    rng = np.random.default_rng(seed)
+    for _ in range(count):
+        yield (rng.uniform(-np.pi, np.pi, n_joints), rng.uniform(-3.0, 3.0, n_joints),
+               rng.uniform(-20.0, 20.0, n_joints))
+
+
+def close(actual, expected, tol=TOL):
+    """Assert equality to ``tol`` absolute (scalars or arrays)."""
+    np.testing.assert_allclose(actual, expected, rtol=0, atol=tol)
+
+
+# The paper arm: every method equals the closed form.
+
+@pytest.mark.parametrize('method', ['inertia', 'gravity', 'potential_energy'])
+def test_twolink_position_terms_equal_closed_form(twolink, method):
+    """B(q), g(q) and U(q) equal TwoLinkModel's, eq. (29), (31), (33), (35)."""
+    urdf, closed = twolink
+    for q, _, _ in states(1, 2):
+        close(getattr(urdf, method)(q), getattr(closed, method)(q))
+
+
+@pytest.mark.parametrize('method', ['coriolis', 'coriolis_torque', 'kinetic_energy'])
+def test_twolink_velocity_terms_equal_closed_form(twolink, method):
+    """C(q, v), C(q, v) v and T(q, v) equal TwoLinkModel's."""
+    urdf, closed = twolink
+    for q, v, _ in states(2, 2):
+        close(getattr(urdf, method)(q, v), getattr(closed, method)(q, v))
+
+
+def test_twolink_dynamics_equal_closed_form(twolink):
+    """RNEA equals B a + C v + g and ABA equals B^-1 (tau - C v - g) of the closed form."""
+    urdf, closed = twolink
+    for q, v, a in states(3, 2):
+        close(urdf.inverse_dynamics(q, v, a), closed.inverse_dynamics(q, v, a))
+        tau = a / 4.0  # torques of a few N m: accelerations up to ~100 rad/s^2
+        close(urdf.forward_dynamics(q, v, tau), closed.forward_dynamics(q, v, tau))
+
+
+def test_twolink_tip_kinematics_equal_closed_form(twolink):
+    """The tip's x, y and its Jacobian's x, y rows are eq. (37)'s; the arm stays at z = 0."""
+    urdf, closed = twolink
+    assert urdf.tip_frame == 'tip'
+    for q, _, _ in states(4, 2):
+        tip, jac = urdf.tip_position(q), urdf.jacobian(q)
+        assert tip.shape == (3,) and jac.shape == (3, 2)
+        close(tip[:2], closed.tip_position(q))
+        close(jac[:2], closed.jacobian(q))
+        close(tip[2], 0.0)
+        close(jac[2], 0.0)
+
+
+def test_twolink_names_and_limits(twolink):
+    """Joints by name and the URDF's limits; effort limits are the controllers' default."""
+    urdf, _ = twolink
+    assert urdf.joint_names == ['joint1', 'joint2'] and urdf.n == 2
+    close(urdf.effort_limit, URDF_EFFORT_LIMITS, tol=0.0)
+    close(urdf.velocity_limit, [10.0, 10.0], tol=0.0)
+    close(urdf.position_lower, [-3.14159265] * 2, tol=0.0)
+    close(urdf.position_upper, [3.14159265] * 2, tol=0.0)
+    close(urdf.friction.viscous, [0.0, 0.0], tol=0.0)
+    close(urdf.friction.coulomb, [0.0, 0.0], tol=0.0)
+    close(urdf.gravity_vector, PAPER_GRAVITY, tol=0.0)
+
+
+def test_default_gravity_is_minus_z():
+    """Without a gravity argument gravity is -9.81 along z: no torque on the planar arm."""
+    urdf = UrdfModel(TWOLINK)
+    close(urdf.gravity_vector, [0.0, 0.0, -9.81], tol=0.0)
+    for q, _, _ in states(5, 2, count=20):
+        close(urdf.gravity(q), 0.0)
+
+
+# Every arm: the properties of a rigid-body model.
+
+def scale(arm, q):
+    """Return a torque scale of the arm at q [N m], for tolerances relative to it."""
+    return 1.0 + np.abs(arm.inertia(q)).max() * 20.0 + np.abs(arm.gravity(q)).max()
+
+
+def test_inertia_symmetric_positive_definite(arm):
+    """B(q) is symmetric with positive eigenvalues."""
+    for q, _, _ in states(6, arm.n, count=100):
+        b = arm.inertia(q)
+        assert b.shape == (arm.n, arm.n)
+        close(b, b.T, tol=0.0)
+        assert np.linalg.eigvalsh(b).min() > 0.0
+
+
+def test_coriolis_matrix_makes_db_minus_2c_skew(arm):
+    """dB/dt - 2C(q, v) is skew-symmetric, dB/dt by a central difference of B along v."""
+    step = 1e-6
+    for q, v, _ in states(7, arm.n, count=100):
+        db = (arm.inertia(q + step * v) - arm.inertia(q - step * v)) / (2.0 * step)
+        n_matrix = db - 2.0 * arm.coriolis(q, v)
+        close(n_matrix + n_matrix.T, 0.0, tol=1e-7 * scale(arm, q))
+
+
+def test_coriolis_torque_is_coriolis_matrix_times_v(arm):
+    """C(q, v) v of RNEA equals the Coriolis matrix times v."""
+    for q, v, _ in states(8, arm.n, count=100):
+        close(arm.coriolis_torque(q, v), arm.coriolis(q, v) @ v, tol=1e-12 * scale(arm, q))
+
+
+def test_rnea_equals_crba_coriolis_gravity(arm):
+    """RNEA(q, v, a) = B(q) a + C(q, v) v + g(q): CRBA and RNEA agree."""
+    for q, v, a in states(9, arm.n, count=100):
+        expected = arm.inertia(q) @ a + arm.coriolis_torque(q, v) + arm.gravity(q)
+        close(arm.inverse_dynamics(q, v, a), expected, tol=1e-12 * scale(arm, q))
+
+
+def test_aba_inverts_rnea(arm):
+    """ABA of RNEA's torque gives back the acceleration."""
+    for q, v, a in states(10, arm.n, count=100):
+        tau = arm.inverse_dynamics(q, v, a)
+        back = arm.forward_dynamics(q, v, tau)
+        bound = 1e-12 * np.linalg.cond(arm.inertia(q)) * (1.0 + np.abs(a).max())
+        close(back, a, tol=bound)
+
+
+def test_power_balance(arm):
+    """Along the motion ABA gives under tau, d(T + U)/dt = v^T tau (5-point difference)."""
+    rng = np.random.default_rng(11)
+    step = 1e-4
+    for q, v, _ in states(11, arm.n, count=100):
+        tau = rng.uniform(-1.0, 1.0, arm.n) * arm.effort_limit
+        a = arm.forward_dynamics(q, v, tau)
+
+        def energy(t):
+            q_t, v_t = q + t * v + 0.5 * t * t * a, v + t * a
+            return arm.kinetic_energy(q_t, v_t) + arm.potential_energy(q_t)
+
+        power = (8.0 * (energy(step) - energy(-step)) - energy(2.0 * step)
+                 + energy(-2.0 * step)) / (12.0 * step)
+        assert power == pytest.approx(v @ tau, abs=1e-7 * (1.0 + np.abs(v) @ np.abs(tau)))
+
+
+def test_gravity_is_gradient_of_potential(arm):
+    """g(q) = dU/dq, by central differences."""
+    step = 1e-6
+    for q, _, _ in states(12, arm.n, count=30):
+        grad = [(arm.potential_energy(q + step * e) - arm.potential_energy(q - step * e))
+                / (2.0 * step) for e in np.eye(arm.n)]
+        close(arm.gravity(q), grad, tol=1e-6 * scale(arm, q))
+
+
+def test_jacobian_is_derivative_of_tip_position(arm):
+    """The tip's velocity J(q) v equals d tip_position / dt along v."""
+    step = 1e-6
+    for q, v, _ in states(13, arm.n, count=50):
+        velocity = (arm.tip_position(q + step * v) - arm.tip_position(q - step * v)) / (2 * step)
+        close(arm.jacobian(q) @ v, velocity, tol=1e-7)
+
+
+def test_methods_are_pure(arm):
+    """A result depends on its arguments only: not on earlier calls, nor on edits of a result."""
+    (q1, v1, a1), (q2, v2, a2) = states(14, arm.n, count=2)
+    calls = [('inertia', 1), ('coriolis', 2), ('coriolis_torque', 2), ('gravity', 1),
+             ('forward_dynamics', 3), ('inverse_dynamics', 3), ('jacobian', 1),
+             ('tip_position', 1), ('kinetic_energy', 2), ('potential_energy', 1)]
+
+    def run_all(args):
+        return [np.array(getattr(arm, name)(*args[:count])) for name, count in calls]
+
+    first = run_all((q1, v1, a1))
+    for result in (getattr(arm, name)(*(q1, v1, a1)[:count]) for name, count in calls):
+        if isinstance(result, np.ndarray):
+            result[...] = np.nan  # a result that aliased the model's data would poison it
+    run_all((q2, v2, a2))
+    for (name, _), before, after in zip(calls, first, run_all((q1, v1, a1))):
+        np.testing.assert_array_equal(after, before, err_msg=name)
+
+
+# The 6- and 7-joint arms: what their files say.
+
+def test_ur5():
+    """The UR5: 6 joints, tip tool0, its published limits, zero friction, 1.7 m reach."""
+    ur5 = load('ur5')
+    assert ur5.n == 6 and ur5.tip_frame == 'tool0'
+    assert ur5.joint_names == ['shoulder_pan_joint', 'shoulder_lift_joint', 'elbow_joint',
+                               'wrist_1_joint', 'wrist_2_joint', 'wrist_3_joint']
+    close(ur5.effort_limit, [150.0] * 3 + [28.0] * 3, tol=0.0)
+    close(ur5.velocity_limit, [3.15] * 3 + [3.2] * 3, tol=0.0)
+    close(ur5.friction.viscous, 0.0, tol=0.0)
+    close(ur5.gravity_vector, [0.0, 0.0, -9.81], tol=0.0)
+    # q = 0 lies the arm out along the base: shoulder 0.089159 up, wrist offsets sideways.
+    close(ur5.tip_position(np.zeros(6)), [0.81725, 0.19145, -0.005491], tol=1e-9)
+
+
+def test_panda():
+    """The Panda: 7 joints, tip the hand's TCP, its published limits and damping."""
+    panda = load('panda')
+    assert panda.n == 7 and panda.tip_frame == 'panda_hand_tcp'
+    assert panda.joint_names == [f'panda_joint{i}' for i in range(1, 8)]
+    close(panda.effort_limit, [87.0] * 4 + [12.0] * 3, tol=0.0)
+    close(panda.velocity_limit, [2.175] * 4 + [2.61] * 3, tol=0.0)
+    close(panda.position_lower, [-2.8973, -1.7628, -2.8973, -3.0718, -2.8973, -0.0175,
+                                 -2.8973], tol=0.0)
+    close(panda.position_upper, [2.8973, 1.7628, 2.8973, -0.0698, 2.8973, 3.7525, 2.8973],
+          tol=0.0)
+    close(panda.friction.viscous, [0.003] * 7, tol=0.0)
+    close(panda.friction.coulomb, 0.0, tol=0.0)
+    # At q = 0 links 1-5 stand up (0.333 + 0.316 + 0.384), link 7 points down (0.107 +
+    # 0.1034) 0.088 out along x.
+    close(panda.tip_position(np.zeros(7)), [0.088, 0.0, 0.8226], tol=1e-9)
+
+
+# Joint selection: the others locked at 0.
+
+@pytest.mark.parametrize('joints', [['shoulder_pan_joint', 'shoulder_lift_joint', 'elbow_joint'],
+                                    ['shoulder_lift_joint', 'wrist_2_joint']])
+def test_joint_subset_is_full_model_with_others_at_zero(joints):
+    """A joint list models those joints with the rest locked at 0: the full model's blocks."""
+    full, part = load('ur5'), load('ur5', joints=joints)
+    assert part.joint_names == joints and part.n == len(joints)
+    keep = [full.joint_names.index(name) for name in joints]
+    for q, v, a in states(15, part.n, count=50):
+        q_full, v_full, a_full = np.zeros(6), np.zeros(6), np.zeros(6)
+        q_full[keep], v_full[keep], a_full[keep] = q, v, a
+        close(part.inertia(q), full.inertia(q_full)[np.ix_(keep, keep)])
+        close(part.gravity(q), full.gravity(q_full)[keep])
+        close(part.inverse_dynamics(q, v, a),
+              full.inverse_dynamics(q_full, v_full, a_full)[keep], tol=1e-10)
+        close(part.tip_position(q), full.tip_position(q_full))
+        close(part.jacobian(q), full.jacobian(q_full)[:, keep])
+    close(part.effort_limit, full.effort_limit[keep], tol=0.0)
+
+
+def test_friction_from_dynamics_tags(tmp_path):
+    """<dynamics damping friction> give viscous and Coulomb friction; a joint without is 0."""
+    text = TWOLINK.read_text().replace(
+        '<axis xyz="0 0 1"/>', '<axis xyz="0 0 1"/>\n    <dynamics damping="0.5" friction="0.2"/>',
+        1)
+    path = tmp_path / 'friction.urdf'
+    path.write_text(text)
+    urdf = UrdfModel(path)
+    close(urdf.friction.viscous, [0.5, 0.0], tol=0.0)
+    close(urdf.friction.coulomb, [0.2, 0.0], tol=0.0)
+
+
+# Errors: one line naming the field.
+
+BRANCHED = """<?xml version="1.0"?>
+<robot name="branched">
+  <link name="base"/>
+  <link name="a"><inertial><mass value="1"/><inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0"
+    izz="1"/></inertial></link>
+  <link name="b"><inertial><mass value="1"/><inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0"
+    izz="1"/></inertial></link>
+  <joint name="ja" type="revolute"><parent link="base"/><child link="a"/><axis xyz="0 0 1"/>
+    <limit lower="-1" upper="1" effort="1" velocity="1"/></joint>
+  <joint name="jb" type="{jb_type}"><parent link="base"/><child link="b"/><axis xyz="0 0 1"/>
+    <limit lower="-1" upper="1" effort="1" velocity="1"/></joint>
+</robot>
+"""
+
+
+def raises_config_error(field, *args, **kwargs):
+    """Build a UrdfModel that must fail; return its one-line message naming ``field``."""
+    with pytest.raises(ConfigError, match=f'^{field}: ') as info:
+        UrdfModel(*args, **kwargs)
+    message = str(info.value)
+    assert '\n' not in message
+    return message
+
+
+def test_missing_file(tmp_path):
+    """A path that is not a file is a model.urdf error naming the path."""
+    missing = tmp_path / 'nope.urdf'
+    assert str(missing) in raises_config_error('model.urdf', missing)
+
+
+def test_unparsable_file(tmp_path):
+    """A file that is not a URDF is a model.urdf error."""
+    path = tmp_path / 'broken.urdf'
+    path.write_text('<robot name="x"><link name="a">')
+    assert 'cannot parse' in raises_config_error('model.urdf', path)
+
+
+def test_bad_tip_frame():
+    """An unknown tip frame is a model.tip_frame error listing the links."""
+    message = raises_config_error('model.tip_frame', TWOLINK, tip_frame='hand')
+    assert "'hand'" in message and "'link2'" in message
+
+
+@pytest.mark.parametrize('joints, cause', [
+    (['joint1', 'elbow'], "['elbow'] not in"),
+    (['joint1', 'joint1'], 'named twice'),
+    (['joint2', 'joint1'], 'chain order'),
+    ([], 'no joint'),
+    ('joint1', 'a list'),
+])
+def test_bad_joint_list(joints, cause):
+    """Unknown, repeated, reordered or missing joints are model.joints errors."""
+    assert cause in raises_config_error('model.joints', TWOLINK, joints=joints)
+
+
+def test_branching_urdf_needs_a_joint_list(tmp_path):
+    """A tree is not a chain: model.joints error, and picking one branch loads."""
+    path = tmp_path / 'branched.urdf'
+    path.write_text(BRANCHED.format(jb_type='revolute'))
+    assert 'branches' in raises_config_error('model.joints', path)
+    assert UrdfModel(path, joints=['jb']).joint_names == ['jb']
+
+
+def test_continuous_joint_must_be_locked(tmp_path):
+    """A continuous joint (two coordinates in Pinocchio) is refused unless left out."""
+    path = tmp_path / 'continuous.urdf'
+    path.write_text(BRANCHED.format(jb_type='continuous'))
+    assert 'jb has 2 coordinates' in raises_config_error('model.joints', path, joints=['jb'])
+    assert UrdfModel(path, joints=['ja']).n == 1
+
+
+def test_bad_gravity():
+    """A gravity that is not 3 finite numbers is a model.gravity error."""
+    raises_config_error('model.gravity', TWOLINK, gravity=(0.0, -9.81))
+    raises_config_error(r'model.gravity\[2\]', TWOLINK, gravity=(0.0, 0.0, float('nan')))
+
+
+def test_wrong_shape_input(twolink):
+    """A state of the wrong length is an InputError naming the argument."""
+    urdf, _ = twolink
+    with pytest.raises(InputError, match=r'^q: expected shape \(2,\)'):
+        urdf.gravity(np.zeros(3))
+    with pytest.raises(InputError, match='^tau: '):
+        urdf.forward_dynamics(np.zeros(2), np.zeros(2), np.zeros((2, 1)))
