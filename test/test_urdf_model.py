@@ -368,8 +368,9 @@ def test_bad_gravity():
 
 
 def test_wrong_shape_input(twolink):
-    """A state of the wrong length is an InputError naming the argument."""
+    """A state of the wrong length is an InputError naming the argument; lists are fine."""
     urdf, _ = twolink
+    close(urdf.gravity([0.3, 1]), urdf.gravity(np.array([0.3, 1.0])), tol=0.0)
     with pytest.raises(InputError, match=r'^q: expected shape \(2,\)'):
         urdf.gravity(np.zeros(3))
     with pytest.raises(InputError, match='^tau: '):

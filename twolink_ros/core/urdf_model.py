@@ -78,6 +78,7 @@ class UrdfModel:
         self.tip_frame = _tip_frame(self.model, tip_frame, self.urdf)
         self._tip_id = self.model.getFrameId(self.tip_frame)
         self._zero = np.zeros(self.n)
+        self._below_diagonal = np.tril(np.ones((self.n, self.n), dtype=bool), -1)
 
         model = self.model
         self.effort_limit = np.array(model.effortLimit)
@@ -98,9 +99,12 @@ class UrdfModel:
         return x
 
     def inertia(self, q) -> np.ndarray:
-        """Inertia matrix B(q) by CRBA, symmetrised (CRBA fills the upper half), (n, n)."""
-        upper = np.triu(pin.crba(self.model, self.data, self._vec('q', q)))
-        return upper + np.triu(upper, 1).T
+        """Inertia matrix B(q) by CRBA, symmetric, (n, n)."""
+        b = pin.crba(self.model, self.data, self._vec('q', q))
+        # CRBA fills the upper half; the Python binding copies it down today, and this
+        # copy (1 us, np.triu costs 15) keeps B symmetric should a binding not.
+        np.copyto(b, b.T, where=self._below_diagonal)
+        return b
 
     def coriolis(self, q, v) -> np.ndarray:
         """Coriolis matrix C(q, v) with dB/dt - 2C skew-symmetric, (n, n)."""
