@@ -7,9 +7,9 @@ Pinocchio's recursive algorithms -- CRBA for B(q), RNEA for the torques, ABA for
 dynamics, frame kinematics for the tip. On urdf/twolink.urdf with gravity (9.81, 0, 0)
 every method equals ``TwoLinkModel`` (test/test_urdf_model.py).
 
-The model keeps one ``pin.Data`` as scratch space. Every algorithm used here fills from
-q (and v) alone the parts of it that it reads, so each method is a pure function of its
-arguments.
+The model keeps a ``pin.Data`` (and one of a gravity-free copy) as scratch space. Every
+algorithm used here fills from q (and v) alone the parts of it that it reads, so each
+method is a pure function of its arguments.
 """
 
 from pathlib import Path
@@ -44,7 +44,9 @@ class UrdfModel:
     ``<limit>`` and ``<dynamics damping friction>``, zeros where absent): ``effort_limit``
     [N m], ``velocity_limit`` [rad/s], ``position_lower``, ``position_upper`` [rad], and
     ``friction`` (``JointFriction``: viscous [N m s/rad], Coulomb [N m]). Prismatic joints
-    read N and m where revolute ones read N m and rad.
+    read N and m where revolute ones read N m and rad. ``model`` and ``data`` are
+    Pinocchio's, fixed at construction (a changed ``model`` would leave its gravity-free
+    copy behind).
 
     Parameters
     ----------
