@@ -37,7 +37,7 @@ and joint, log scale; chattering and peak torque bars).
 """
 
 import argparse
-from dataclasses import asdict, replace
+from dataclasses import asdict
 import json
 import os
 from pathlib import Path
@@ -45,14 +45,13 @@ import subprocess
 import sys
 import time
 
-from bench_core import machine  # bench/ is the script's directory
+from bench_core import bench_scenario, log, machine  # bench/ is the script's directory
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from twolink_ros.core.batch import Lanes  # noqa: E402
-from twolink_ros.core.config import load_scenario  # noqa: E402
 from twolink_ros.core.metrics import compute_metrics  # noqa: E402
 from twolink_ros.core.plant import PlantSimulator  # noqa: E402
 from twolink_ros.core.simulation import simulate  # noqa: E402
@@ -235,13 +234,7 @@ def main(argv=None) -> int:
     p.add_argument('--out', default=str(ROOT / 'bench' / 'results'))
     p.add_argument('--json', help='JSON path (default OUT/baselines.json)')
     args = p.parse_args(argv)
-
-    def log(msg):
-        print(msg, flush=True)
-
-    base = load_scenario(args.config)
-    if args.duration is not None:
-        base = replace(base, duration=args.duration)
+    base = bench_scenario(args)
     info = machine()
     info['core_modified_in_tree'] = core_dirty()
     log(f"machine: {info['nproc']} CPUs, {info['cpu_model']}, Python {info['python']}, "

@@ -60,6 +60,17 @@ def _git_commit() -> str:
         return 'unknown'
 
 
+def log(msg: str) -> None:
+    """Print one line of a bench's progress at once."""
+    print(msg, flush=True)
+
+
+def bench_scenario(args):
+    """Return the scenario of ``args.config``, its duration ``args.duration`` if given."""
+    scenario = load_scenario(args.config)
+    return scenario if args.duration is None else replace(scenario, duration=args.duration)
+
+
 def timed(fn, *args, **kwargs):
     """Call ``fn`` and return (wall seconds, result)."""
     start = time.perf_counter()
@@ -340,13 +351,7 @@ def main(argv=None) -> int:
                         'processes; writes core_versus.json')
     p.add_argument('--rounds', type=int, default=3, help='rounds of --versus')
     args = p.parse_args(argv)
-
-    def log(msg):
-        print(msg, flush=True)
-
-    scenario = load_scenario(args.config)
-    if args.duration is not None:
-        scenario = replace(scenario, duration=args.duration)
+    scenario = bench_scenario(args)
     info = machine()
     log(f"machine: {info['nproc']} CPUs, {info['cpu_model']}, Python {info['python']}, "
         f"numpy {info['numpy']}, scipy {info['scipy']}, load {info['loadavg_start']}")

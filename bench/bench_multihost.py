@@ -46,7 +46,7 @@ sys.path.insert(0, str(HERE))
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / 'test'))
 
-from bench_graph import node_command, NODES, write_overrides  # noqa: E402
+from bench_graph import node_command, NODES, stop, write_overrides  # noqa: E402
 from bench_pingpong import bench_environment, machine  # noqa: E402
 from bench_realtime import from_log  # noqa: E402
 from twolink_ros import netbed  # noqa: E402
@@ -84,13 +84,7 @@ def run_graph_on(bed, placement: str, rate: float, duration: float, folder: Path
         procs['plant'].wait(timeout=duration + 120.0)
     finally:
         for name, proc in procs.items():
-            if proc.poll() is None:
-                proc.send_signal(2)
-                try:
-                    proc.wait(timeout=15)
-                except subprocess.TimeoutExpired:
-                    proc.kill()
-                    proc.wait()
+            stop(proc, 15)
             logs[name].close()
     figures = from_log((folder / 'plant.log').read_text(errors='replace'))
     return {'placement': placement, 'rate': rate, 'figures': figures, 'logs': str(folder)}
@@ -167,13 +161,7 @@ def part_stall(bed, args, out: Path) -> list:
             time.sleep(5.0)
         finally:
             for name, proc in procs.items():
-                if proc.poll() is None:
-                    proc.send_signal(2)
-                    try:
-                        proc.wait(timeout=15)
-                    except subprocess.TimeoutExpired:
-                        proc.kill()
-                        proc.wait()
+                stop(proc, 15)
                 logs[name].close()
         log = (folder / 'driver.log').read_text(errors='replace')
         before = [r for _, _, r in _tick_rates(log, start - 8.0, start - 0.1)]

@@ -61,14 +61,16 @@ def environment() -> dict:
     return env
 
 
-PUBLISHER = r"""
+# Both publishers: one reliable, transient-local, keep-all JointState publisher per topic
+# (argv[2:]), started once the recorder subscribed to every topic. argv[1] is theirs.
+PUBLISHER_SETUP = r"""
 import sys, time
 import rclpy
 from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
-count, topics = int(sys.argv[1]), sys.argv[2:]
+topics = sys.argv[2:]
 rclpy.init()
 node = Node('bench_publisher')
 qos = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
@@ -79,6 +81,11 @@ while any(p.get_subscription_count() < 1 for p in pubs) and time.monotonic() < d
     rclpy.spin_once(node, timeout_sec=0.05)
 msg = JointState(name=['joint1', 'joint2'], position=[0.1, 0.2], velocity=[0.3, 0.4],
                  effort=[0.5, 0.6])
+"""
+
+# argv[1] messages per topic, as fast as the recorder takes them.
+PUBLISHER = PUBLISHER_SETUP + r"""
+count = int(sys.argv[1])
 print('start', time.monotonic(), flush=True)
 for i in range(count):
     msg.header.stamp.nanosec = i
@@ -134,23 +141,9 @@ def throughput(storage: str, count: int, env: dict, flush: float) -> dict:
                 'cpu_us_per_msg': 1e6 * cpu / total, 'bytes': size}
 
 
-LOSS_PUBLISHER = r"""
-import sys, time
-import rclpy
-from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from sensor_msgs.msg import JointState
-seconds, topics = float(sys.argv[1]), sys.argv[2:]
-rclpy.init()
-node = Node('bench_loss_publisher')
-qos = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
-                 durability=DurabilityPolicy.TRANSIENT_LOCAL)
-pubs = [node.create_publisher(JointState, t, qos) for t in topics]
-deadline = time.monotonic() + 60
-while any(p.get_subscription_count() < 1 for p in pubs) and time.monotonic() < deadline:
-    rclpy.spin_once(node, timeout_sec=0.05)
-msg = JointState(name=['joint1', 'joint2'], position=[0.1, 0.2], velocity=[0.3, 0.4],
-                 effort=[0.5, 0.6])
+# 1 kHz for argv[1] seconds, stamped with the monotonic clock.
+LOSS_PUBLISHER = PUBLISHER_SETUP + r"""
+seconds = float(sys.argv[1])
 t0 = time.monotonic()
 print('start', t0, flush=True)
 i = 0

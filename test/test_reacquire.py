@@ -31,9 +31,10 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool, Float64MultiArray
-from support import ProcessGroup, ROOT, spin_until
-from test_real_arm import (ArmMonitor, COMMAND_TOPIC, DEEP, drain, JOINTS, LIMIT, log_tail,
-                           RATE, REAL_ARM, realtime_priority, SAFETY, STATE_TOPIC)
+from support import ProcessGroup, spin_until
+from test_real_arm import (ArmMonitor, close_loop, COMMAND_TOPIC, DEEP, joint_state_commands,
+                           JOINTS, LIMIT, log_tail, RATE, REAL_ARM, SAFETY, STANDIN,
+                           STATE_TOPIC)
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 from twolink_ros.core.controllers import Absmc, AbsmcGains
 from twolink_ros.core.errors import ConfigError
@@ -41,7 +42,6 @@ from twolink_ros.core.references import ReferenceSample
 from twolink_ros.core.safety import CommandRamp, ReferenceGate, SafetyConfig
 from twolink_ros.ros import conversions as conv
 from twolink_ros.ros import topics
-import yaml
 
 PERIOD_NS = int(1e9 / RATE)
 REF_TOPIC = '/reacquire/reference'
@@ -199,9 +199,7 @@ class RampReference:
 @pytest.fixture(scope='module')
 def loop(realtime_exclusive, tmp_path_factory):
     """Stand-in driver and controller running on the test's reference; the loop closed."""
-    override = tmp_path_factory.mktemp('reacquire') / 'joint_state_format.yaml'
-    override.write_text(yaml.safe_dump(
-        {'/**/controller': {'ros__parameters': {'command_format': 'joint_state'}}}))
+    override = joint_state_commands(tmp_path_factory.mktemp('reacquire'))
     group = ProcessGroup()
     context = rclpy.Context()
     rclpy.init(context=context)
@@ -215,21 +213,15 @@ def loop(realtime_exclusive, tmp_path_factory):
                 (conv.from_time(m.header.stamp), conv.read_controller_state(m, JOINTS)['e1'])),
             DEEP)
         reference = RampReference(monitor)
-        commands = {
-            'driver': ['python', str(ROOT / 'test' / 'driver_standin.py'), '--ros-args',
-                       '-p', f'rate:={RATE}'],
+        close_loop(monitor, group, {
+            'driver': STANDIN,
             'controller': ['controller', '--ros-args', '--params-file', str(REAL_ARM),
                            '--params-file', str(override),
                            '-r', f'joint_states:={STATE_TOPIC}',
                            '-r', f'reference:={REF_TOPIC}',
                            '-r', f'~/state:={CONTROLLER_STATE}',
                            '-r', f'/controller/commands:={COMMAND_TOPIC}'],
-        }
-        for name, cmd in commands.items():
-            logs[name] = []
-            drain(group.start(realtime_priority(cmd)), logs[name])
-        ok = monitor.spin_until(lambda: len(monitor.commands) > RATE, START_TIMEOUT)
-        assert ok, 'the loop did not close\n' + log_tail(logs)
+        }, logs)
         monitor.logs, monitor.reference = logs, reference
         yield monitor
     finally:

@@ -156,32 +156,46 @@ def log_tail(logs, n=30):
     return '\n'.join(f'--- {name}\n' + ''.join(lines[-n:]) for name, lines in logs.items())
 
 
+def joint_state_commands(folder):
+    """Write the params file that has the controller command JointState, as the stand-in takes."""
+    override = folder / 'joint_state_format.yaml'
+    override.write_text(yaml.safe_dump(
+        {'/**/controller': {'ros__parameters': {'command_format': 'joint_state'}}}))
+    return override
+
+
+# The stand-in driver at the loop's rate.
+STANDIN = ['python', str(ROOT / 'test' / 'driver_standin.py'), '--ros-args',
+           '-p', f'rate:={RATE}']
+
+
+def close_loop(monitor, group, commands: dict, logs: dict) -> None:
+    """Start ``commands`` at the loop's priority, output into ``logs``; wait for the loop."""
+    for name, cmd in commands.items():
+        logs[name] = []
+        drain(group.start(realtime_priority(cmd)), logs[name])
+    ok = monitor.spin_until(lambda: len(monitor.commands) > RATE, START_TIMEOUT)
+    assert ok, 'the loop did not close\n' + log_tail(logs)
+
+
 @pytest.fixture(scope='module')
 def arm(realtime_exclusive, tmp_path_factory):
     """Stand-in driver, trajectory and controller running; the loop closed."""
-    override = tmp_path_factory.mktemp('real_arm') / 'joint_state_format.yaml'
-    override.write_text(yaml.safe_dump(
-        {'/**/controller': {'ros__parameters': {'command_format': 'joint_state'}}}))
+    override = joint_state_commands(tmp_path_factory.mktemp('real_arm'))
     group = ProcessGroup()
     context = rclpy.Context()
     rclpy.init(context=context)
     logs = {}
     try:
         monitor = ArmMonitor(context)
-        commands = {
-            'driver': ['python', str(ROOT / 'test' / 'driver_standin.py'), '--ros-args',
-                       '-p', f'rate:={RATE}'],
+        close_loop(monitor, group, {
+            'driver': STANDIN,
             'trajectory': ['trajectory', '--ros-args', '--params-file', str(REAL_ARM)],
             'controller': ['controller', '--ros-args', '--params-file', str(REAL_ARM),
                            '--params-file', str(override),
                            '-r', f'joint_states:={STATE_TOPIC}',
                            '-r', f'/controller/commands:={COMMAND_TOPIC}'],
-        }
-        for name, cmd in commands.items():
-            logs[name] = []
-            drain(group.start(realtime_priority(cmd)), logs[name])
-        ok = monitor.spin_until(lambda: len(monitor.commands) > RATE, START_TIMEOUT)
-        assert ok, 'the loop did not close\n' + log_tail(logs)
+        }, logs)
         monitor.logs = logs
         monitor.group = group
         monitor.first_command_ns = monitor.commands[0][0]
