@@ -1,0 +1,514 @@
+#!/usr/bin/env python3
+"""
+The real-time controller driven from outside as a driver would, against a bare echo node.
+
+A paced driver in this process (``node_main.tick_loop``, as the real-time plant paces
+itself) publishes sensor_msgs/JointState at ``--rate`` with the joint names of
+config/real_arm.yaml, stamped with the wall clock (``time.time_ns()``), q = 0.5 sin t,
+dq = 0.5 cos t, and subscribes to the command topic. The loop is measured as the plant
+measures it (``core.loopstats.LoopStats``): latency from publishing a joint state to the
+next command, a miss for every tick without a command since the last state, the longest
+run of misses. The package's ``trajectory`` node (config/real_arm.yaml, 200 Hz) runs for
+the whole bench and feeds the reference.
+
+Targets, each its own process, started afresh per run and interleaved (controller,
+echo, controller, echo, ... over ``--repeats``):
+
+- ``controller``: ``.venv/bin/controller --ros-args --params-file config/real_arm.yaml``
+  with joint_states and commands remapped to this bench's topics;
+- ``echo``: a bare rclpy node on the controller's executor kind (EventsExecutor, driven
+  by ``spin_once`` as node_main does) that answers each JointState with a command of the
+  controller's shape (``--command-format``), the transport's floor.
+
+Each run waits for the first command, warms up ``--warmup`` s, then measures
+``--duration`` s: the target's CPU per tick from /proc (all threads, and the main
+thread alone: the Python side; the rest is DDS's threads), the driver's CPU per tick,
+and the loop figures. The controller's own counters come from its last /diagnostics.
+
+``--profile DIR`` runs the controller under ``bench_graph.profile_node`` (cProfile on
+the main thread's CPU clock) and prints, per tick (one tick = one ``on_joint_state``
+call), the call tree under the executor's ``spin_once``, the top functions by own and
+by cumulative time, and the calls per tick of the clock reads and publishes. cProfile's
+own overhead inflates every Python call: compare the parts, not the total with /proc.
+
+Usage::
+
+    .venv/bin/python bench/bench_controller_tick.py [--rate 1000] [--duration 15]
+        [--repeats 3] [--warmup 2] [--targets controller echo]
+        [--command-format float64_multi_array|joint_state] [--profile DIR]
+        [--json bench/results/controller_tick.json]
+"""
+
+import argparse
+import array
+import json
+import math
+import os
+from pathlib import Path
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent
+sys.path.insert(0, str(HERE))
+sys.path.insert(0, str(ROOT))
+
+from bench_graph import BIN, node_command, stop  # noqa: E402
+from bench_pingpong import bench_environment, machine, make_executor  # noqa: E402
+from twolink_ros.procfs import cpu_seconds  # noqa: E402
+
+REAL_ARM = ROOT / 'config' / 'real_arm.yaml'
+STATE_TOPIC = '/tick_bench/joint_states'
+COMMAND_TOPIC = '/tick_bench/commands'
+TARGETS = ('controller', 'echo')
+FORMATS = ('float64_multi_array', 'joint_state')
+START_TIMEOUT = 60.0  # [s] from starting a target to its first command
+AMPLITUDE = 0.5       # [rad] of the driver's q = 0.5 sin t (the reference's, real_arm.yaml)
+FIGURES = ('driver_rate_hz', 'cpu_us_per_tick', 'main_thread_cpu_us_per_tick',
+           'driver_cpu_us_per_tick', 'deadline_miss_percent', 'longest_miss_run', 'latency_p50_us', 'latency_p99_us',
+           'latency_p99.9_us', 'latency_max_us')
+
+
+def arm_joints() -> tuple:
+    """Return the joint names of config/real_arm.yaml's controller."""
+    from twolink_ros.core.config import read_params_file
+    from twolink_ros.core.params import CONTROLLER, joints_from_params, with_defaults
+    values = with_defaults(CONTROLLER, read_params_file(REAL_ARM)['controller'], 'controller')
+    return joints_from_params(values)
+
+
+def command_type(command_format: str):
+    """Return the message class of commands in ``command_format``."""
+    if command_format == 'joint_state':
+        from sensor_msgs.msg import JointState
+        return JointState
+    from std_msgs.msg import Float64MultiArray
+    return Float64MultiArray
+
+
+def thread_cpu_seconds(pid: int, tid: int) -> float:
+    """Return the user + system CPU time of thread ``tid`` of process ``pid`` [s]."""
+    text = Path(f'/proc/{pid}/task/{tid}/stat').read_text()
+    fields = text[text.rindex(')') + 2:].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
+
+
+def cpu_sample(pid: int) -> tuple:
+    """Return (whole process, main thread) CPU seconds of ``pid``."""
+    return cpu_seconds(pid), thread_cpu_seconds(pid, pid)
+
+
+# --- the echo target (a child process) -----------------------------------------------
+def echo_main(command_format: str) -> int:
+    """Answer every JointState on STATE_TOPIC with a command on COMMAND_TOPIC."""
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+    from rclpy.node import Node
+    from sensor_msgs.msg import JointState
+    from twolink_ros.ros import conversions as conv
+    from twolink_ros.ros import topics
+
+    rclpy.init()
+    node = Node('tick_echo', start_parameter_services=False)
+    joints = arm_joints()
+    # The controller's QoS: best-effort input, reliable depth-1 commands.
+    pub = node.create_publisher(command_type(command_format), COMMAND_TOPIC,
+                                topics.qos_of(topics.COMMANDS, 'realtime'))
+    if command_format == 'joint_state':
+        reply = conv.joint_state(0, joints, effort=[0.0] * len(joints))
+
+        def answer(msg):
+            reply.header.stamp = msg.header.stamp
+            reply.effort = array.array('d', msg.position)
+            pub.publish(reply)
+    else:
+        reply = conv.command([0.0] * len(joints), joints)
+
+        def answer(msg):
+            reply.data = array.array('d', msg.position)
+            pub.publish(reply)
+    node.create_subscription(JointState, STATE_TOPIC, answer, topics.input_qos('realtime'))
+    executor = make_executor('events', node.context)
+    executor.add_node(node)
+    try:
+        while rclpy.ok():
+            executor.spin_once(timeout_sec=0.2)  # as node_main.spin_until_done
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+# --- the driver (this process) -------------------------------------------------------
+class Driver:
+    """Paced JointState publisher and command subscriber; ``run`` measures one target."""
+
+    def __init__(self, rate: float, command_format: str):
+        import rclpy
+        from diagnostic_msgs.msg import DiagnosticArray
+        from rclpy.node import Node
+        from twolink_ros.ros import conversions as conv
+        from twolink_ros.ros import topics
+
+        rclpy.init(args=[])  # the default context: node_main.tick_loop checks rclpy.ok()
+        self.node = Node('tick_bench_driver', start_parameter_services=False)
+        self.period_ns = int(round(1e9 / rate))
+        self.joints = arm_joints()
+        n = len(self.joints)
+        self.msg = conv.joint_state(0, self.joints, [0.0] * n, [0.0] * n, [0.0] * n)
+        self.pub = self.node.create_publisher(type(self.msg), STATE_TOPIC,
+                                              topics.qos_of(topics.JOINT_STATES, 'realtime'))
+        self.node.create_subscription(command_type(command_format), COMMAND_TOPIC,
+                                      self._on_command,
+                                      topics.qos_of(topics.COMMANDS, 'realtime'))
+        self.node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS,
+                                      self._on_diagnostics, topics.MONITOR_QOS)
+        self.executor = make_executor('events', self.node.context)
+        self.executor.add_node(self.node)
+        self.done = False
+        self.stats = None
+        self.diagnostics = {}
+        self.commands, self.ready_ns, self.ready_on = 0, None, 'command'
+
+    def close(self):
+        """Shut the driver down."""
+        import rclpy
+        self.node.destroy_node()
+        rclpy.try_shutdown()
+
+    def _on_command(self, msg):
+        arrived = time.monotonic_ns()
+        self.commands += 1
+        if self.ready_ns is None and self.ready_on == 'command':
+            self.ready_ns = arrived
+        if self.stats is not None:
+            self.stats.command_in(arrived)
+
+    def _on_diagnostics(self, msg):
+        for status in msg.status:
+            if status.name.startswith('controller'):
+                self.diagnostics = {kv.key: kv.value for kv in status.values}
+                self.diagnostics['message'] = status.message
+                # The law computes (its safe commands at start-up do not count).
+                if self.ready_ns is None and self.diagnostics.get('steps', '0') != '0':
+                    self.ready_ns = time.monotonic_ns()
+
+    def _publish_state(self):
+        now_ns = time.time_ns()
+        t = now_ns * 1e-9
+        msg = self.msg
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(now_ns, 1_000_000_000)
+        msg.position = array.array('d', [AMPLITUDE * math.sin(t)] * len(self.joints))
+        msg.velocity = array.array('d', [AMPLITUDE * math.cos(t)] * len(self.joints))
+        if self.stats is not None:
+            self.stats.state_sent(time.monotonic_ns())
+        self.pub.publish(msg)
+
+    def _tick(self):
+        from twolink_ros.core.loopstats import LoopStats
+        now = time.monotonic_ns()
+        if self.stats is not None:
+            self.stats.deadline()  # the previous tick's window closes
+            if now >= self.end_ns:
+                self.cpu1 = (cpu_sample(self.pid), cpu_seconds(os.getpid()))
+                self.done = True
+                return
+        elif self.ready_ns is not None:
+            if now - self.ready_ns >= self.warmup_ns:
+                self.cpu0 = (cpu_sample(self.pid), cpu_seconds(os.getpid()))
+                self.stats = LoopStats(closed=True)
+                self.end_ns = now + self.duration_ns
+        elif now > self.start_deadline_ns:
+            self.done = True  # the target never answered
+            return
+        self._publish_state()
+
+    def run(self, pid: int, warmup: float, duration: float, ready_on: str) -> dict:
+        """
+        Drive the target process ``pid``: loop figures and CPU per tick of the window.
+
+        The warm-up starts at the first command (``ready_on`` 'command') or at the
+        first /diagnostics of a controller that has computed (``'steps'``: the safe
+        commands it sends until the reference is acquired do not count).
+        """
+        from twolink_ros.ros.node_main import tick_loop
+        # What the previous target sent last must not count as this one's first answer.
+        for _ in range(5):
+            self.executor.spin_once(timeout_sec=0.01)
+        self.pid, self.commands, self.ready_ns, self.ready_on = pid, 0, None, ready_on
+        self.stats, self.done, self.diagnostics = None, False, {}
+        self.warmup_ns, self.duration_ns = int(warmup * 1e9), int(duration * 1e9)
+        self.start_deadline_ns = time.monotonic_ns() + int(START_TIMEOUT * 1e9)
+        tick_loop(self, self.executor, self.period_ns, self._tick)
+        if self.stats is None:
+            raise RuntimeError(f'no command within {START_TIMEOUT:g} s')
+        for _ in range(20):  # the target's last /diagnostics, if one is in flight
+            self.executor.spin_once(timeout_sec=0.01)
+        figures = self.stats.values()
+        ticks = max(figures['ticks'], 1)
+        (cpu0, main0), own0 = self.cpu0
+        (cpu1, main1), own1 = self.cpu1
+        figures.update(driver_rate_hz=ticks / (duration or 1.0),
+                       cpu_us_per_tick=(cpu1 - cpu0) * 1e6 / ticks,
+                       main_thread_cpu_us_per_tick=(main1 - main0) * 1e6 / ticks,
+                       driver_cpu_us_per_tick=(own1 - own0) * 1e6 / ticks)
+        return figures
+
+
+# --- targets -------------------------------------------------------------------------
+def target_command(target: str, folder: Path, command_format: str, profile: Path = None):
+    """Return the command line that starts ``target``."""
+    if target == 'echo':
+        return [sys.executable, __file__, '--role', 'echo', '--command-format',
+                command_format]
+    files = [REAL_ARM]
+    if command_format != 'float64_multi_array':
+        override = folder / 'command_format.yaml'
+        override.write_text(f'/**/controller:\n  ros__parameters:\n'
+                            f'    command_format: {command_format}\n')
+        files.append(override)
+    from twolink_ros.ros import topics
+    return node_command('controller', files, profile) + [
+        '-r', f'{topics.JOINT_STATES}:={STATE_TOPIC}',
+        '-r', f'/controller/commands:={COMMAND_TOPIC}']
+
+
+def run_target(driver: Driver, target: str, args, env: dict, folder: Path,
+               profile: Path = None, prefix=()) -> dict:
+    """Start ``target`` (after ``prefix``, e.g. nice), drive and measure it, stop it."""
+    folder.mkdir(parents=True, exist_ok=True)
+    log = open(folder / f'{target}.log', 'w')
+    proc = subprocess.Popen([*prefix, *target_command(target, folder, args.command_format,
+                                                      profile)],
+                            env=env, stdout=log, stderr=subprocess.STDOUT,
+                            stdin=subprocess.DEVNULL, cwd=ROOT)
+    try:
+        figures = driver.run(proc.pid, args.warmup, args.duration,
+                             'steps' if target == 'controller' else 'command')
+    finally:
+        stop(proc)
+        log.close()
+    counters = {k: driver.diagnostics[k] for k in
+                ('steps', 'rejected_inputs', 'safe_commands', 'stale_events')
+                if k in driver.diagnostics}
+    return {'target': target, 'figures': figures, 'controller_counters': counters,
+            'commands_received': driver.commands, 'log': str(folder / f'{target}.log')}
+
+
+# --- the profile ---------------------------------------------------------------------
+def _label(key) -> str:
+    file, line, func = key
+    if file == '~':
+        return func
+    return f'{Path(file).name}:{line}({func})'
+
+
+def _children(stats) -> dict:
+    """Map each function to its callees: {caller: [(callee, nc, tt, ct)]} (pstats data)."""
+    out = {}
+    for callee, (_, _, _, _, callers) in stats.items():
+        for caller, (nc, _, tt, ct) in callers.items():
+            out.setdefault(caller, []).append((callee, nc, tt, ct))
+    return out
+
+
+# Functions whose calls per tick the report counts (file name ends with, function).
+WATCH = (('clock.py', 'now'), ('publisher.py', 'publish'),
+         ('publisher.py', 'get_subscription_count'), ('_joint_state.py', '__init__'),
+         ('_float64_multi_array.py', '__init__'), ('~', '<built-in method time.monotonic>'))
+
+
+def profile_report(path: Path, top: int = 25, min_us: float = 1.0, depth: int = 8) -> str:
+    """
+    Report a controller profile per tick: call tree under spin_once, top functions.
+
+    Ticks are the calls of ``ControllerNode.on_joint_state``. cProfile keeps one level
+    of callers only, so a function's callees are shared out among its callers in
+    proportion to the time each caller spent in it (as gprof does): what runs at
+    start-up too (imports inside generated message constructors, the logger) is counted
+    under spin_once only for its share there. The tree lists callees costing at least
+    ``min_us`` per tick (cumulative, own, calls per tick); the tables sum over the tree.
+    """
+    import pstats
+    stats = pstats.Stats(str(path)).stats
+    ticks = sum(v[1] for (f, _, fn), v in stats.items()
+                if fn == 'on_joint_state' and f.endswith('controller_node.py'))
+    if not ticks:
+        return f'{path}: no on_joint_state call'
+    root = max((k for k in stats if 'spin_once' in k[2]), key=lambda k: stats[k][3])
+    per = 1e6 / ticks
+    children = _children(stats)
+    own, cum, calls = {}, {}, {}
+    lines = [f'profile {path.name}: {ticks} ticks; main thread under spin_once '
+             f'{stats[root][3] * per:.1f} us/tick, of which its own (the C++ executor, '
+             f'take, the C side of (de)serialising) {stats[root][2] * per:.1f}',
+             '  call tree per tick:  cum_us  own_us   calls  function']
+
+    def walk(key, share, level, on_path):
+        # share: the fraction of key's profiled time that runs on this path.
+        for callee, nc, tt, ct in sorted(children.get(key, ()), key=lambda r: -r[3]):
+            here = ct * share
+            if here * per < 0.01 or callee in on_path:
+                continue
+            total = stats[callee][3]
+            fraction = here / total if total else 0.0
+            own[callee] = own.get(callee, 0.0) + stats[callee][2] * fraction
+            cum[callee] = cum.get(callee, 0.0) + here
+            calls[callee] = calls.get(callee, 0.0) + nc * share
+            if here * per >= min_us and level <= depth:
+                lines.append(f'  {"  " * level}{here * per:7.1f} '
+                             f'{stats[callee][2] * fraction * per:7.1f} '
+                             f'{nc * share / ticks:7.2f}  {_label(callee)}')
+            walk(callee, fraction, level + 1, on_path | {callee})
+
+    walk(root, 1.0, 0, {root})
+    for title, table in (('own', own), ('cumulative', cum)):
+        lines.append(f'  top {top} by {title} time per tick: own_us  cum_us   calls  function')
+        for key in sorted(table, key=lambda k: -table[k])[:top]:
+            lines.append(f'    {own[key] * per:7.1f} {cum[key] * per:7.1f} '
+                         f'{calls[key] / ticks:7.2f}  {_label(key)}')
+    lines.append('  watched calls per tick:  calls  cum_us  function')
+    for key in sorted(cum, key=_label):
+        if any(key[0].endswith(f) and key[2] == fn for f, fn in WATCH):
+            lines.append(f'    {calls[key] / ticks:7.2f} {cum[key] * per:7.1f}  {_label(key)}')
+    return '\n'.join(lines)
+
+
+# --- summary -------------------------------------------------------------------------
+def median_spread(values) -> dict:
+    """Median, min and max of ``values``."""
+    return {'median': statistics.median(values), 'min': min(values), 'max': max(values)}
+
+
+def summarize(rows, targets) -> dict:
+    """Per target: median (min-max) of every figure; controller/echo ratios of medians."""
+    out = {}
+    for target in targets:
+        runs = [r for r in rows if r['target'] == target]
+        if runs:
+            out[target] = {k: median_spread([r['figures'][k] for r in runs]) for k in FIGURES}
+    if {'controller', 'echo'} <= set(out):
+        c, e = out['controller'], out['echo']
+        out['controller_vs_echo'] = {
+            k: c[k]['median'] / e[k]['median'] if e[k]['median'] else float('nan')
+            for k in ('deadline_miss_percent', 'longest_miss_run', 'latency_p99_us')}
+        out['controller_vs_echo']['cpu_us_per_tick_difference'] = (
+            c['cpu_us_per_tick']['median'] - e['cpu_us_per_tick']['median'])
+    return out
+
+
+def run_line(r: dict) -> str:
+    """One printed row of a run."""
+    f = r['figures']
+    return (f'{r["repeat"]:3d} {r["target"]:10s} {f["cpu_us_per_tick"]:7.0f} '
+            f'{f["main_thread_cpu_us_per_tick"]:7.0f} {f["driver_cpu_us_per_tick"]:7.0f} '
+            f'{f["deadline_miss_percent"]:7.2f} {f["deadline_misses"]:6d} '
+            f'{f["longest_miss_run"]:5d} {f["latency_p50_us"]:6.0f} {f["latency_p99_us"]:6.0f} '
+            f'{f["latency_p99.9_us"]:6.0f} {f["latency_max_us"]:7.0f} '
+            f'{f["driver_rate_hz"]:6.0f}'
+            + (f'  {r["controller_counters"]}' if r['controller_counters'] else ''))
+
+
+HEADER = ('rep target     CPU/tick   main  driver  miss %  misses  run    p50    p99  '
+          'p99.9     max  Hz  [us]')
+
+
+def main() -> int:
+    """Command line (``--role echo``: the echo target's process)."""
+    p = argparse.ArgumentParser(description=__doc__.strip().split('\n')[0])
+    p.add_argument('--role', choices=['bench', 'echo'], default='bench')
+    p.add_argument('--rate', type=float, default=1000.0, help='joint_states rate [Hz]')
+    p.add_argument('--duration', type=float, default=15.0, help='measured wall time [s]')
+    p.add_argument('--warmup', type=float, default=2.0,
+                   help='after the first command, before measuring [s]')
+    p.add_argument('--repeats', type=int, default=3)
+    p.add_argument('--targets', nargs='+', choices=TARGETS, default=list(TARGETS))
+    p.add_argument('--command-format', choices=FORMATS, default=FORMATS[0])
+    p.add_argument('--nice', type=int,
+                   help='run the driver, the trajectory and the targets at this niceness '
+                        '(e.g. -10, as test_real_arm.py; negative needs CAP_SYS_NICE)')
+    p.add_argument('--profile', help='folder: run the controller under cProfile')
+    p.add_argument('--json', help='write every figure here')
+    p.add_argument('--keep-logs', help='folder for the logs (default: a temp dir)')
+    args = p.parse_args()
+    if args.role == 'echo':
+        return echo_main(args.command_format)
+
+    env = bench_environment()
+    os.environ['ROS_DOMAIN_ID'] = env['ROS_DOMAIN_ID']  # the driver joins the same domain
+    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    logs = Path(args.keep_logs) if args.keep_logs else Path(tempfile.mkdtemp(prefix='tick_'))
+    logs.mkdir(parents=True, exist_ok=True)
+    profile_dir = Path(args.profile).resolve() if args.profile else None
+    if profile_dir:
+        profile_dir.mkdir(parents=True, exist_ok=True)
+    started = time.strftime('%Y-%m-%d %H:%M:%S')
+    prefix = []
+    if args.nice is not None:
+        # Before rclpy starts DDS's threads: they inherit the main thread's niceness.
+        os.setpriority(os.PRIO_PROCESS, 0, args.nice)
+        prefix = ['nice', '-n', str(args.nice)]
+    trajectory_log = open(logs / 'trajectory.log', 'w')
+    trajectory = subprocess.Popen([*prefix, str(BIN / 'trajectory'), '--ros-args',
+                                   '--params-file', str(REAL_ARM)], env=env,
+                                  stdout=trajectory_log,
+                                  stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+                                  cwd=ROOT)
+    driver = None
+    rows, profiles = [], []
+    print(f'domain {env["ROS_DOMAIN_ID"]}, {args.rate:g} Hz, {args.duration:g} s per run; '
+          f'CPU per tick from /proc: target (all threads), its main thread, the driver',
+          flush=True)
+    print(HEADER, flush=True)
+    try:
+        driver = Driver(args.rate, args.command_format)
+        for r in range(args.repeats):
+            order = args.targets if r % 2 == 0 else args.targets[::-1]
+            for target in order:
+                prof = None
+                if profile_dir and target == 'controller':
+                    prof = profile_dir / f'controller-{r}.prof'
+                row = run_target(driver, target, args, env, logs / f'run{r}', prof, prefix)
+                row['repeat'] = r
+                rows.append(row)
+                print(run_line(row), flush=True)
+                if prof is not None:
+                    profiles.append(prof)
+    finally:
+        if driver is not None:
+            driver.close()
+        stop(trajectory)
+        trajectory_log.close()
+    summary = {'command': ' '.join(['.venv/bin/python', *sys.argv]), 'started': started,
+               'machine': machine(), 'rate_hz': args.rate, 'duration_s': args.duration,
+               'command_format': args.command_format, 'nice': args.nice,
+               'logs': str(logs),
+               **summarize(rows, args.targets)}
+    print(f'\nmedian (min-max) over {args.repeats} repeat(s); machine: {summary["machine"]}')
+    for target in args.targets:
+        s = summary.get(target)
+        if s:
+            print(f'  {target:10s} ' + ', '.join(
+                f'{k} {v["median"]:.4g} ({v["min"]:.4g}-{v["max"]:.4g})' for k, v in s.items()))
+    if 'controller_vs_echo' in summary:
+        print('  controller / echo (medians): ' + ', '.join(
+            f'{k} {v:.3g}' for k, v in summary['controller_vs_echo'].items()))
+    reports = [profile_report(prof) for prof in profiles if prof.exists()]
+    for text in reports:
+        print('\n' + text)
+    if profile_dir and reports:
+        (profile_dir / 'profile.txt').write_text('\n\n'.join(reports) + '\n')
+    if args.json:
+        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.json).write_text(json.dumps({'summary': summary, 'runs': rows,
+                                               'profiles': reports}, indent=2))
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
