@@ -11,7 +11,7 @@ import pytest
 
 from twolink_ros.cli.main import main
 from twolink_ros.core import batch
-from twolink_ros.core.batch import Lanes, simulate_batch
+from twolink_ros.core.batch import LANE_FIELDS, Lanes, simulate_batch
 from twolink_ros.core.config import load_scenario
 from twolink_ros.core.controllers import LAWS
 from twolink_ros.core.disturbances import (DisturbanceConfig, Impulse, Noise, Pulse, Sine,
@@ -191,13 +191,30 @@ def test_sweep_command_bad_input_exits_2(extra, capsys):
     assert len(err) == 1 and err[0].startswith('twolink sweep: error:')
 
 
-@pytest.mark.parametrize('values', [{'mass_scale': 0.0}, {'k2': -1.0},
-                                    {'viscous_scale': -0.1},
-                                    {'coulomb_scale': float('nan')},
-                                    {'pulse_amplitude': [1.0, 2.0, 3.0]}])
-def test_bad_lanes_raise_config_error(paper, values):
-    with pytest.raises(ConfigError):
+@pytest.mark.parametrize('values, message', [
+    ({'mass_scale': 0.0}, r'^mass_scale: every value must be finite and > 0, got 0\.0$'),
+    ({'k2': -1.0}, r'^k2: every value must be finite and > 0, got -1\.0$'),
+    ({'viscous_scale': -0.1}, r'^viscous_scale: every value must be finite and >= 0, got -0\.1$'),
+    ({'coulomb_scale': float('nan')}, r'^coulomb_scale: every value must be finite and >= 0, '
+                                      r'got nan$'),
+    ({'pulse_amplitude': [1.0, 2.0, 3.0]}, r'^pulse_amplitude: cannot fit shape \(3,\) to '
+                                           r'\(3, 2\)$')])
+def test_bad_lanes_raise_config_error_naming_the_field(paper, values, message):
+    """One line: the field, what it must be and the first bad value (or the shape)."""
+    with pytest.raises(ConfigError, match=message):
         Lanes.like(paper, 3, **values)
+
+
+@pytest.mark.parametrize('field, value, message', [
+    ('k2', [1.0, 2.0], r'^k2: expected 3 values, got shape \(2,\)$'),
+    ('pulse_amplitude', np.zeros(3), r'^pulse_amplitude: expected \(3, 2\) finite values, got '
+                                     r'shape \(3,\)$'),
+    ('pulse_amplitude', np.full((3, 2), np.inf), r'^pulse_amplitude: expected \(3, 2\) finite')])
+def test_lanes_of_the_wrong_shape_name_the_field(paper, field, value, message):
+    """Lanes built directly: every field has B values (pulse amplitudes B x 2), finite."""
+    fields = {name: getattr(Lanes.like(paper, 3), name) for name in LANE_FIELDS}
+    with pytest.raises(ConfigError, match=message):
+        Lanes(**{**fields, field: value})
 
 
 def test_bad_run_arguments_raise_config_error(paper):
