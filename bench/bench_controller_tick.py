@@ -68,8 +68,8 @@ FORMATS = ('float64_multi_array', 'joint_state')
 START_TIMEOUT = 60.0  # [s] from starting a target to its first command
 AMPLITUDE = 0.5       # [rad] of the driver's q = 0.5 sin t (the reference's, real_arm.yaml)
 FIGURES = ('driver_rate_hz', 'cpu_us_per_tick', 'main_thread_cpu_us_per_tick',
-           'driver_cpu_us_per_tick', 'deadline_miss_percent', 'longest_miss_run', 'latency_p50_us', 'latency_p99_us',
-           'latency_p99.9_us', 'latency_max_us')
+           'driver_cpu_us_per_tick', 'deadline_miss_percent', 'longest_miss_run',
+           'latency_p50_us', 'latency_p99_us', 'latency_p99.9_us', 'latency_max_us')
 
 
 def arm_joints() -> tuple:
