@@ -1,6 +1,7 @@
 """The plant node's two classes: main picks the one of the ``mode`` parameter."""
 
 import pytest
+import rclpy
 
 from twolink_ros.ros.plant_node import LockstepPlant, plant_class, RealtimePlant
 
@@ -28,3 +29,23 @@ def test_each_class_is_one_mode():
     assert (LockstepPlant.mode, RealtimePlant.mode) == ('lockstep', 'realtime')
     assert not hasattr(RealtimePlant, '_maybe_advance')
     assert not hasattr(LockstepPlant, '_realtime_tick')
+
+
+@pytest.mark.parametrize('cls, args, substeps', [
+    (RealtimePlant, ['-p', 'mode:=realtime'], 1),
+    (RealtimePlant, ['-p', 'mode:=realtime', '-p', 'realtime_substeps:=3', '-p',
+                     'substeps:=7'], 3),
+    (LockstepPlant, ['-p', 'substeps:=7', '-p', 'realtime_substeps:=3'], 7),
+])
+def test_each_class_integrates_with_its_own_substeps(cls, args, substeps):
+    """Realtime: realtime_substeps (default 1); lockstep: substeps, whatever the other says."""
+    context = rclpy.Context()
+    rclpy.init(args=['--ros-args', *args], context=context)
+    try:
+        node = cls(context=context)
+        try:
+            assert node.sim.config.substeps == node.config.substeps == substeps
+        finally:
+            node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=context)

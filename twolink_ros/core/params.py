@@ -141,8 +141,12 @@ COMMON = [
 ]
 
 PLANT = COMMON + [
-    ParamSpec('substeps', PlantConfig.substeps, 'RK4 substeps per control period',
+    ParamSpec('substeps', PlantConfig.substeps, 'lockstep: RK4 substeps per control period',
               read_only=True, minimum=1, maximum=1000),
+    ParamSpec('realtime_substeps', 1, 'realtime: RK4 substeps per tick; one is about 8e-6 '
+              'rad off a fine step on the paper run, far below any tracking error, at a '
+              'tenth of the cost of ten (BENCHMARKS.md)', read_only=True, minimum=1,
+              maximum=1000),
     ParamSpec('duration', 20.0, 'run length [s]; the plant stops after it (0 = until '
               'stopped; an offline run needs > 0)', minimum=0.0),
     ParamSpec('initial_position', list(PlantConfig.initial_position), 'q(0) [rad]',

@@ -11,7 +11,8 @@ silent input is reported by the name of the node that should send it. Stops afte
 ``duration`` s of sim time.
 
 realtime: a steady-clock timer at ``rate`` integrates the real elapsed time holding
-the latest command (zero-order hold), as a real arm does; a command older than
+the latest command (zero-order hold), as a real arm does, with ``realtime_substeps``
+RK4 substeps (default 1: lockstep's accuracy is not needed there); a command older than
 ``command_timeout`` is replaced by ``command_timeout_action``: zero torque, or damping
 -``command_timeout_damping`` dq (ros2_control's ``cmd_timeout``, UR's receive timeout).
 Stops after ``duration`` s of wall
@@ -35,6 +36,7 @@ by the ``mode`` parameter.
 """
 
 import array
+from dataclasses import replace
 import sys
 import time
 
@@ -79,8 +81,8 @@ class PlantBase(Node):
     executor_kind = 'events'  # node_main: the C++ EventsExecutor (no Python wait set)
     mode = None               # 'lockstep' or 'realtime': the subclass
 
-    def __init__(self):
-        super().__init__('plant')
+    def __init__(self, **node_options):
+        super().__init__('plant', **node_options)  # options: rclpy.node.Node's (a test's context)
         p = declare(self, PLANT, 'plant')
         if p['mode'] != self.mode:
             raise ConfigError(f'plant.mode: {p["mode"]} given to the {self.mode} plant')
@@ -461,6 +463,9 @@ class RealtimePlant(PlantBase):
     mode = 'realtime'
 
     def _setup(self, p):
+        # The arm needs no lockstep accuracy here: realtime_substeps, not substeps.
+        self.config = replace(self.config, substeps=p['realtime_substeps'])
+        self.sim = PlantSimulator(self.config)
         self.command_timeout_ns = int(p['command_timeout'] * NS)
         self.timeout_damping = (p['command_timeout_damping']
                                 if p['command_timeout_action'] == 'damping' else 0.0)
