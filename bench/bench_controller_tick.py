@@ -18,7 +18,9 @@ echo, controller, echo, ... over ``--repeats``):
   with joint_states and commands remapped to this bench's topics;
 - ``echo``: a bare rclpy node on the controller's executor kind (EventsExecutor, driven
   by ``spin_once`` as node_main does) that answers each JointState with a command of the
-  controller's shape (``--command-format``), the transport's floor.
+  controller's shape (``--command-format``), the transport's floor;
+- ``echo_raw``: the same on a raw subscription (serialised bytes, decoded with struct)
+  publishing pre-encoded bytes: the floor without rclpy's message objects.
 
 Each run waits for the first command, warms up ``--warmup`` s, then measures
 ``--duration`` s: the target's CPU per tick from /proc (all threads, and the main
@@ -29,12 +31,13 @@ and the loop figures. The controller's own counters come from its last /diagnost
 the main thread's CPU clock) and prints, per tick (one tick = one ``on_joint_state``
 call), the call tree under the executor's ``spin_once``, the top functions by own and
 by cumulative time, and the calls per tick of the clock reads and publishes. cProfile's
-own overhead inflates every Python call: compare the parts, not the total with /proc.
+own overhead inflates every Python call: compare the parts, not the total with /proc
+(controller_tick_parts.py times the parts without a profiler).
 
 Usage::
 
     .venv/bin/python bench/bench_controller_tick.py [--rate 1000] [--duration 15]
-        [--repeats 3] [--warmup 2] [--targets controller echo]
+        [--repeats 3] [--warmup 2] [--targets controller echo echo_raw] [--nice -10]
         [--command-format float64_multi_array|joint_state] [--profile DIR]
         [--json bench/results/controller_tick.json]
 """
@@ -63,7 +66,7 @@ from twolink_ros.procfs import cpu_seconds  # noqa: E402
 REAL_ARM = ROOT / 'config' / 'real_arm.yaml'
 STATE_TOPIC = '/tick_bench/joint_states'
 COMMAND_TOPIC = '/tick_bench/commands'
-TARGETS = ('controller', 'echo')
+TARGETS = ('controller', 'echo', 'echo_raw')
 FORMATS = ('float64_multi_array', 'joint_state')
 START_TIMEOUT = 60.0  # [s] from starting a target to its first command
 AMPLITUDE = 0.5       # [rad] of the driver's q = 0.5 sin t (the reference's, real_arm.yaml)
@@ -102,8 +105,14 @@ def cpu_sample(pid: int) -> tuple:
 
 
 # --- the echo target (a child process) -----------------------------------------------
-def echo_main(command_format: str) -> int:
-    """Answer every JointState on STATE_TOPIC with a command on COMMAND_TOPIC."""
+def echo_main(command_format: str, raw: bool = False) -> int:
+    """
+    Answer every JointState on STATE_TOPIC with a command on COMMAND_TOPIC.
+
+    ``raw``: take the serialised bytes (no message objects), decode them with
+    ``controller_tick_parts.decode_joint_state`` and publish pre-encoded bytes: how
+    cheap a Python node on rclpy's EventsExecutor can be.
+    """
     import rclpy
     from rclpy.executors import ExternalShutdownException
     from rclpy.node import Node
@@ -117,7 +126,22 @@ def echo_main(command_format: str) -> int:
     # The controller's QoS: best-effort input, reliable depth-1 commands.
     pub = node.create_publisher(command_type(command_format), COMMAND_TOPIC,
                                 topics.qos_of(topics.COMMANDS, 'realtime'))
-    if command_format == 'joint_state':
+    qos = topics.input_qos('realtime')
+    if raw:
+        import struct
+        from controller_tick_parts import command_bytes_template, decode_joint_state
+        if command_format == 'joint_state':
+            raise SystemExit('echo_raw answers Float64MultiArray only')
+        template, offset = command_bytes_template(conv.command([0.0] * len(joints), joints))
+        pack = struct.Struct(f'<{len(joints)}d').pack_into
+        names = {}
+
+        def answer_raw(data):
+            position = decode_joint_state(data, names)[3]
+            pack(template, offset, *position)
+            pub.publish(bytes(template))
+        node.create_subscription(JointState, STATE_TOPIC, answer_raw, qos, raw=True)
+    elif command_format == 'joint_state':
         reply = conv.joint_state(0, joints, effort=[0.0] * len(joints))
 
         def answer(msg):
@@ -130,7 +154,8 @@ def echo_main(command_format: str) -> int:
         def answer(msg):
             reply.data = array.array('d', msg.position)
             pub.publish(reply)
-    node.create_subscription(JointState, STATE_TOPIC, answer, topics.input_qos('realtime'))
+    if not raw:
+        node.create_subscription(JointState, STATE_TOPIC, answer, qos)
     executor = make_executor('events', node.context)
     executor.add_node(node)
     try:
@@ -263,8 +288,8 @@ class Driver:
 # --- targets -------------------------------------------------------------------------
 def target_command(target: str, folder: Path, command_format: str, profile: Path = None):
     """Return the command line that starts ``target``."""
-    if target == 'echo':
-        return [sys.executable, __file__, '--role', 'echo', '--command-format',
+    if target.startswith('echo'):
+        return [sys.executable, __file__, '--role', target, '--command-format',
                 command_format]
     files = [REAL_ARM]
     if command_format != 'float64_multi_array':
@@ -421,7 +446,7 @@ HEADER = ('rep target     CPU/tick   main  driver  miss %  misses  run    p50   
 def main() -> int:
     """Command line (``--role echo``: the echo target's process)."""
     p = argparse.ArgumentParser(description=__doc__.strip().split('\n')[0])
-    p.add_argument('--role', choices=['bench', 'echo'], default='bench')
+    p.add_argument('--role', choices=['bench', 'echo', 'echo_raw'], default='bench')
     p.add_argument('--rate', type=float, default=1000.0, help='joint_states rate [Hz]')
     p.add_argument('--duration', type=float, default=15.0, help='measured wall time [s]')
     p.add_argument('--warmup', type=float, default=2.0,
@@ -436,8 +461,8 @@ def main() -> int:
     p.add_argument('--json', help='write every figure here')
     p.add_argument('--keep-logs', help='folder for the logs (default: a temp dir)')
     args = p.parse_args()
-    if args.role == 'echo':
-        return echo_main(args.command_format)
+    if args.role != 'bench':
+        return echo_main(args.command_format, raw=args.role == 'echo_raw')
 
     env = bench_environment()
     os.environ['ROS_DOMAIN_ID'] = env['ROS_DOMAIN_ID']  # the driver joins the same domain
