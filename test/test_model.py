@@ -220,6 +220,13 @@ def test_friction_validation(field, bad):
         Friction(**{field: (0.0, bad)})
 
 
+def test_friction_coefficients_are_kept_as_tuples_of_floats():
+    """Lists and arrays are normalised (the dataclass is frozen, its values immutable)."""
+    fr = Friction(viscous=[1, 0.5], coulomb=np.array([0.25, 2.0]))
+    assert (fr.viscous, fr.coulomb) == ((1.0, 0.5), (0.25, 2.0))
+    assert all(type(x) is float for x in fr.viscous + fr.coulomb)
+
+
 def test_friction_wrong_length():
     """Friction needs one coefficient per joint."""
     with pytest.raises(ConfigError, match=r'friction\.viscous'):
@@ -256,7 +263,7 @@ def test_mass_scale():
     q = np.array([0.4, -1.1])
     np.testing.assert_allclose(heavy.inertia(q), 1.5 * ARM.inertia(q), rtol=1e-14)
     np.testing.assert_allclose(heavy.gravity(q), 1.5 * ARM.gravity(q), rtol=1e-14)
-    with pytest.raises(ConfigError, match='mass_scale'):
+    with pytest.raises(ConfigError, match='^mass_scale: '):
         ArmParameters().with_mass_scale(0.0)
 
 
