@@ -20,7 +20,10 @@ echo, controller, echo, ... over ``--repeats``):
   by ``spin_once`` as node_main does) that answers each JointState with a command of the
   controller's shape (``--command-format``), the transport's floor;
 - ``echo_raw``: the same on a raw subscription (serialised bytes, decoded with struct)
-  publishing pre-encoded bytes: the floor without rclpy's message objects.
+  publishing pre-encoded bytes: the floor without rclpy's message objects;
+- ``echo_waitset``: ``echo`` without an executor: a loop on one rclpy WaitSet that
+  takes and answers (rclpy message objects as ``echo``): the floor without the
+  executor's per-callback work.
 
 Each run waits for the first command, warms up ``--warmup`` s, then measures
 ``--duration`` s: the target's CPU per tick from /proc (all threads, and the main
@@ -66,13 +69,14 @@ from twolink_ros.procfs import cpu_seconds  # noqa: E402
 REAL_ARM = ROOT / 'config' / 'real_arm.yaml'
 STATE_TOPIC = '/tick_bench/joint_states'
 COMMAND_TOPIC = '/tick_bench/commands'
-TARGETS = ('controller', 'echo', 'echo_raw')
+TARGETS = ('controller', 'echo', 'echo_raw', 'echo_waitset')
 FORMATS = ('float64_multi_array', 'joint_state')
 START_TIMEOUT = 60.0  # [s] from starting a target to its first command
 AMPLITUDE = 0.5       # [rad] of the driver's q = 0.5 sin t (the reference's, real_arm.yaml)
 FIGURES = ('driver_rate_hz', 'cpu_us_per_tick', 'main_thread_cpu_us_per_tick',
-           'driver_cpu_us_per_tick', 'deadline_miss_percent', 'longest_miss_run',
-           'latency_p50_us', 'latency_p99_us', 'latency_p99.9_us', 'latency_max_us')
+           'kernel_cpu_us_per_tick', 'driver_cpu_us_per_tick', 'deadline_miss_percent',
+           'longest_miss_run', 'latency_p50_us', 'latency_p99_us', 'latency_p99.9_us',
+           'latency_max_us')
 
 
 def arm_joints() -> tuple:
@@ -92,26 +96,29 @@ def command_type(command_format: str):
     return Float64MultiArray
 
 
-def thread_cpu_seconds(pid: int, tid: int) -> float:
-    """Return the user + system CPU time of thread ``tid`` of process ``pid`` [s]."""
-    text = Path(f'/proc/{pid}/task/{tid}/stat').read_text()
+def user_system_seconds(stat_path: str) -> tuple:
+    """Return (user, system) CPU seconds of the process or thread whose stat file this is."""
+    text = Path(stat_path).read_text()
     fields = text[text.rindex(')') + 2:].split()
-    return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
+    tick = os.sysconf('SC_CLK_TCK')
+    return int(fields[11]) / tick, int(fields[12]) / tick
 
 
 def cpu_sample(pid: int) -> tuple:
-    """Return (whole process, main thread) CPU seconds of ``pid``."""
-    return cpu_seconds(pid), thread_cpu_seconds(pid, pid)
+    """Return CPU seconds of ``pid``: (whole process, main thread, process in the kernel)."""
+    main = sum(user_system_seconds(f'/proc/{pid}/task/{pid}/stat'))
+    return cpu_seconds(pid), main, user_system_seconds(f'/proc/{pid}/stat')[1]
 
 
 # --- the echo target (a child process) -----------------------------------------------
-def echo_main(command_format: str, raw: bool = False) -> int:
+def echo_main(command_format: str, raw: bool = False, waitset: bool = False) -> int:
     """
     Answer every JointState on STATE_TOPIC with a command on COMMAND_TOPIC.
 
     ``raw``: take the serialised bytes (no message objects), decode them with
     ``controller_tick_parts.decode_joint_state`` and publish pre-encoded bytes: how
-    cheap a Python node on rclpy's EventsExecutor can be.
+    cheap a Python node on rclpy's EventsExecutor can be. ``waitset``: no executor, a
+    loop on one WaitSet (``waitset_loop``).
     """
     import rclpy
     from rclpy.executors import ExternalShutdownException
@@ -155,18 +162,37 @@ def echo_main(command_format: str, raw: bool = False) -> int:
             reply.data = array.array('d', msg.position)
             pub.publish(reply)
     if not raw:
-        node.create_subscription(JointState, STATE_TOPIC, answer, qos)
-    executor = make_executor('events', node.context)
-    executor.add_node(node)
+        subscription = node.create_subscription(JointState, STATE_TOPIC, answer, qos)
     try:
-        while rclpy.ok():
-            executor.spin_once(timeout_sec=0.2)  # as node_main.spin_until_done
+        if waitset:
+            waitset_loop(node, subscription, answer)
+        else:
+            executor = make_executor('events', node.context)
+            executor.add_node(node)
+            while rclpy.ok():
+                executor.spin_once(timeout_sec=0.2)  # as node_main.spin_until_done
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
     return 0
+
+
+def waitset_loop(node, subscription, callback, timeout_ns: int = 200_000_000) -> None:
+    """Wait on one rclpy WaitSet for ``subscription``; take and call ``callback``."""
+    import rclpy
+    from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+    wait_set = _rclpy.WaitSet(1, 0, 0, 0, 0, 0, node.context.handle)
+    handle, msg_type = subscription.handle, subscription.msg_type
+    while rclpy.ok():
+        wait_set.clear_entities()
+        wait_set.add_subscription(handle)
+        wait_set.wait(timeout_ns)
+        if wait_set.get_ready_entities('subscription'):
+            taken = handle.take_message(msg_type, False)
+            if taken is not None:
+                callback(taken[0])
 
 
 # --- the driver (this process) -------------------------------------------------------
@@ -276,11 +302,12 @@ class Driver:
             self.executor.spin_once(timeout_sec=0.01)
         figures = self.stats.values()
         ticks = max(figures['ticks'], 1)
-        (cpu0, main0), own0 = self.cpu0
-        (cpu1, main1), own1 = self.cpu1
+        (cpu0, main0, sys0), own0 = self.cpu0
+        (cpu1, main1, sys1), own1 = self.cpu1
         figures.update(driver_rate_hz=ticks / (duration or 1.0),
                        cpu_us_per_tick=(cpu1 - cpu0) * 1e6 / ticks,
                        main_thread_cpu_us_per_tick=(main1 - main0) * 1e6 / ticks,
+                       kernel_cpu_us_per_tick=(sys1 - sys0) * 1e6 / ticks,
                        driver_cpu_us_per_tick=(own1 - own0) * 1e6 / ticks)
         return figures
 
@@ -430,8 +457,9 @@ def summarize(rows, targets) -> dict:
 def run_line(r: dict) -> str:
     """One printed row of a run."""
     f = r['figures']
-    return (f'{r["repeat"]:3d} {r["target"]:10s} {f["cpu_us_per_tick"]:7.0f} '
-            f'{f["main_thread_cpu_us_per_tick"]:7.0f} {f["driver_cpu_us_per_tick"]:7.0f} '
+    return (f'{r["repeat"]:3d} {r["target"]:12s} {f["cpu_us_per_tick"]:7.0f} '
+            f'{f["main_thread_cpu_us_per_tick"]:7.0f} {f["kernel_cpu_us_per_tick"]:7.0f} '
+            f'{f["driver_cpu_us_per_tick"]:7.0f} '
             f'{f["deadline_miss_percent"]:7.2f} {f["deadline_misses"]:6d} '
             f'{f["longest_miss_run"]:5d} {f["latency_p50_us"]:6.0f} {f["latency_p99_us"]:6.0f} '
             f'{f["latency_p99.9_us"]:6.0f} {f["latency_max_us"]:7.0f} '
@@ -439,14 +467,14 @@ def run_line(r: dict) -> str:
             + (f'  {r["controller_counters"]}' if r['controller_counters'] else ''))
 
 
-HEADER = ('rep target     CPU/tick   main  driver  miss %  misses  run    p50    p99  '
+HEADER = ('rep target       CPU/tick   main  kernel  driver  miss %  misses  run    p50    p99  '
           'p99.9     max  Hz  [us]')
 
 
 def main() -> int:
     """Command line (``--role echo``: the echo target's process)."""
     p = argparse.ArgumentParser(description=__doc__.strip().split('\n')[0])
-    p.add_argument('--role', choices=['bench', 'echo', 'echo_raw'], default='bench')
+    p.add_argument('--role', choices=['bench', *TARGETS[1:]], default='bench')
     p.add_argument('--rate', type=float, default=1000.0, help='joint_states rate [Hz]')
     p.add_argument('--duration', type=float, default=15.0, help='measured wall time [s]')
     p.add_argument('--warmup', type=float, default=2.0,
@@ -462,7 +490,8 @@ def main() -> int:
     p.add_argument('--keep-logs', help='folder for the logs (default: a temp dir)')
     args = p.parse_args()
     if args.role != 'bench':
-        return echo_main(args.command_format, raw=args.role == 'echo_raw')
+        return echo_main(args.command_format, raw=args.role == 'echo_raw',
+                         waitset=args.role == 'echo_waitset')
 
     env = bench_environment()
     os.environ['ROS_DOMAIN_ID'] = env['ROS_DOMAIN_ID']  # the driver joins the same domain
@@ -487,8 +516,8 @@ def main() -> int:
     driver = None
     rows, profiles = [], []
     print(f'domain {env["ROS_DOMAIN_ID"]}, {args.rate:g} Hz, {args.duration:g} s per run; '
-          f'CPU per tick from /proc: target (all threads), its main thread, the driver',
-          flush=True)
+          f'CPU per tick from /proc: target (all threads), its main thread, its kernel time, '
+          f'the driver', flush=True)
     print(HEADER, flush=True)
     try:
         driver = Driver(args.rate, args.command_format)
@@ -518,7 +547,7 @@ def main() -> int:
     for target in args.targets:
         s = summary.get(target)
         if s:
-            print(f'  {target:10s} ' + ', '.join(
+            print(f'  {target:12s} ' + ', '.join(
                 f'{k} {v["median"]:.4g} ({v["min"]:.4g}-{v["max"]:.4g})' for k, v in s.items()))
     if 'controller_vs_echo' in summary:
         print('  controller / echo (medians): ' + ', '.join(
