@@ -10,7 +10,7 @@ import pytest
 from twolink_ros.core.config import load_scenario
 from twolink_ros.core.controllers import (Absmc, AbsmcGains, BoundaryLayerSmc,
                                           ComputedTorque, ComputedTorqueGains,
-                                          ControllerConfig, make_controller, PdGravity,
+                                          ControllerConfig, LAWS, make_controller, PdGravity,
                                           PdGravityGains, SmcGains, StsmcGains,
                                           URDF_EFFORT_LIMITS)
 from twolink_ros.core.disturbances import DisturbanceConfig, DisturbanceSet, Step
@@ -130,6 +130,15 @@ def test_make_controller_builds_each_kind():
         config = ControllerConfig(kind=kind)
         ctrl = make_controller(config)
         assert type(ctrl) is cls and ctrl.gains is getattr(config, kind)
+
+
+@pytest.mark.parametrize('kind, size', [('absmc', 2), ('stsmc', 2), ('computed_torque', 0),
+                                        ('smc', 0), ('pd_gravity', 0)])
+def test_each_law_has_the_state_it_integrates(kind, size):
+    """phi_hat (ABSMC) and z (STSMC) per joint; the other laws keep no state."""
+    ctrl = make_controller(ControllerConfig(kind=kind))
+    assert LAWS[kind].state_size == size
+    assert ctrl.state == ctrl.rate == (0.0,) * size
 
 
 def test_set_gains_checks_type_and_keeps_estimate():
@@ -617,7 +626,6 @@ def test_registry_feeds_the_schema_and_the_command_line():
     """Each law of LAWS is a controller type, has its gains in the params schema, in the cli."""
     from twolink_ros.cli import run, sweep
     from twolink_ros.core import params
-    from twolink_ros.core.controllers import LAWS
     assert params.CONTROLLER_TYPES == tuple(LAWS) == run.CONTROLLERS
     names = {spec.name for spec in params.CONTROLLER}
     for name, law in LAWS.items():
