@@ -162,6 +162,40 @@ def test_grid_order_and_shape(paper):
     assert_array_equal(lanes.viscous_scale, 1.0)
 
 
+def test_a_lane_like_the_scenario_is_the_scenario(paper):
+    """Lanes.like: one lane by default, every scale 1, the scenario's pulse and k2."""
+    lanes = Lanes.like(paper)
+    assert len(lanes) == 1
+    for name in ('mass_scale', 'viscous_scale', 'coulomb_scale'):
+        assert_array_equal(getattr(lanes, name), [1.0])
+    assert_array_equal(lanes.pulse_amplitude, [paper.disturbance.torque.pulse.amplitude])
+    assert_array_equal(lanes.k2, [paper.controller.absmc.k2])
+
+
+def test_lanes_hold_float_arrays_and_take_any_positive_value(paper):
+    """Fields given as lists become float arrays; 0.5 is a valid scale and gain."""
+    fields = {name: [0.5, 2] for name in ('mass_scale', 'viscous_scale', 'coulomb_scale', 'k2')}
+    lanes = Lanes(pulse_amplitude=[[0.0, 1], [2, 3.5]], **fields)
+    for name in LANE_FIELDS:
+        value = getattr(lanes, name)
+        assert type(value) is np.ndarray and value.dtype == float, name
+    assert_array_equal(lanes.k2, [0.5, 2.0])
+    with pytest.raises(ConfigError, match='^k2: every value must be finite and > 0, got 0.0$'):
+        Lanes.like(paper, 1, k2=0.0)
+    assert_array_equal(Lanes.like(paper, 1, viscous_scale=0.0).viscous_scale, [0.0])
+
+
+def test_grid_axes_are_non_empty_lists(paper):
+    """A single value is an axis of one; an empty or nested axis is refused by name."""
+    lanes, _, shape = Lanes.grid(paper, k2=[4.0])
+    assert shape == (1,) and len(lanes) == 1
+    for bad in ([], [[1.0, 2.0], [3.0, 4.0]]):
+        with pytest.raises(ConfigError, match='^k2: expected a non-empty list of values$'):
+            Lanes.grid(paper, k2=bad)
+    with pytest.raises(ConfigError, match="^lanes: unknown field 'stiffness'$"):
+        Lanes.like(paper, 1, stiffness=2.0)
+
+
 def test_like_broadcasts_per_joint_pulse(paper):
     lanes = Lanes.like(paper, 2, pulse_amplitude=(0.3, 0.1))
     assert_array_equal(lanes.pulse_amplitude, [[0.3, 0.1], [0.3, 0.1]])
