@@ -233,8 +233,85 @@ def measure(number: int, repeats: int) -> dict:
         tick()
     after = sum(s['collections'] for s in gc.get_stats())
     results['gc collections per 1000 ticks'] = (after - before) * 1000.0 / number
+    for name, saving in ablations(node, state, out, tick, number, repeats).items():
+        results[f'in the callback, by ablation: {name}'] = saving
     node.destroy_node()
     return results
+
+
+def raw_publisher(publisher):
+    """Return publish(msg) that sends ``msg.data`` as pre-encoded Float64MultiArray bytes."""
+    from twolink_ros.ros import conversions as conv
+    template, offset = command_bytes_template(conv.command([0.0, 0.0], ('a', 'b')))
+    pack = struct.Struct('<2d').pack_into
+    send = publisher.publish
+
+    def publish(msg):
+        pack(template, offset, *msg.data)
+        send(bytes(template))
+    return publish
+
+
+def stamp_check_on_time_ns(node):
+    """Return ``node._check_realtime_stamp`` with the clock read by time.time_ns()."""
+    from twolink_ros.core.errors import InputError
+    from twolink_ros.decode import NS
+
+    def check(stamp):
+        if node.last_state_stamp is not None and stamp <= node.last_state_stamp:
+            raise InputError('not after the last one')
+        ahead = stamp - time.time_ns()
+        if ahead > node.safety.max_future_stamp * NS or -ahead > node.safety.max_stamp_age * NS:
+            raise InputError('stamp out of bounds')
+    return check
+
+
+def ablations(node, state, out, tick, number: int, repeats: int) -> dict:
+    """
+    Return what each part costs inside the whole callback [us]: with minus without it.
+
+    A tight loop of one part runs with hot caches; inside the callback the same code
+    costs more. Each part is replaced in turn by a stand-in that does no work (the
+    law's output precomputed, a publish that sends nothing, ...) and the callback is
+    timed again, alternating with the whole callback; the stand-ins' own call costs
+    (well under 0.1 us) are not subtracted. Differences below ~2 us are noise here.
+    """
+    from twolink_ros.ros import controller_node
+    from twolink_ros.ros import conversions as conv
+    js = conv.read_joint_state(state, node.joints)
+    stand_ins = {
+        'Controller.update (the law)': (node.controller, 'update', lambda *a: out),
+        'command publish (rclpy, Float64MultiArray)': (node.pub_command, 'publish',
+                                                       lambda msg: None),
+        'read_joint_state': (conv, 'read_joint_state', lambda msg, joints: js),
+        'check_magnitude x 2': (controller_node, 'check_magnitude', lambda *a: None),
+        '_check_realtime_stamp (get_clock().now())': (node, '_check_realtime_stamp',
+                                                      lambda stamp: None),
+        '~/state get_subscription_count': (node.pub_state, 'get_subscription_count',
+                                           lambda: 0),
+        # Alternatives: what they save against the code as it is.
+        'saving of a raw publish (pre-encoded bytes)': (node.pub_command, 'publish',
+                                                        raw_publisher(node.pub_command)),
+        'saving of time.time_ns() for get_clock().now() in the stamp check':
+            (node, '_check_realtime_stamp', stamp_check_on_time_ns(node)),
+    }
+    out_us = {}
+    for name, (owner, attr, stand_in) in stand_ins.items():
+        module = owner is conv or owner is controller_node
+        original = getattr(owner, attr)
+        with_part, without = math.inf, math.inf
+        for _ in range(repeats):  # alternated, so that a change of load hits both
+            with_part = min(with_part, best_us(tick, number, 1))
+            setattr(owner, attr, stand_in)
+            try:
+                without = min(without, best_us(tick, number, 1))
+            finally:
+                if module:
+                    setattr(owner, attr, original)
+                else:
+                    delattr(owner, attr)  # the class's method again
+        out_us[name] = with_part - without
+    return out_us
 
 
 def main() -> int:
