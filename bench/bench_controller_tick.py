@@ -23,7 +23,9 @@ echo, controller, echo, ... over ``--repeats``):
   publishing pre-encoded bytes: the floor without rclpy's message objects;
 - ``echo_waitset``: ``echo`` without an executor: a loop on one rclpy WaitSet that
   takes and answers (rclpy message objects as ``echo``): the floor without the
-  executor's per-callback work.
+  executor's per-callback work;
+- ``controller_sketch``: controller_sketch.py, the controller with a raw joint_states
+  input, one clock read and a raw command publish (what those changes would save).
 
 Each run waits for the first command, warms up ``--warmup`` s, then measures
 ``--duration`` s: the target's CPU per tick from /proc (all threads, and the main
@@ -69,7 +71,7 @@ from twolink_ros.procfs import cpu_seconds  # noqa: E402
 REAL_ARM = ROOT / 'config' / 'real_arm.yaml'
 STATE_TOPIC = '/tick_bench/joint_states'
 COMMAND_TOPIC = '/tick_bench/commands'
-TARGETS = ('controller', 'echo', 'echo_raw', 'echo_waitset')
+TARGETS = ('controller', 'echo', 'echo_raw', 'echo_waitset', 'controller_sketch')
 FORMATS = ('float64_multi_array', 'joint_state')
 START_TIMEOUT = 60.0  # [s] from starting a target to its first command
 AMPLITUDE = 0.5       # [rad] of the driver's q = 0.5 sin t (the reference's, real_arm.yaml)
@@ -325,7 +327,13 @@ def target_command(target: str, folder: Path, command_format: str, profile: Path
                             f'    command_format: {command_format}\n')
         files.append(override)
     from twolink_ros.ros import topics
-    return node_command('controller', files, profile) + [
+    if target == 'controller_sketch':
+        head = [sys.executable, str(HERE / 'controller_sketch.py'), '--ros-args']
+        for f in files:
+            head += ['--params-file', str(f)]
+    else:
+        head = node_command('controller', files, profile)
+    return head + [
         '-r', f'{topics.JOINT_STATES}:={STATE_TOPIC}',
         '-r', f'/controller/commands:={COMMAND_TOPIC}']
 
@@ -341,7 +349,7 @@ def run_target(driver: Driver, target: str, args, env: dict, folder: Path,
                             stdin=subprocess.DEVNULL, cwd=ROOT)
     try:
         figures = driver.run(proc.pid, args.warmup, args.duration,
-                             'steps' if target == 'controller' else 'command')
+                             'steps' if target.startswith('controller') else 'command')
     finally:
         stop(proc)
         log.close()
@@ -474,13 +482,14 @@ HEADER = ('rep target       CPU/tick   main  kernel  driver  miss %  misses  run
 def main() -> int:
     """Command line (``--role echo``: the echo target's process)."""
     p = argparse.ArgumentParser(description=__doc__.strip().split('\n')[0])
-    p.add_argument('--role', choices=['bench', *TARGETS[1:]], default='bench')
+    p.add_argument('--role', choices=['bench', 'echo', 'echo_raw', 'echo_waitset'],
+                   default='bench')
     p.add_argument('--rate', type=float, default=1000.0, help='joint_states rate [Hz]')
     p.add_argument('--duration', type=float, default=15.0, help='measured wall time [s]')
     p.add_argument('--warmup', type=float, default=2.0,
                    help='after the first command, before measuring [s]')
     p.add_argument('--repeats', type=int, default=3)
-    p.add_argument('--targets', nargs='+', choices=TARGETS, default=list(TARGETS))
+    p.add_argument('--targets', nargs='+', choices=TARGETS, default=list(TARGETS[:3]))
     p.add_argument('--command-format', choices=FORMATS, default=FORMATS[0])
     p.add_argument('--nice', type=int,
                    help='run the driver, the trajectory and the targets at this niceness '
