@@ -27,10 +27,13 @@ echo, controller, echo, ... over ``--repeats``):
 - ``controller_sketch``: controller_sketch.py, the controller with a raw joint_states
   input, one clock read and a raw command publish (what those changes would save).
 
-Each run waits for the first command, warms up ``--warmup`` s, then measures
-``--duration`` s: the target's CPU per tick from /proc (all threads, and the main
-thread alone: the Python side; the rest is DDS's threads), the driver's CPU per tick,
-and the loop figures. The controller's own counters come from its last /diagnostics.
+Default targets: controller, echo, echo_raw. Each run waits for the first command (a
+controller: for its first /diagnostics that counts computed steps; its safe commands
+before the reference is acquired do not count), warms up ``--warmup`` s, then measures
+``--duration`` s: the target's CPU per tick from /proc (all threads; the main thread
+alone, the Python side, the rest being DDS's threads; and the time in the kernel, which
+Linux splits from user time by sampling: approximate), the driver's CPU per tick, and
+the loop figures. The controller's own counters come from its last /diagnostics.
 
 ``--profile DIR`` runs the controller under ``bench_graph.profile_node`` (cProfile on
 the main thread's CPU clock) and prints, per tick (one tick = one ``on_joint_state``
@@ -42,7 +45,7 @@ own overhead inflates every Python call: compare the parts, not the total with /
 Usage::
 
     .venv/bin/python bench/bench_controller_tick.py [--rate 1000] [--duration 15]
-        [--repeats 3] [--warmup 2] [--targets controller echo echo_raw] [--nice -10]
+        [--repeats 3] [--warmup 2] [--targets controller echo ...] [--nice -10]
         [--command-format float64_multi_array|joint_state] [--profile DIR]
         [--json bench/results/controller_tick.json]
 """
