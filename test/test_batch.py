@@ -18,6 +18,7 @@ from twolink_ros.core.disturbances import (DisturbanceConfig, Impulse, Noise, Pu
                                            Step)
 from twolink_ros.core.errors import ConfigError
 from twolink_ros.core.metrics import compute_metrics, convergence_time
+from twolink_ros.core.model import Friction
 from twolink_ros.core.simulation import simulate
 
 PAPER = Path(__file__).resolve().parents[1] / 'config' / 'paper.yaml'
@@ -297,8 +298,10 @@ def _feature_scenario(paper, law, gravity, where, profile, projection, saturatio
         type(value)]
     quiet = DisturbanceConfig()
     dist = replace(quiet, **{where: replace(getattr(quiet, where), **{field: value})})
+    # Friction differs per joint, so a coefficient taken from the other joint shows.
     plant = replace(paper.plant, substeps=1, initial_position=(0.6, -0.4),
-                    initial_velocity=(0.3, -0.2), tip_force=(0.0, 0.0))
+                    initial_velocity=(0.3, -0.2), tip_force=(0.0, 0.0),
+                    friction=Friction((0.02, 0.03), (0.01, 0.015)))
     return replace(paper, duration=0.12, plant=plant, controller=ctrl, disturbance=dist)
 
 
@@ -326,6 +329,20 @@ def test_every_feature_batch_equals_simulate(paper, law, gravity, where, profile
     # The feature is felt: the disturbance moves the state (against a quiet run).
     quiet = simulate(replace(lanes.scenario(sc, 0), disturbance=DisturbanceConfig()))
     assert np.abs(quiet.q - simulate(lanes.scenario(sc, 0)).q).max() > 1e-7
+
+
+def test_batch_metrics_have_one_row_per_lane_and_one_column_per_joint(paper):
+    """Every metric is (B, 2) but ``finite`` (B,); the series (n, B, 2) with ``t`` (n,)."""
+    sc = replace(paper, duration=0.05)
+    res = simulate_batch(sc, Lanes.like(sc, 3, k2=[5.0, 10.0, 20.0]), record=True, settle=0.02)
+    for name in ('max_abs_error', 'max_error_after_settle', 'rms_error_after_settle',
+                 'convergence_time', 'peak_torque', 'saturated_fraction', 'torque_variation',
+                 'phi_hat_final'):
+        assert getattr(res, name).shape == (3, 2), name
+    assert res.finite.shape == (3,) and res.finite.all()
+    assert res.series['t'].shape == (sc.steps + 1,)
+    for name in ('q', 'v', 'tau', 'phi_hat', 'e1'):
+        assert res.series[name].shape == (sc.steps + 1, 3, 2), name
 
 
 def test_gravity_compensation_changes_the_batch(paper):

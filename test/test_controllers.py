@@ -341,6 +341,17 @@ def test_torque_saturated_and_flagged(kind):
     assert 0 < flagged < 100  # both branches seen
 
 
+def test_a_torque_exactly_at_the_limit_is_not_saturated():
+    """Saturated means the law asked for more than the limit; exactly the limit is not."""
+    ctrl = make_controller(ControllerConfig(
+        kind='pd_gravity', pd_gravity=PdGravityGains(kp=(2.0, 4.0), kd=(1.0, 1.0)),
+        gravity_compensation=False, torque_limit=(1.0, 2.0)))
+    zero = np.zeros(2)
+    out = ctrl.update(0.0, zero, zero, ReferenceSample(np.array([0.5, 0.5]), zero, zero))
+    np.testing.assert_array_equal(out.tau, [1.0, 2.0])  # -kp e, exactly the limits
+    np.testing.assert_array_equal(out.saturated, [False, False])
+
+
 def test_absmc_adaptation_frozen_while_saturated():
     """After a saturated step phi_hat does not move (conditional integration)."""
     q, v, ref = next(random_cases(33))

@@ -34,7 +34,7 @@ import time
 from twolink_ros import names
 from twolink_ros.cli.progress import Progress
 from twolink_ros.core.config import load_scenario
-from twolink_ros.core.controllers import LAWS
+from twolink_ros.core.controllers import describe_laws, LAWS
 from twolink_ros.core.errors import ConfigError, TwolinkError
 from twolink_ros.names import report_folder
 from twolink_ros.procfs import state as _state
@@ -61,7 +61,7 @@ def add_arguments(p):
     p.add_argument('--no-bag', action='store_true', help='do not record')
     p.add_argument('--no-report', action='store_true', help='do not write the report')
     p.add_argument('--controller', choices=CONTROLLERS,
-                   help='override the controller type of the config')
+                   help=f'override the controller type of the config: {describe_laws()}')
     p.add_argument('--compare', action='store_true',
                    help='run the scenario once per controller (ABSMC and every baseline), '
                         'record each, and write one comparison page')

@@ -27,7 +27,7 @@ from twolink_ros.analysis.report import metrics_dict, write_outputs
 from twolink_ros.cli.progress import interruptible, Progress
 from twolink_ros.core import budget
 from twolink_ros.core.config import load_scenario, require_finite_run
-from twolink_ros.core.controllers import GAINS
+from twolink_ros.core.controllers import describe_laws, LAWS
 from twolink_ros.core.errors import ConfigError
 from twolink_ros.core.simulation import simulate
 
@@ -43,8 +43,8 @@ def add_arguments(p):
     p.add_argument('config', help='params file, e.g. config/paper.yaml')
     p.add_argument('--json', action='store_true',
                    help='print the metrics as JSON (stdout) instead of tables')
-    p.add_argument('--controller', choices=sorted(GAINS),
-                   help='override the controller type of the config')
+    p.add_argument('--controller', choices=list(LAWS),
+                   help=f'override the controller type of the config: {describe_laws()}')
     p.add_argument('--duration', type=float, metavar='S',
                    help='override the run length plant.duration [s]')
     p.add_argument('--out', metavar='DIR',

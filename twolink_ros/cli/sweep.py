@@ -40,7 +40,7 @@ from twolink_ros.cli.progress import interruptible, Progress
 from twolink_ros.core import budget
 from twolink_ros.core.batch import Lanes, simulate_batch, WorkerError
 from twolink_ros.core.config import load_scenario, require_finite_run
-from twolink_ros.core.controllers import LAWS
+from twolink_ros.core.controllers import describe_laws, LAWS
 from twolink_ros.core.errors import ConfigError
 
 # CLI axis -> (label for tables and plots, lane fields it sets).
@@ -70,7 +70,7 @@ def add_arguments(p):
                    help='factor on the config friction F_v and F_s (needs friction)')
     p.add_argument('--k2', **rng, help='ABSMC adaptation gain k2')
     p.add_argument('--controller', choices=list(LAWS),
-                   help='law to sweep (default: the config controller type)')
+                   help=f'law to sweep (default: the config controller type): {describe_laws()}')
     p.add_argument('--duration', type=float, help='run length [s] (default: config)')
     p.add_argument('--settle', type=float, default=3.0,
                    help='metrics "after settle" start at this time [s] (default 3)')

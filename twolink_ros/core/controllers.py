@@ -290,6 +290,11 @@ LAWS = {law.name: law for law in (
 GAINS = {name: law.gains for name, law in LAWS.items()}
 
 
+def describe_laws() -> str:
+    """Return every law as 'name: summary', for help texts and the parameter reference."""
+    return '; '.join(f'{name}: {law.summary}' for name, law in LAWS.items())
+
+
 def control_step(law: Law, k, lims, xc, rate, dt, errors, terms, ops) -> tuple:
     """
     One sampled control step of ``law``, for one arm (floats) or a batch (lane arrays).

@@ -15,7 +15,8 @@ from dataclasses import dataclass
 import difflib
 from typing import Any, Dict, List, Optional
 
-from twolink_ros.core.controllers import ControllerConfig, LAWS, URDF_EFFORT_LIMITS
+from twolink_ros.core.controllers import (ControllerConfig, describe_laws, LAWS,
+                                          URDF_EFFORT_LIMITS)
 from twolink_ros.core.disturbances import (DisturbanceConfig, DisturbanceSet, Impulse, Noise,
                                            Pulse, Sine, Step)
 from twolink_ros.core.errors import ConfigError
@@ -217,7 +218,7 @@ DISTURBANCE = COMMON + SOURCE + [
 ] + _disturbance_specs('torque', 'N m') + _disturbance_specs('tip', 'N')
 
 CONTROLLER = COMMON + [
-    ParamSpec('type', ControllerConfig.kind, ', '.join(CONTROLLER_TYPES),
+    ParamSpec('type', ControllerConfig.kind, f'the law: {describe_laws()}',
               read_only=True, choices=CONTROLLER_TYPES),
     # Every gain must be > 0 (the gain dataclasses): 0 is outside the declared range.
     # One spec per gain of each law of the controller registry, in its order.
