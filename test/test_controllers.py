@@ -1,7 +1,8 @@
 """ABSMC and the baseline laws: gain validation, the closed-form laws, adaptation, safety."""
 
-from dataclasses import replace
+from dataclasses import FrozenInstanceError, replace
 from pathlib import Path
+import pickle
 import xml.etree.ElementTree as ET
 
 import numpy as np
@@ -119,8 +120,20 @@ def test_paper_gains_lyapunov_matrix_positive_definite():
 
 def test_controller_kind_validated():
     """An unknown controller type is rejected naming controller.type."""
-    with pytest.raises(ConfigError, match='controller.type'):
+    with pytest.raises(ConfigError, match=r'^controller\.type: must be one of \[.*\], got '
+                                          r"'lqr'$"):
         ControllerConfig(kind='lqr')
+
+
+def test_controller_config_is_frozen_and_pickles():
+    """A config is a value: immutable, and it crosses a process boundary (spawned workers)."""
+    config = ControllerConfig(kind='smc', torque_limit=[3, 4.5])
+    assert config.torque_limit == (3.0, 4.5)
+    assert pickle.loads(pickle.dumps(config)) == config
+    with pytest.raises(FrozenInstanceError):
+        config.kind = 'absmc'
+    with pytest.raises(ConfigError, match=r'^torque_limit\[1\]: '):
+        ControllerConfig(torque_limit=(1.0, -1.0))
 
 
 def test_make_controller_builds_each_kind():
@@ -130,6 +143,7 @@ def test_make_controller_builds_each_kind():
         config = ControllerConfig(kind=kind)
         ctrl = make_controller(config)
         assert type(ctrl) is cls and ctrl.gains is getattr(config, kind)
+        assert ctrl.name == ctrl.law.name == kind
 
 
 @pytest.mark.parametrize('kind, size', [('absmc', 2), ('stsmc', 2), ('computed_torque', 0),

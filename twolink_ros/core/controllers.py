@@ -359,7 +359,7 @@ class ControlOutput:
     e2: np.ndarray
     s: np.ndarray
     phi_hat: np.ndarray
-    saturated: np.ndarray = field(default_factory=lambda: np.zeros(2, dtype=bool))
+    saturated: np.ndarray
 
 
 def _pair(name: str, x) -> tuple:
