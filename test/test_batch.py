@@ -19,6 +19,7 @@ from twolink_ros.core.disturbances import (DisturbanceConfig, Impulse, Noise, Pu
 from twolink_ros.core.errors import ConfigError
 from twolink_ros.core.metrics import compute_metrics, convergence_time
 from twolink_ros.core.model import Friction
+from twolink_ros.core.references import SineReference
 from twolink_ros.core.simulation import simulate
 
 PAPER = Path(__file__).resolve().parents[1] / 'config' / 'paper.yaml'
@@ -47,9 +48,14 @@ def lanes():
                  k2=[10.0, 5.0, 20.0, 10.0])
 
 
+# The settle time as the loop stamps step 300 (k * period_ns * 1e-9), so that the window's
+# first step is exactly at it (0.3 itself is not a sample time in floats).
+SETTLE = 300 * 1_000_000 * 1e-9
+
+
 @pytest.fixture(scope='module')
 def absmc_runs(short, lanes):
-    batch = simulate_batch(short, lanes, record=True, settle=0.3)
+    batch = simulate_batch(short, lanes, record=True, settle=SETTLE)
     singles = [simulate(lanes.scenario(short, i)) for i in range(len(lanes))]
     return batch, singles
 
@@ -74,17 +80,22 @@ def test_lane_scenario_carries_the_variation(short, lanes):
     assert sc.plant.arm == short.plant.arm
 
 
-def test_running_metrics_equal_metrics_of_the_series(absmc_runs):
+def test_running_metrics_equal_metrics_of_the_series(absmc_runs, short):
     batch, singles = absmc_runs
     tol = batch.tolerance
     for i, r in enumerate(singles):
         after = r.t >= batch.settle
+        assert after.sum() == len(r.t) - 300  # the window starts at step 300
         assert_allclose(batch.max_abs_error[i], np.abs(r.e1).max(axis=0), atol=1e-9)
         assert_allclose(batch.max_error_after_settle[i], np.abs(r.e1[after]).max(axis=0),
                         atol=1e-9)
         assert_allclose(batch.rms_error_after_settle[i],
                         np.sqrt(np.mean(r.e1[after] ** 2, axis=0)), atol=1e-9)
         assert_allclose(batch.peak_torque[i], np.abs(r.tau).max(axis=0), atol=1e-9)
+        # A saturated step holds the torque at its limit (clipped), per joint.
+        limit = np.asarray(short.controller.torque_limit)
+        assert_array_equal(batch.saturated_fraction[i],
+                           np.mean(np.abs(r.tau) == limit, axis=0))
         metrics = compute_metrics(r.t, r.e1, r.tau, r.phi, r.phi_hat)
         assert_allclose(batch.torque_variation[i],
                         [j.torque_variation for j in metrics.joints], rtol=1e-9)
@@ -92,6 +103,7 @@ def test_running_metrics_equal_metrics_of_the_series(absmc_runs):
         expected = [convergence_time(r.t, r.e1[:, j], tol) for j in range(2)]
         assert_array_equal(batch.convergence_time[i], expected)
     assert batch.finite.all()
+    assert batch.saturated_fraction.max() > 0.0  # lane 3 saturates: the count is seen
 
 
 @pytest.mark.parametrize('kind', ['computed_torque', 'smc', 'pd_gravity'])
@@ -302,7 +314,11 @@ def _feature_scenario(paper, law, gravity, where, profile, projection, saturatio
     plant = replace(paper.plant, substeps=1, initial_position=(0.6, -0.4),
                     initial_velocity=(0.3, -0.2), tip_force=(0.0, 0.0),
                     friction=Friction((0.02, 0.03), (0.01, 0.015)))
-    return replace(paper, duration=0.12, plant=plant, controller=ctrl, disturbance=dist)
+    # A different reference per joint, so a component taken from the other joint shows.
+    reference = SineReference(amplitude=(0.5, 0.3), frequency=(1.0, 2.0), phase=(0.0, 0.5),
+                              offset=(0.1, -0.2))
+    return replace(paper, duration=0.12, plant=plant, controller=ctrl, disturbance=dist,
+                   reference=reference)
 
 
 @pytest.mark.parametrize('law, gravity, where, profile, projection, saturation', FEATURES)
@@ -343,6 +359,53 @@ def test_batch_metrics_have_one_row_per_lane_and_one_column_per_joint(paper):
     assert res.series['t'].shape == (sc.steps + 1,)
     for name in ('q', 'v', 'tau', 'phi_hat', 'e1'):
         assert res.series[name].shape == (sc.steps + 1, 3, 2), name
+
+
+def test_tracking_ok_needs_a_finite_state_and_both_joints_within_the_threshold(paper):
+    """tracking_ok: finite, and max |e1| after settle <= threshold on both joints."""
+    res = simulate_batch(replace(paper, duration=0.01), Lanes.like(paper, 4), settle=0.0)
+    res.max_error_after_settle = np.array([[0.01, 0.02], [0.03, 0.01], [0.02, 0.02],
+                                           [np.nan, 0.0]])
+    res.finite = np.array([True, True, False, True])
+    assert_array_equal(res.tracking_ok(0.02), [True, False, False, False])
+    assert res.env_steps == 4 * res.steps == 40
+
+
+def test_batch_defaults(paper):
+    """Settle 3 s, tolerance 5 mrad, no series kept; the scenario's substeps."""
+    res = simulate_batch(replace(paper, duration=0.01), Lanes.like(paper, 2))
+    assert (res.settle, res.tolerance, res.series, res.substeps) == (
+        3.0, 0.005, {}, paper.plant.substeps)
+
+
+def test_batch_with_workers_still_records_in_this_process(paper):
+    """record=True keeps the series whatever the workers asked (they would not return it)."""
+    sc = replace(paper, duration=0.02)
+    res = simulate_batch(sc, Lanes.like(sc, 3), record=True, workers=2)
+    assert res.series['q'].shape == (sc.steps + 1, 3, 2)
+
+
+def test_bad_batch_arguments_named(paper):
+    """One line naming the argument: unknown law, substeps, a pulse shorter than a period."""
+    lanes = Lanes.like(paper, 1)
+    with pytest.raises(ConfigError, match=r"^controller: must be one of \[.*\], got 'lqr'$"):
+        simulate_batch(paper, lanes, controller='lqr')
+    with pytest.raises(ConfigError, match=r'^substeps: must be an integer >= 1, got 0$'):
+        simulate_batch(paper, lanes, substeps=0)
+    # The scenario's own pulse is off (the scenario checks only active ones); the lanes
+    # give it an amplitude.
+    torque = paper.disturbance.torque
+    for width, ok in ((0.0009, False), (0.001, True), (0.0015, True)):
+        sc = replace(paper, duration=0.01, disturbance=replace(paper.disturbance, torque=replace(
+            torque, pulse=replace(torque.pulse, width=width, amplitude=(0.0, 0.0)))))
+        lanes = Lanes.like(sc, 1, pulse_amplitude=0.5)
+        if ok:
+            simulate_batch(sc, lanes)
+        else:
+            with pytest.raises(ConfigError, match=r'^disturbance\.torque\.pulse\.width: '
+                                                  r'0\.0009 s is shorter than the control '
+                                                  r'period and would not be seen$'):
+                simulate_batch(sc, lanes)
 
 
 def test_gravity_compensation_changes_the_batch(paper):
