@@ -24,8 +24,8 @@ echo, controller, echo, ... over ``--repeats``):
 - ``echo_waitset``: ``echo`` without an executor: a loop on one rclpy WaitSet that
   takes and answers (rclpy message objects as ``echo``): the floor without the
   executor's per-callback work;
-- ``controller_sketch``: controller_sketch.py, the controller with a raw joint_states
-  input, one clock read and a raw command publish (what those changes would save).
+- ``controller_before``: the controller as committed at ``--versus REV`` (exported with
+  ``git archive``, run on this venv): before and after a change, in the same run.
 
 Default targets: controller, echo, echo_raw. Each run waits for the first command (a
 controller: for its first /diagnostics that counts computed steps; its safe commands
@@ -68,13 +68,13 @@ sys.path.insert(0, str(HERE))
 sys.path.insert(0, str(ROOT))
 
 from bench_graph import BIN, node_command, stop  # noqa: E402
-from bench_pingpong import bench_environment, machine, make_executor  # noqa: E402
+from bench_pingpong import bench_environment, export_revision, machine, make_executor  # noqa: E402,E501
 from twolink_ros.procfs import cpu_seconds  # noqa: E402
 
 REAL_ARM = ROOT / 'config' / 'real_arm.yaml'
 STATE_TOPIC = '/tick_bench/joint_states'
 COMMAND_TOPIC = '/tick_bench/commands'
-TARGETS = ('controller', 'echo', 'echo_raw', 'echo_waitset', 'controller_sketch')
+TARGETS = ('controller', 'echo', 'echo_raw', 'echo_waitset', 'controller_before')
 FORMATS = ('float64_multi_array', 'joint_state')
 START_TIMEOUT = 60.0  # [s] from starting a target to its first command
 AMPLITUDE = 0.5       # [rad] of the driver's q = 0.5 sin t (the reference's, real_arm.yaml)
@@ -121,7 +121,7 @@ def echo_main(command_format: str, raw: bool = False, waitset: bool = False) -> 
     Answer every JointState on STATE_TOPIC with a command on COMMAND_TOPIC.
 
     ``raw``: take the serialised bytes (no message objects), decode them with
-    ``controller_tick_parts.decode_joint_state`` and publish pre-encoded bytes: how
+    ``twolink_ros.cdr`` and publish pre-encoded bytes, as the controller does: how
     cheap a Python node on rclpy's EventsExecutor can be. ``waitset``: no executor, a
     loop on one WaitSet (``waitset_loop``).
     """
@@ -140,18 +140,16 @@ def echo_main(command_format: str, raw: bool = False, waitset: bool = False) -> 
                                 topics.qos_of(topics.COMMANDS, 'realtime'))
     qos = topics.input_qos('realtime')
     if raw:
-        import struct
-        from controller_tick_parts import command_bytes_template, decode_joint_state
+        from rclpy.serialization import serialize_message
+        from twolink_ros import cdr
         if command_format == 'joint_state':
             raise SystemExit('echo_raw answers Float64MultiArray only')
-        template, offset = command_bytes_template(conv.command([0.0] * len(joints), joints))
-        pack = struct.Struct(f'<{len(joints)}d').pack_into
+        command = cdr.Float64ArrayBytes(
+            serialize_message(conv.command([0.0] * len(joints), joints)), len(joints))
         names = {}
 
         def answer_raw(data):
-            position = decode_joint_state(data, names)[3]
-            pack(template, offset, *position)
-            pub.publish(bytes(template))
+            pub.publish(command.encode(cdr.decode_joint_state(data, names).position))
         node.create_subscription(JointState, STATE_TOPIC, answer_raw, qos, raw=True)
     elif command_format == 'joint_state':
         reply = conv.joint_state(0, joints, effort=[0.0] * len(joints))
@@ -318,8 +316,9 @@ class Driver:
 
 
 # --- targets -------------------------------------------------------------------------
-def target_command(target: str, folder: Path, command_format: str, profile: Path = None):
-    """Return the command line that starts ``target``."""
+def target_command(target: str, folder: Path, command_format: str, profile: Path = None,
+                   before: str = None):
+    """Return the command line that starts ``target`` (``before``: the old sources)."""
     if target.startswith('echo'):
         return [sys.executable, __file__, '--role', target, '--command-format',
                 command_format]
@@ -330,24 +329,20 @@ def target_command(target: str, folder: Path, command_format: str, profile: Path
                             f'    command_format: {command_format}\n')
         files.append(override)
     from twolink_ros.ros import topics
-    if target == 'controller_sketch':
-        head = [sys.executable, str(HERE / 'controller_sketch.py'), '--ros-args']
-        for f in files:
-            head += ['--params-file', str(f)]
-    else:
-        head = node_command('controller', files, profile)
+    head = node_command('controller', files, profile,
+                        src=before if target == 'controller_before' else None)
     return head + [
         '-r', f'{topics.JOINT_STATES}:={STATE_TOPIC}',
         '-r', f'/controller/commands:={COMMAND_TOPIC}']
 
 
 def run_target(driver: Driver, target: str, args, env: dict, folder: Path,
-               profile: Path = None, prefix=()) -> dict:
+               profile: Path = None, prefix=(), before: str = None) -> dict:
     """Start ``target`` (after ``prefix``, e.g. nice), drive and measure it, stop it."""
     folder.mkdir(parents=True, exist_ok=True)
     log = open(folder / f'{target}.log', 'w')
     proc = subprocess.Popen([*prefix, *target_command(target, folder, args.command_format,
-                                                      profile)],
+                                                      profile, before)],
                             env=env, stdout=log, stderr=subprocess.STDOUT,
                             stdin=subprocess.DEVNULL, cwd=ROOT)
     try:
@@ -462,6 +457,12 @@ def summarize(rows, targets) -> dict:
             for k in ('deadline_miss_percent', 'longest_miss_run', 'latency_p99_us')}
         out['controller_vs_echo']['cpu_us_per_tick_difference'] = (
             c['cpu_us_per_tick']['median'] - e['cpu_us_per_tick']['median'])
+    if {'controller', 'controller_before'} <= set(out):
+        c, b = out['controller'], out['controller_before']
+        out['controller_vs_before'] = {
+            k: c[k]['median'] / b[k]['median'] if b[k]['median'] else float('nan')
+            for k in ('cpu_us_per_tick', 'main_thread_cpu_us_per_tick',
+                      'deadline_miss_percent', 'latency_p99_us')}
     return out
 
 
@@ -500,7 +501,11 @@ def main() -> int:
     p.add_argument('--profile', help='folder: run the controller under cProfile')
     p.add_argument('--json', help='write every figure here')
     p.add_argument('--keep-logs', help='folder for the logs (default: a temp dir)')
+    p.add_argument('--versus', metavar='REV',
+                   help='git revision the controller_before target runs (e.g. HEAD~3)')
     args = p.parse_args()
+    if ('controller_before' in args.targets) != bool(args.versus):
+        p.error('--versus REV and the target controller_before go together')
     if args.role != 'bench':
         return echo_main(args.command_format, raw=args.role == 'echo_raw',
                          waitset=args.role == 'echo_waitset')
@@ -519,6 +524,7 @@ def main() -> int:
         # Before rclpy starts DDS's threads: they inherit the main thread's niceness.
         os.setpriority(os.PRIO_PROCESS, 0, args.nice)
         prefix = ['nice', '-n', str(args.nice)]
+    before = export_revision(args.versus, logs) if args.versus else None
     trajectory_log = open(logs / 'trajectory.log', 'w')
     trajectory = subprocess.Popen([*prefix, str(BIN / 'trajectory'), '--ros-args',
                                    '--params-file', str(REAL_ARM)], env=env,
@@ -539,7 +545,8 @@ def main() -> int:
                 prof = None
                 if profile_dir and target == 'controller':
                     prof = profile_dir / f'controller-{r}.prof'
-                row = run_target(driver, target, args, env, logs / f'run{r}', prof, prefix)
+                row = run_target(driver, target, args, env, logs / f'run{r}', prof, prefix,
+                                 before)
                 row['repeat'] = r
                 rows.append(row)
                 print(run_line(row), flush=True)
@@ -561,9 +568,10 @@ def main() -> int:
         if s:
             print(f'  {target:12s} ' + ', '.join(
                 f'{k} {v["median"]:.4g} ({v["min"]:.4g}-{v["max"]:.4g})' for k, v in s.items()))
-    if 'controller_vs_echo' in summary:
-        print('  controller / echo (medians): ' + ', '.join(
-            f'{k} {v:.3g}' for k, v in summary['controller_vs_echo'].items()))
+    for other in ('echo', 'before'):
+        if f'controller_vs_{other}' in summary:
+            print(f'  controller / {other} (medians): ' + ', '.join(
+                f'{k} {v:.3g}' for k, v in summary[f'controller_vs_{other}'].items()))
     reports = [profile_report(prof) for prof in profiles if prof.exists()]
     for text in reports:
         print('\n' + text)

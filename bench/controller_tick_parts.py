@@ -5,9 +5,10 @@ What each part of the real-time controller's tick costs, timed without a profile
 One process builds the package's ``ControllerNode`` on config/real_arm.yaml (its topics
 remapped to private names: nothing matches them) and times, on this thread's CPU clock
 (``time.thread_time_ns``: preemption by other work on the machine is not counted), the
-pieces that ``on_joint_state`` runs per tick, then the whole callback with a message
-already taken, then alternatives the plan for issue 15 considers (a raw CDR decode of
-the JointState, a raw publish of pre-encoded bytes, one clock read). Each figure is
+pieces that ``on_joint_state`` runs per tick (next to what they replaced: rclpy's
+deserialisation and message publish, ``get_clock().now()``), then the whole callback with
+the serialised joint state already taken, then each part's share inside the callback by
+ablation. Each figure is
 the best of ``--repeats`` loops of ``--number`` calls [us per call]. What it does not
 time: the take from DDS and the executor (bench_controller_tick.py's profile and /proc
 figures), and a publish to a matched reader (here nobody is subscribed).
@@ -34,6 +35,7 @@ sys.path.insert(0, str(HERE))
 sys.path.insert(0, str(ROOT))
 
 from bench_pingpong import bench_environment, machine  # noqa: E402
+from twolink_ros import cdr  # noqa: E402
 
 REAL_ARM = ROOT / 'config' / 'real_arm.yaml'
 PRIVATE = '/tick_parts'
@@ -48,71 +50,6 @@ def best_us(func, number: int, repeats: int) -> float:
             func()
         best = min(best, (time.thread_time_ns() - t0) / number)
     return best / 1e3
-
-
-# --- a raw CDR decoder of sensor_msgs/JointState (the alternative to rclpy's) --------
-_U32 = struct.Struct('<I')
-_STAMP = struct.Struct('<iI')
-
-
-def _string_end(buf, at):
-    """Return the offset after the CDR string at ``at`` (length, bytes, NUL)."""
-    (n,) = _U32.unpack_from(buf, at)
-    return at + 4 + n
-
-
-def _doubles(buf, at):
-    """Return (tuple of float64, next offset) of the CDR sequence at ``at``."""
-    at = (at + 3) & ~3
-    (n,) = _U32.unpack_from(buf, at)
-    at += 4
-    if n:
-        at = 4 + ((at - 4 + 7) & ~7)  # doubles align to 8 from the end of the 4-byte header
-    return struct.unpack_from(f'<{n}d', buf, at), at + 8 * n
-
-
-def decode_joint_state(buf, names_cache: dict):
-    """
-    Decode a serialised JointState: (sec, nanosec, names, position, velocity, effort).
-
-    Little-endian XCDR1 as Fast DDS writes it. The names are cached by their encoded
-    bytes (a driver sends the same names every message): one dict lookup, no decode.
-    """
-    sec, nanosec = _STAMP.unpack_from(buf, 4)
-    at = _string_end(buf, 12)  # frame_id
-    at = (at + 3) & ~3
-    start = at
-    (count,) = _U32.unpack_from(buf, at)
-    at += 4
-    for _ in range(count):
-        at = (at + 3) & ~3
-        at = _string_end(buf, at)
-    key = bytes(buf[start:at])
-    names = names_cache.get(key)
-    if names is None:
-        names = names_cache[key] = _decode_names(buf, start, count)
-    position, at = _doubles(buf, at)
-    velocity, at = _doubles(buf, at)
-    effort, at = _doubles(buf, at)
-    return sec, nanosec, names, position, velocity, effort
-
-
-def _decode_names(buf, at, count):
-    at += 4
-    out = []
-    for _ in range(count):
-        at = (at + 3) & ~3
-        (n,) = _U32.unpack_from(buf, at)
-        out.append(bytes(buf[at + 4:at + 3 + n]).decode())
-        at += 4 + n
-    return tuple(out)
-
-
-def command_bytes_template(msg) -> tuple:
-    """Return (serialised command as a bytearray, offset of its data doubles)."""
-    from rclpy.serialization import serialize_message
-    data = bytearray(serialize_message(msg))
-    return data, len(data) - 8 * len(msg.data)
 
 
 def build_node():
@@ -153,11 +90,7 @@ def measure(number: int, repeats: int) -> dict:
     joints = node.joints
     state = conv.joint_state(time.time_ns(), joints, [0.1, 0.2], [0.3, 0.4], [0.0, 0.0])
     raw = serialize_message(state)
-    decoded = decode_joint_state(raw, {})
-    expected = (state.header.stamp.sec, state.header.stamp.nanosec, tuple(state.name),
-                tuple(state.position), tuple(state.velocity), tuple(state.effort))
-    if decoded != expected:
-        raise RuntimeError(f'raw decoder: {decoded} != {expected}')
+    fields = cdr.decode_joint_state(raw, {})
     q, v = np.array([0.1, 0.2]), np.array([0.3, 0.4])
     ref = ReferenceSample(np.array([0.1, 0.2]), np.array([0.3, 0.4]), np.zeros(2))
     # The reference as the trajectory node sends it: acquired after 5 messages in a row.
@@ -173,9 +106,12 @@ def measure(number: int, repeats: int) -> dict:
 
     out = update()
 
+    buffer = bytearray(raw)
+    stamp_into = struct.Struct('<iI').pack_into
+
     def stamped():
-        state.header.stamp.sec, state.header.stamp.nanosec = divmod(time.time_ns(), 10**9)
-        return state
+        stamp_into(buffer, 4, *divmod(time.time_ns(), 10**9))  # header.stamp, after the CDR header
+        return bytes(buffer)
 
     def tick():
         node.watchdog.reference_rx = time.monotonic()  # keep the reference fresh
@@ -184,21 +120,20 @@ def measure(number: int, repeats: int) -> dict:
     for _ in range(500):  # past the start-up ramp of the command
         tick()
     cmd = node._command_msg
-    template, offset = command_bytes_template(cmd)
-    pack = struct.Struct('<2d').pack_into
     names_cache = {}
     parts = {
         'deserialise JointState (rclpy: message objects)':
             lambda: deserialize_message(raw, JointState),
-        'raw CDR decode of the same bytes (struct, names cached)':
-            lambda: decode_joint_state(raw, names_cache),
-        'read_joint_state': lambda: conv.read_joint_state(state, joints),
+        'cdr.decode_joint_state of the same bytes (struct, names cached)':
+            lambda: cdr.decode_joint_state(raw, names_cache),
+        'read_joint_state (of the decoded fields)': lambda: conv.read_joint_state(fields, joints),
         'check_magnitude x 2': lambda: (check_magnitude('p', q), check_magnitude('v', v)),
         'from_time(header.stamp)': lambda: conv.from_time(state.header.stamp),
         'get_clock().now().nanoseconds': lambda: clock.now().nanoseconds,
         'time.time_ns()': time.time_ns,
         'time.monotonic()': time.monotonic,
-        '_check_realtime_stamp (one clock read)':
+        "the node's _now_ns() (sim time off)": node._now_ns,
+        '_check_realtime_stamp':
             lambda: (setattr(node, 'last_state_stamp', None),
                      node._check_realtime_stamp(time.time_ns())),
         'reference lookup (_reference_fresh + window.at)':
@@ -210,19 +145,17 @@ def measure(number: int, repeats: int) -> dict:
         'ramp.limit (inactive) + tolist': lambda: node.ramp.limit(out.tau.tolist()),
         'saturated.any() + np.maximum of |e1|':
             lambda: (out.saturated.any(), np.maximum(node._window['max_e1'], np.abs(out.e1))),
-        'publish Float64MultiArray (no reader)':
+        'publish Float64MultiArray as an rclpy message (no reader)':
             lambda: (setattr(cmd, 'data', array.array('d', out.tau.tolist())),
                      node.pub_command.publish(cmd)),
-        'publish pre-encoded bytes (raw, no reader)':
-            lambda: (pack(template, offset, *out.tau.tolist()),
-                     node.pub_command.publish(bytes(template))),
+        "publish the node's cdr.Float64ArrayBytes (no reader)":
+            lambda: node.pub_command.publish(node._command_bytes.encode(out.tau.tolist())),
         'build a JointState command (command_format joint_state)':
             lambda: conv.joint_state(0, joints, effort=out.tau.tolist()),
-        '~/state: get_subscription_count': node.pub_state.get_subscription_count,
         '~/state: fill + publish (no reader)':
             lambda: node.pub_state.publish(conv.fill_controller_state(
                 node._state_msg, 0, **{f: getattr(out, f) for f in STATE_FIELDS})),
-        'whole on_joint_state, message already taken': tick,
+        'whole on_joint_state, bytes already taken': tick,
     }
     results = {}
     for name, func in parts.items():
@@ -239,33 +172,6 @@ def measure(number: int, repeats: int) -> dict:
     return results
 
 
-def raw_publisher(publisher):
-    """Return publish(msg) that sends ``msg.data`` as pre-encoded Float64MultiArray bytes."""
-    from twolink_ros.ros import conversions as conv
-    template, offset = command_bytes_template(conv.command([0.0, 0.0], ('a', 'b')))
-    pack = struct.Struct('<2d').pack_into
-    send = publisher.publish
-
-    def publish(msg):
-        pack(template, offset, *msg.data)
-        send(bytes(template))
-    return publish
-
-
-def stamp_check_on_time_ns(node):
-    """Return ``node._check_realtime_stamp`` with the clock read by time.time_ns()."""
-    from twolink_ros.core.errors import InputError
-    from twolink_ros.decode import NS
-
-    def check(stamp):
-        if node.last_state_stamp is not None and stamp <= node.last_state_stamp:
-            raise InputError('not after the last one')
-        ahead = stamp - time.time_ns()
-        if ahead > node.safety.max_future_stamp * NS or -ahead > node.safety.max_stamp_age * NS:
-            raise InputError('stamp out of bounds')
-    return check
-
-
 def ablations(node, state, out, tick, number: int, repeats: int) -> dict:
     """
     Return what each part costs inside the whole callback [us]: with minus without it.
@@ -276,24 +182,21 @@ def ablations(node, state, out, tick, number: int, repeats: int) -> dict:
     timed again, alternating with the whole callback; the stand-ins' own call costs
     (well under 0.1 us) are not subtracted. Differences below ~2 us are noise here.
     """
+    from rclpy.serialization import serialize_message
     from twolink_ros.ros import controller_node
     from twolink_ros.ros import conversions as conv
-    js = conv.read_joint_state(state, node.joints)
+    fields = node._joint_state_fields(serialize_message(state))
+    js = conv.read_joint_state(fields, node.joints)
     stand_ins = {
         'Controller.update (the law)': (node.controller, 'update', lambda *a: out),
-        'command publish (rclpy, Float64MultiArray)': (node.pub_command, 'publish',
-                                                       lambda msg: None),
+        'command publish (cdr.Float64ArrayBytes)': (node.pub_command, 'publish',
+                                                    lambda msg: None),
+        'cdr decode (_joint_state_fields)': (  # a fresh stamp, as the bytes carry
+            node, '_joint_state_fields', lambda data: fields._replace(stamp_ns=time.time_ns())),
         'read_joint_state': (conv, 'read_joint_state', lambda msg, joints: js),
         'check_magnitude x 2': (controller_node, 'check_magnitude', lambda *a: None),
-        '_check_realtime_stamp (get_clock().now())': (node, '_check_realtime_stamp',
-                                                      lambda stamp: None),
-        '~/state get_subscription_count': (node.pub_state, 'get_subscription_count',
-                                           lambda: 0),
-        # Alternatives: what they save against the code as it is.
-        'saving of a raw publish (pre-encoded bytes)': (node.pub_command, 'publish',
-                                                        raw_publisher(node.pub_command)),
-        'saving of time.time_ns() for get_clock().now() in the stamp check':
-            (node, '_check_realtime_stamp', stamp_check_on_time_ns(node)),
+        '_check_realtime_stamp (one clock read)': (node, '_check_realtime_stamp',
+                                                   lambda stamp: None),
     }
     out_us = {}
     for name, (owner, attr, stand_in) in stand_ins.items():

@@ -5,7 +5,8 @@ The controller runs as ``controller --ros-args --params-file config/real_arm.yam
 with its topics remapped under /fuzz. Hypothesis (``derandomize=True``: the same
 examples on every run) generates thousands of malformed or extreme joint_states and
 reference messages -- non-finite values, wrong lengths, missing, duplicate or unknown
-joint names, old, out-of-order and future stamps, references that jump, huge values --
+joint names, old, out-of-order and future stamps, references that jump, huge values,
+serialised joint states with a length overwritten or the tail cut (published raw) --
 published in batches interleaved with valid ones. Every command the controller
 publishes is recorded. Properties:
 
@@ -36,6 +37,7 @@ import numpy as np
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import serialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from support import ROOT
@@ -108,6 +110,27 @@ def joint_state(draw):
     msg = JointState(name=list(order), position=pos, velocity=vel)
     msg.header.frame_id = repr(ahead)
     return msg
+
+
+@st.composite
+def corrupt_joint_state(draw):
+    """Draw a corruption of a valid serialised state: (offset, uint32 written there, cut)."""
+    return CorruptState(draw(st.integers(4, 120)), draw(st.sampled_from(
+        [0, 1, 3, 2**31, 2**32 - 1]) | st.integers(0, 2**32 - 1)), draw(st.integers(0, 60)))
+
+
+class CorruptState(tuple):
+    """A valid joint state, serialised when published, then corrupted (``Fuzzer.publish``)."""
+
+    def __new__(cls, at, value, cut):
+        return super().__new__(cls, (at, value, cut))
+
+    def bytes_of(self, msg) -> bytes:
+        at, value, cut = self
+        data = bytearray(serialize_message(msg))
+        at = min(at, len(data) - 4) // 4 * 4
+        data[at:at + 4] = value.to_bytes(4, 'little')
+        return bytes(data[:max(4, len(data) - cut)])
 
 
 @st.composite
@@ -193,6 +216,7 @@ class Fuzzer(Node):
         self.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, self._on_diagnostics,
                                  topics.MONITOR_QOS)
         self.sent = 0
+        self.rng = np.random.default_rng(7)
         self._spinner = SingleThreadedExecutor(context=context)
         self._spinner.add_node(self)
         self._running = False
@@ -229,8 +253,14 @@ class Fuzzer(Node):
         Publish ``msg`` on its topic, then leave the controller GAP s to take it.
 
         A fuzzed joint state carries its stamp offset [s] in ``header.frame_id``: it is
-        stamped now plus that, so only the 'stamp' kind is out of order or ahead.
+        stamped now plus that, so only the 'stamp' kind is out of order or ahead. A
+        ``CorruptState`` is a valid state, stamped now, serialised, corrupted and sent raw.
         """
+        if isinstance(msg, CorruptState):
+            self.pub_state.publish(msg.bytes_of(valid_state(self.rng)))
+            self.sent += 1
+            time.sleep(GAP)
+            return
         if isinstance(msg, JointState) and msg.header.frame_id:
             stamp = time.time_ns() + int(float(msg.header.frame_id) * 1e9)
             msg.header.stamp = Time(sec=stamp // 10**9, nanosec=stamp % 10**9)
@@ -290,7 +320,8 @@ def fuzz_and_check(fuzzer, proc, log):
 
     @settings(max_examples=EXAMPLES, derandomize=True, deadline=None, database=None,
               phases=[Phase.generate], suppress_health_check=list(HealthCheck))
-    @given(batch=st.lists(st.one_of(joint_state(), reference()), min_size=10, max_size=80),
+    @given(batch=st.lists(st.one_of(joint_state(), reference(), corrupt_joint_state()),
+                          min_size=10, max_size=80),
            valid_every=st.integers(1, 4))
     def fuzz(batch, valid_every):
         counts['examples'] += 1

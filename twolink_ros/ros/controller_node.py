@@ -35,7 +35,6 @@ Gains can be changed live (``ros2 param set``); gains that violate eq. (56), are
 non-positive or non-finite are refused with the reason and the old gains stay.
 """
 
-import array
 import math
 import sys
 import time
@@ -44,14 +43,16 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 import numpy as np
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
-from rclpy.event_handler import SubscriptionEventCallbacks
+from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.exceptions import InvalidParameterTypeException
 from rclpy.node import Node
 from rclpy.qos_overriding_options import InvalidQosOverridesError
+from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory
 
+from twolink_ros import cdr
 from twolink_ros.core.controllers import make_controller
 from twolink_ros.core.errors import ConfigError, InputError
 from twolink_ros.core.lockstep import CONFLICT, LATEST, NEW, SAME, StampJoin
@@ -80,8 +81,8 @@ class ControllerNode(Node):
 
     executor_kind = 'events'  # node_main: the C++ EventsExecutor (no Python wait set)
 
-    def __init__(self):
-        super().__init__('controller')
+    def __init__(self, **node_options):
+        super().__init__('controller', **node_options)
         p = declare(self, CONTROLLER, 'controller')
         self.joints = joints_from_params(p)
         self.mode = p['mode']
@@ -99,15 +100,24 @@ class ControllerNode(Node):
         # CONTROLLER_STATE under the default node name.
         self.pub_command = self.create_publisher(msg_type, topics.COMMANDS_PRIVATE,
                                                  topics.qos_of(topics.COMMANDS, self.mode))
-        self.pub_state = self.create_publisher(JointState, topics.CONTROLLER_STATE_PRIVATE,
-                                               topics.qos_of(topics.CONTROLLER_STATE,
-                                                             self.mode))
+        # ~/state is published only while someone listens (counted by matched events).
+        self.state_listeners = 0
+        self.pub_state = self.create_publisher(
+            JointState, topics.CONTROLLER_STATE_PRIVATE,
+            topics.qos_of(topics.CONTROLLER_STATE, self.mode),
+            event_callbacks=PublisherEventCallbacks(matched=self._on_state_matched))
         self.pub_diagnostics = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS,
                                                      topics.qos_of(topics.DIAGNOSTICS,
                                                                    self.mode))
-        self._subscribe(JointState, topics.JOINT_STATES, self.on_joint_state)
-        # The command and state messages are built once and refilled each step.
+        # joint_states are taken as bytes and decoded by twolink_ros.cdr (rclpy's message
+        # objects cost more per tick than the law); other encodings go through rclpy.
+        self._subscribe(JointState, topics.JOINT_STATES, self.on_joint_state, raw=True)
+        self._joint_state_names = {}  # cdr.decode_joint_state's cache
+        # The command and state messages are built once and refilled each step; the
+        # Float64MultiArray command is sent as bytes.
         self._command_msg = conv.command(np.zeros(len(self.joints)), self.joints)
+        self._command_bytes = cdr.Float64ArrayBytes(serialize_message(self._command_msg),
+                                                    len(self.joints))
         self._state_msg = conv.controller_state(
             0, self.joints, **{f: np.zeros(len(self.joints)) for f in STATE_FIELDS})
         self._subscribe(JointTrajectory, topics.REFERENCE, self.on_reference)
@@ -141,7 +151,7 @@ class ControllerNode(Node):
                                f'{self.mode}; commands ({self.command_format}) on '
                                f'{self.pub_command.topic_name}')
 
-    def _subscribe(self, msg_type, topic, callback):
+    def _subscribe(self, msg_type, topic, callback, raw=False):
         """Subscribe an input: QoS of ``topics.input_qos``, overridable (ROS convention)."""
         events = None
         if self.mode == 'lockstep':
@@ -150,12 +160,16 @@ class ControllerNode(Node):
         try:
             return self.create_subscription(
                 msg_type, topic, callback, topics.input_qos(self.mode),
-                qos_overriding_options=topics.input_overrides(), event_callbacks=events)
+                qos_overriding_options=topics.input_overrides(), event_callbacks=events,
+                raw=raw)
         except (InvalidParameterTypeException, InvalidQosOverridesError, RuntimeError,
                 AttributeError, TypeError, ValueError, AssertionError) as err:
             # rclpy's message for a bad qos_overrides.* value; one line, exit 2.
             raise ConfigError(f'controller.qos_overrides of {self.resolve_topic_name(topic)}'
                               f': {err}') from None
+
+    def _on_state_matched(self, info):
+        self.state_listeners = info.current_count
 
     def _on_matched(self, topic, info):
         # lockstep: exactly one publisher (the plant, the trajectory node) feeds an input.
@@ -200,15 +214,16 @@ class ControllerNode(Node):
         return verdict == NEW  # a repeat: the same sample again, nothing new
 
     # --- callbacks check and store -----------------------------------------------------
-    def on_joint_state(self, msg: JointState):
-        """Check and cache the measured state; compute when its reference is here."""
+    def on_joint_state(self, data: bytes):
+        """Check and cache the measured state (serialised); compute when its reference is here."""
         if self.done or self.foreign:
             return
         try:
-            js = conv.read_joint_state(msg, self.joints)
+            fields = self._joint_state_fields(data)
+            js = conv.read_joint_state(fields, self.joints)
             for field in ('position', 'velocity'):
                 check_magnitude(f'joint_states.{field}', js[field])
-            stamp = conv.from_time(msg.header.stamp)
+            stamp = fields.stamp_ns
             if self.mode == 'realtime':
                 self._check_realtime_stamp(stamp)
         except InputError as err:
@@ -223,6 +238,17 @@ class ControllerNode(Node):
         self.watchdog.state_in(time.monotonic())
         if self._reference_fresh():
             self._compute(stamp, q, v, self.latest_reference.at(stamp))
+
+    def _joint_state_fields(self, data: bytes) -> cdr.JointStateFields:
+        if cdr.is_plain_cdr_le(data):
+            try:
+                return cdr.decode_joint_state(data, self._joint_state_names)
+            except cdr.MalformedMessage as err:
+                raise InputError(f'joint_states: malformed message ({err})') from None
+        msg = deserialize_message(data, JointState)  # another encoding: rclpy reads it
+        return cdr.JointStateFields(conv.from_time(msg.header.stamp), tuple(msg.name),
+                                    tuple(msg.position), tuple(msg.velocity),
+                                    tuple(msg.effort))
 
     def on_reference(self, msg: JointTrajectory):
         """Check and cache every point by stamp (lockstep) or the window (realtime)."""
@@ -274,7 +300,7 @@ class ControllerNode(Node):
         # The window's own points must continue each other; its first point is judged
         # against the tracked reference by the gate (re-acquisition policy).
         check_reference_jump(None, positions, self.safety.max_reference_jump)
-        now = self.get_clock().now().nanoseconds
+        now = self._now_ns()
         if msg.header.stamp.sec == 0 and msg.header.stamp.nanosec == 0:
             # ROS convention (joint_trajectory_controller): a zero stamp means "start now".
             stamps = [now + s for s in stamps]
@@ -288,7 +314,7 @@ class ControllerNode(Node):
         if self.last_state_stamp is not None and stamp <= self.last_state_stamp:
             raise InputError(f'joint_states stamp {stamp} ns is not after the last one '
                              f'({self.last_state_stamp} ns)')
-        ahead = stamp - self.get_clock().now().nanoseconds
+        ahead = stamp - self._now_ns()
         if ahead > self.safety.max_future_stamp * NS:
             raise InputError(f'joint_states stamp is {ahead * 1e-9:.3f} s in the future')
         if -ahead > self.safety.max_stamp_age * NS:
@@ -339,7 +365,7 @@ class ControllerNode(Node):
         if self.stale is not None:
             self.get_logger().info(f'{self.stale} fresh again: control resumed')
             self.stale = None
-        if self.mode == 'realtime' and self.pub_state.get_subscription_count() == 0:
+        if self.mode == 'realtime' and not self.state_listeners:
             return True  # volatile in realtime: a sample nobody reads is dropped anyway
         self.pub_state.publish(conv.fill_controller_state(
             self._state_msg, stamp, **{**{f: getattr(out, f) for f in STATE_FIELDS},
@@ -352,11 +378,14 @@ class ControllerNode(Node):
         if self.mode == 'realtime':
             self.ramp.sent(values)
         if self.command_format == 'float64_multi_array':
-            msg = self._command_msg
-            msg.data = array.array('d', values)
-            self.pub_command.publish(msg)
+            self.pub_command.publish(self._command_bytes.encode(values))
         else:
             self.pub_command.publish(conv.joint_state(stamp, self.joints, effort=values))
+
+    def _now_ns(self) -> int:
+        # Without sim time the node's clock is the system clock: one cheap read.
+        clock = self.get_clock()
+        return clock.now().nanoseconds if clock.ros_time_is_active else time.time_ns()
 
     # --- safety ------------------------------------------------------------------------
     def _reference_fresh(self) -> bool:
@@ -386,7 +415,7 @@ class ControllerNode(Node):
         tau = safe_torque(self.safety, self.controller.model, q, v,
                           self.controller.torque_limit, self.config.gravity_compensation)
         self.counters['safe_commands'] += 1
-        self._publish_command(self.get_clock().now().nanoseconds, tau)
+        self._publish_command(self._now_ns(), tau)
         self._resume()
 
     def _reject(self, err):

@@ -1,0 +1,199 @@
+"""
+twolink_ros.cdr against rclpy's own (de)serialisation, and the controller's raw input.
+
+The decoder must read every JointState rclpy writes exactly as rclpy reads it (names of
+any length and script, empty sequences, any frame_id: CDR alignment depends on them all),
+turn every malformed byte string into one MalformedMessage (never another exception,
+never a long loop on a huge length), and the controller must read other encodings
+through rclpy. A test CDR writer (checked against serialize_message for little-endian)
+makes the big-endian bytes for that fallback.
+"""
+
+import math
+import struct
+
+from hypothesis import given, settings, strategies as st
+import pytest
+import rclpy
+from rclpy.serialization import deserialize_message, serialize_message
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+from support import ROOT
+from twolink_ros import cdr
+from twolink_ros.ros import conversions as conv
+
+REAL_ARM = ROOT / 'config' / 'real_arm.yaml'
+
+text = st.text(st.characters(blacklist_categories=('Cs',), blacklist_characters='\x00'),
+               max_size=12)
+floats = st.floats(allow_nan=True, allow_infinity=True)
+
+
+@st.composite
+def joint_states(draw):
+    """Draw any JointState rclpy can serialise."""
+    msg = JointState(name=draw(st.lists(text, max_size=5)),
+                     position=draw(st.lists(floats, max_size=5)),
+                     velocity=draw(st.lists(floats, max_size=5)),
+                     effort=draw(st.lists(floats, max_size=5)))
+    msg.header.frame_id = draw(text)
+    msg.header.stamp.sec = draw(st.integers(-2**31, 2**31 - 1))
+    msg.header.stamp.nanosec = draw(st.integers(0, 999_999_999))
+    return msg
+
+
+def same_floats(a, b) -> bool:
+    return len(a) == len(b) and all(x == y or (math.isnan(x) and math.isnan(y))
+                                    for x, y in zip(a, b))
+
+
+def eq_msg(a, b) -> bool:
+    """Return True if two JointStates are equal, NaN equal to NaN."""
+    return (a.header == b.header and a.name == b.name
+            and all(same_floats(getattr(a, f), getattr(b, f))
+                    for f in ('position', 'velocity', 'effort')))
+
+
+def write_joint_state(msg, order: str) -> bytes:
+    """Serialise ``msg`` as plain CDR in byte ``order`` ('<' or '>'), written by hand."""
+    out = bytearray(b'\x00\x01\x00\x00' if order == '<' else b'\x00\x00\x00\x00')
+
+    def align(size):
+        out.extend(b'\x00' * (-(len(out) - 4) % size))
+
+    def u32(n):
+        align(4)
+        out.extend(struct.pack(order + 'I', n))
+
+    def string(s):
+        data = s.encode() + b'\x00'
+        u32(len(data))
+        out.extend(data)
+
+    def doubles(values):
+        u32(len(values))
+        if len(values):
+            align(8)
+            out.extend(struct.pack(f'{order}{len(values)}d', *values))
+
+    out.extend(struct.pack(order + 'iI', msg.header.stamp.sec, msg.header.stamp.nanosec))
+    string(msg.header.frame_id)
+    u32(len(msg.name))
+    for name in msg.name:
+        string(name)
+    for values in (msg.position, msg.velocity, msg.effort):
+        doubles(values)
+    return bytes(out)
+
+
+@settings(max_examples=300, derandomize=True, database=None, deadline=None)
+@given(msg=joint_states())
+def test_decoder_reads_what_rclpy_writes(msg):
+    data = serialize_message(msg)  # padding bytes uninitialised, maybe a padded end
+    fields = cdr.decode_joint_state(data, {})
+    for order in '<>':  # the test's writer, for the fallback below, writes what rclpy reads
+        assert eq_msg(deserialize_message(write_joint_state(msg, order), JointState), msg)
+    mine = cdr.decode_joint_state(write_joint_state(msg, '<'), {})
+    assert mine[:2] == fields[:2] and all(map(same_floats, mine[2:], fields[2:]))
+    assert fields.stamp_ns == msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
+    assert fields.name == tuple(msg.name)
+    for field in ('position', 'velocity', 'effort'):
+        assert same_floats(getattr(fields, field), getattr(msg, field)), field
+
+
+def test_repeated_names_come_from_the_cache_and_the_cache_is_bounded():
+    cache = {}
+    msg = conv.joint_state(5, ('a', 'b'), (0.1, 0.2), (0.3, 0.4))
+    first = cdr.decode_joint_state(serialize_message(msg), cache)
+    msg.position = [1.0, 2.0]
+    again = cdr.decode_joint_state(serialize_message(msg), cache)
+    assert again.name is first.name and again.position == (1.0, 2.0)
+    for i in range(3 * cdr.NAME_CACHE_SIZE):
+        cdr.decode_joint_state(serialize_message(JointState(name=[f'j{i}'])), cache)
+        assert len(cache) <= cdr.NAME_CACHE_SIZE
+
+
+@pytest.mark.parametrize('effort', [(), (0.0, 0.0, 0.0)])
+def test_every_cut_of_a_joint_state_is_malformed(effort):
+    msg = conv.joint_state(123, ('shoulder', 'elbow', 'gripper'), (0.1, 0.2, 0.0),
+                           (0.3, 0.4, 0.0), effort)
+    msg.header.frame_id = 'base'
+    data = serialize_message(msg)
+    assert cdr.decode_joint_state(data, {}).effort == effort
+    for end in range(len(write_joint_state(msg, '<'))):  # rclpy may pad the end
+        with pytest.raises(cdr.MalformedMessage):
+            cdr.decode_joint_state(data[:end], {})
+
+
+@settings(max_examples=400, derandomize=True, database=None, deadline=None)
+@given(msg=joint_states(), at=st.integers(0, 400), value=st.integers(0, 2**32 - 1),
+       cut=st.integers(0, 8))
+def test_any_corruption_is_malformed_or_a_joint_state(msg, at, value, cut):
+    # A length overwritten with anything up to 2**32 - 1, and the tail cut.
+    data = bytearray(serialize_message(msg))
+    at = 4 + (at % max(1, len(data) - 7)) // 4 * 4
+    data[at:at + 4] = struct.pack('<I', value)
+    data = bytes(data[:len(data) - cut])
+    try:
+        fields = cdr.decode_joint_state(data, {})
+    except cdr.MalformedMessage:
+        return
+    assert isinstance(fields.name, tuple) and all(type(n) is str for n in fields.name)
+
+
+def test_bad_utf8_in_a_name_is_malformed():
+    data = bytearray(serialize_message(JointState(name=['ab'])))
+    data[data.index(b'ab')] = 0xff
+    with pytest.raises(cdr.MalformedMessage):
+        cdr.decode_joint_state(bytes(data), {})
+
+
+def test_float64_array_bytes_are_rclpys_message():
+    msg = conv.command([0.0, 0.0, 0.0], ('a', 'b', 'c'))
+    command = cdr.Float64ArrayBytes(serialize_message(msg), 3)
+    for values in ([1.5, -2.25, 3e300], [0.0, -0.0, 5e-324]):
+        back = deserialize_message(command.encode(values), Float64MultiArray)
+        assert list(back.data) == values and back.layout == msg.layout
+    for size in (0, 1, 6):  # no dim, other sizes: the data found by parsing, not the end
+        msg = Float64MultiArray(data=[7.0] * size)
+        values = [float(i) for i in range(size)]
+        command = cdr.Float64ArrayBytes(serialize_message(msg), size)
+        assert list(deserialize_message(command.encode(values), Float64MultiArray).data) \
+            == values
+    with pytest.raises(ValueError, match='little-endian'):
+        cdr.Float64ArrayBytes(b'\x00\x00' + serialize_message(msg)[2:], 6)
+    with pytest.raises(ValueError, match='6 data values, expected 2'):
+        cdr.Float64ArrayBytes(serialize_message(msg), 2)
+
+
+@pytest.fixture
+def controller():
+    """Give a realtime ControllerNode of config/real_arm.yaml in its own context."""
+    from twolink_ros.ros.controller_node import ControllerNode
+    context = rclpy.Context()
+    rclpy.init(args=['--ros-args', '--params-file', str(REAL_ARM), '-r',
+                     '__ns:=/test_cdr'], context=context)
+    try:
+        node = ControllerNode(context=context)
+        yield node
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=context)
+
+
+def test_controller_reads_big_endian_joint_states_through_rclpy(controller):
+    msg = conv.joint_state(1_700_000_000_123_456_789, (*controller.joints, 'gripper'),
+                           (0.25, -0.5, 0.0), (1.0, -2.0, 0.0))
+    big = write_joint_state(msg, '>')
+    assert not cdr.is_plain_cdr_le(big)
+    little = controller._joint_state_fields(serialize_message(msg))
+    assert controller._joint_state_fields(big) == little
+    assert little.position == (0.25, -0.5, 0.0)
+
+
+def test_controller_rejects_a_malformed_joint_state_with_the_reason(controller):
+    msg = conv.joint_state(1, controller.joints, (0.1, 0.2), (0.0, 0.0))
+    controller.on_joint_state(write_joint_state(msg, '<')[:-1])
+    assert controller.counters['rejected_inputs'] == 1
+    assert controller.last_error.startswith('joint_states: malformed message')
+    assert controller.last_state is None
