@@ -106,6 +106,10 @@ def measure(number: int, repeats: int) -> dict:
 
     out = update()
 
+    def step():
+        t[0] += 1e-3
+        return law.step(t[0], 0.1, 0.2, 0.3, 0.4, 0.1, 0.2, 0.3, 0.4, 0.0, 0.0)
+
     buffer = bytearray(raw)
     stamp_into = struct.Struct('<iI').pack_into
 
@@ -126,7 +130,9 @@ def measure(number: int, repeats: int) -> dict:
             lambda: deserialize_message(raw, JointState),
         'cdr.decode_joint_state of the same bytes (struct, names cached)':
             lambda: cdr.decode_joint_state(raw, names_cache),
-        'read_joint_state (of the decoded fields)': lambda: conv.read_joint_state(fields, joints),
+        'read_joint_state (arrays, as before)': lambda: conv.read_joint_state(fields, joints),
+        'joint_state_floats (of the decoded fields)':
+            lambda: conv.joint_state_floats(fields, joints),
         'check_magnitude x 2': lambda: (check_magnitude('p', q), check_magnitude('v', v)),
         'from_time(header.stamp)': lambda: conv.from_time(state.header.stamp),
         'get_clock().now().nanoseconds': lambda: clock.now().nanoseconds,
@@ -138,7 +144,8 @@ def measure(number: int, repeats: int) -> dict:
                      node._check_realtime_stamp(time.time_ns())),
         'reference lookup (_reference_fresh + window.at)':
             lambda: (node._reference_fresh(), node.latest_reference.at(time.time_ns())),
-        'Controller.update (the law)': update,
+        'Controller.update (arrays in and out)': update,
+        'Controller.step (floats, as the node calls it)': step,
         'finite check of tau, s, phi_hat (tolist, isfinite)':
             lambda: all(map(math.isfinite, (*out.tau.tolist(), *out.s.tolist(),
                                             *out.phi_hat.tolist()))),
@@ -166,13 +173,13 @@ def measure(number: int, repeats: int) -> dict:
         tick()
     after = sum(s['collections'] for s in gc.get_stats())
     results['gc collections per 1000 ticks'] = (after - before) * 1000.0 / number
-    for name, saving in ablations(node, state, out, tick, number, repeats).items():
+    for name, saving in ablations(node, state, tick, number, repeats).items():
         results[f'in the callback, by ablation: {name}'] = saving
     node.destroy_node()
     return results
 
 
-def ablations(node, state, out, tick, number: int, repeats: int) -> dict:
+def ablations(node, state, tick, number: int, repeats: int) -> dict:
     """
     Return what each part costs inside the whole callback [us]: with minus without it.
 
@@ -183,17 +190,20 @@ def ablations(node, state, out, tick, number: int, repeats: int) -> dict:
     (well under 0.1 us) are not subtracted. Differences below ~2 us are noise here.
     """
     from rclpy.serialization import serialize_message
+    from twolink_ros.core.controllers import make_controller
     from twolink_ros.ros import controller_node
     from twolink_ros.ros import conversions as conv
     fields = node._joint_state_fields(serialize_message(state))
-    js = conv.read_joint_state(fields, node.joints)
+    floats = conv.joint_state_floats(fields, node.joints)
+    law = make_controller(node.config)
+    step_out = law.step(1.0, *floats[0], *floats[1], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     stand_ins = {
-        'Controller.update (the law)': (node.controller, 'update', lambda *a: out),
+        'Controller.step (the law)': (node.controller, 'step', lambda *a: step_out),
         'command publish (cdr.Float64ArrayBytes)': (node.pub_command, 'publish',
                                                     lambda msg: None),
         'cdr decode (_joint_state_fields)': (  # a fresh stamp, as the bytes carry
             node, '_joint_state_fields', lambda data: fields._replace(stamp_ns=time.time_ns())),
-        'read_joint_state': (conv, 'read_joint_state', lambda msg, joints: js),
+        'joint_state_floats': (conv, 'joint_state_floats', lambda msg, joints: floats),
         'check_magnitude x 2': (controller_node, 'check_magnitude', lambda *a: None),
         '_check_realtime_stamp (one clock read)': (node, '_check_realtime_stamp',
                                                    lambda stamp: None),

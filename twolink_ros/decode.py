@@ -59,21 +59,29 @@ def _index_of(names: list, joints: Sequence[str], what: str) -> list:
     return [names.index(j) for j in joints]
 
 
-def _pick(values: Sequence[float], index: list, size: int, what: str) -> np.ndarray:
+def _pick(values: Sequence[float], index: list, size: int, what: str) -> List[float]:
     if len(values) != size:
         raise InputError(f'{what}: {len(values)} values for {size} names')
     out = [float(values[i]) for i in index]
     if not all(map(math.isfinite, out)):
         raise InputError(f'{what}: non-finite value {out}')
-    return np.array(out)
+    return out
+
+
+def joint_state_floats(msg, joints: Sequence[str],
+                       fields: Tuple[str, ...] = ('position', 'velocity'),
+                       what: str = 'joint_states') -> Tuple[List[float], ...]:
+    """Read the requested fields of ``msg`` in the order of ``joints``, as lists of floats."""
+    index = _index(msg.name, joints, what)
+    n = len(msg.name)
+    return tuple([_pick(getattr(msg, f), index, n, f'{what}.{f}') for f in fields])
 
 
 def read_joint_state(msg, joints: Sequence[str],
                      fields: Tuple[str, ...] = ('position', 'velocity'),
                      what: str = 'joint_states') -> Dict[str, np.ndarray]:
     """Read the requested fields of ``msg`` in the order of ``joints``; extra joints ignored."""
-    index = _index(msg.name, joints, what)
-    return {f: _pick(getattr(msg, f), index, len(msg.name), f'{what}.{f}') for f in fields}
+    return dict(zip(fields, map(np.array, joint_state_floats(msg, joints, fields, what))))
 
 
 def read_trajectory(msg, joints: Sequence[str],

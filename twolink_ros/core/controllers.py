@@ -427,11 +427,20 @@ class Controller:
         Raises InputError on malformed or non-finite inputs or time going backwards;
         the controller's state is then unchanged.
         """
-        q1, q2 = _pair('q', q)
-        v1, v2 = _pair('dq', v)
-        qd1, qd2 = _pair('q_d', ref.q)
-        vd1, vd2 = _pair('dq_d', ref.v)
-        ad1, ad2 = _pair('ddq_d', ref.a)
+        (e1, e2, x1, x2, z1, z2, p1, p2, tau1, tau2, sat1,
+         sat2) = self.step(t, *_pair('q', q), *_pair('dq', v), *_pair('q_d', ref.q),
+                           *_pair('dq_d', ref.v), *_pair('ddq_d', ref.a))
+        return ControlOutput(np.array([tau1, tau2]), np.array([e1, e2]), np.array([x1, x2]),
+                             np.array([z1, z2]), np.array([p1, p2]), np.array([sat1, sat2]))
+
+    def step(self, t: float, q1, q2, v1, v2, qd1, qd2, vd1, vd2, ad1, ad2) -> tuple:
+        """
+        ``update`` on Python floats the caller has checked finite (a node's hot path).
+
+        Returns (e1_1, e1_2, e2_1, e2_2, s1, s2, phi_hat1, phi_hat2, tau1, tau2, sat1,
+        sat2): the signals in the order of ``names.STATE_FIELDS``, then the saturation
+        flags. Raises InputError if time goes backwards (the state is then unchanged).
+        """
         last = self._last_t
         if last is not None and t < last:
             raise InputError(f'time went backwards: {t} < {last}')
@@ -444,8 +453,7 @@ class Controller:
          self.rate) = control_step(self.law, k, lims, self.state, self.rate, dt,
                                    (e1, e2, v1 - vd1, v2 - vd2, ad1, ad2), terms, FloatOps)
         self._last_t = t
-        return ControlOutput(np.array([tau1, tau2]), np.array([e1, e2]), np.array([x1, x2]),
-                             np.array([z1, z2]), np.array([p1, p2]), np.array([sat1, sat2]))
+        return e1, e2, x1, x2, z1, z2, p1, p2, tau1, tau2, sat1, sat2
 
     def _constants(self) -> tuple:
         """

@@ -105,14 +105,16 @@ def check_reference_jump(previous: Optional[np.ndarray], q_d: np.ndarray,
     raise InputError(f'reference jumps by {jump:.3g} rad (> max_reference_jump {bound:g})')
 
 
-def check_magnitude(what: str, x: np.ndarray, bound: float = MAX_INPUT_MAGNITUDE) -> None:
-    """Raise InputError unless every |x| <= ``bound`` (NaN and inf fail too)."""
-    x = np.asarray(x, dtype=float)
+def check_magnitude(what: str, x, bound: float = MAX_INPUT_MAGNITUDE) -> None:
+    """Raise InputError unless every |x| <= ``bound`` (NaN and inf fail too); x array or list."""
     # A joint vector is checked on floats (numpy's per-call cost is most of it).
-    within = (all(-bound <= v <= bound for v in x.ravel().tolist()) if x.size <= 8
+    if type(x) is not list:
+        x = np.asarray(x, dtype=float)
+        x = x.ravel().tolist() if x.size <= 8 else x
+    within = (all(-bound <= v <= bound for v in x) if type(x) is list
               else bool(np.all(np.abs(x) <= bound)))
     if not within:
-        raise InputError(f'{what}: value beyond +-{bound:g} {x.tolist()}')
+        raise InputError(f'{what}: value beyond +-{bound:g} {np.asarray(x).tolist()}')
 
 
 class ReferenceGate:

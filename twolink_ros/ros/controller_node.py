@@ -58,7 +58,6 @@ from twolink_ros.core.errors import ConfigError, InputError
 from twolink_ros.core.lockstep import CONFLICT, LATEST, NEW, SAME, StampJoin
 from twolink_ros.core.params import (CONTROLLER, controller_from_params, gains_from_params,
                                      joints_from_params, safety_from_params)
-from twolink_ros.core.references import ReferenceSample
 from twolink_ros.core.safety import (check_magnitude, check_reference_jump, CommandRamp,
                                      InputWatchdog, ReferenceGate, safe_torque)
 from twolink_ros.core.windows import SampleWindow
@@ -125,7 +124,7 @@ class ControllerNode(Node):
         # lockstep: joint states and reference points joined by stamp (core.lockstep);
         # the states of the last RECENT_STATES computed stamps are kept.
         self.join = StampJoin({'state': SAME, 'reference': LATEST}, history=RECENT_STATES)
-        self.latest_reference = None  # realtime: SampleWindow of ReferenceSample
+        self.latest_reference = None  # realtime: SampleWindow of reference points
         self.last_reference_q = None
         self.last_state = None  # (q, v) of the last accepted joint state
         self.last_state_stamp = None
@@ -137,8 +136,8 @@ class ControllerNode(Node):
         self.gate = ReferenceGate(self.safety.reacquire_samples,
                                   self.safety.max_reference_jump)
         self.ramp = CommandRamp(self.safety.max_torque_step, len(self.joints))
-        self.last_e1 = np.zeros(2)
-        self._window = {'rejected': 0, 'saturated': 0, 'max_e1': np.zeros(2)}
+        self.last_e1 = (0.0,) * len(self.joints)
+        self._window = {'rejected': 0, 'saturated': 0, 'max_e1': [0.0] * len(self.joints)}
 
         steady = self._steady
         if self.mode == 'realtime':
@@ -205,10 +204,10 @@ class ControllerNode(Node):
         verdict = self.join.offer('state', stamp, (q, v))
         if verdict == CONFLICT:
             seen = self.join.previous
-            before = (f'q {seen[0].tolist()}' if seen is not None
+            before = (f'q {list(seen[0])}' if seen is not None
                       else 'a state already computed')
             self._fail(f'a second, different joint state for stamp {stamp} ns (q '
-                       f'{q.tolist()} after {before}) on '
+                       f'{list(q)} after {before}) on '
                        f'{self.resolve_topic_name(topics.JOINT_STATES)} '
                        '(another graph on this ROS_DOMAIN_ID?)')
         return verdict == NEW  # a repeat: the same sample again, nothing new
@@ -220,16 +219,15 @@ class ControllerNode(Node):
             return
         try:
             fields = self._joint_state_fields(data)
-            js = conv.read_joint_state(fields, self.joints)
-            for field in ('position', 'velocity'):
-                check_magnitude(f'joint_states.{field}', js[field])
+            q, v = conv.joint_state_floats(fields, self.joints)
+            check_magnitude('joint_states.position', q)
+            check_magnitude('joint_states.velocity', v)
             stamp = fields.stamp_ns
             if self.mode == 'realtime':
                 self._check_realtime_stamp(stamp)
         except InputError as err:
             self._reject(err)
             return
-        q, v = js['position'], js['velocity']
         if self.mode == 'lockstep':
             if self._new_lockstep_state(stamp, q, v):
                 self._compute_ready()
@@ -285,8 +283,9 @@ class ControllerNode(Node):
                     f'in (<= {self.safety.max_torque_step:g} N m per command)')
                 self._resume()
         self.last_reference_q = positions[-1]
-        samples = [ReferenceSample(*rows) for rows in
-                   zip(positions, ref['velocities'], ref['accelerations'])]
+        # One point: (q_d1, q_d2, dq_d1, dq_d2, ddq_d1, ddq_d2), as Controller.step takes it.
+        samples = [tuple(row) for row in np.hstack(
+            (positions, ref['velocities'], ref['accelerations'])).tolist()]
         if self.mode == 'lockstep':
             # Points of steps already computed are dropped by the join.
             self.join.offer_window('reference', stamps, samples)
@@ -338,38 +337,40 @@ class ControllerNode(Node):
             self._reject(InputError(f'stamp {stamp} ns is not after the last one '
                                     f'({self.last_stamp} ns)'))
             return False
+        # Inputs and reference are checked finite where they entered: the float entry.
         try:
-            out = self.controller.update(stamp * 1e-9, q, v, ref)
+            out = self.controller.step(stamp * 1e-9, *q, *v, *ref)
         except InputError as err:
             self._reject(err)
             return False
-        signals = (*out.tau.tolist(), *out.s.tolist(), *out.phi_hat.tolist())
-        if not all(map(math.isfinite, signals)):
+        if not all(map(math.isfinite, out[:10])):
             # Never keep a state that made a non-finite signal: restart the estimate.
             self.controller.reset()
             self._reject(InputError('non-finite control signal: controller state reset'))
             return False
         self.last_stamp = stamp
-        tau = out.tau
+        e1 = out[0:2]
+        tau = list(out[8:10])
         if self.mode == 'realtime':
-            tau, ramped = self.ramp.limit(tau.tolist())
+            tau, ramped = self.ramp.limit(tau)
             if ramped:  # the law's command was not applied: no adaptation over it
                 self.controller.skip_interval()
         self._publish_command(stamp, tau)  # first: the plant waits for it
         self.counters['steps'] += 1
-        if out.saturated.any():
+        window = self._window
+        if out[10] or out[11]:
             self.counters['saturated_steps'] += 1
-            self._window['saturated'] += 1
-        self.last_e1 = out.e1
-        self._window['max_e1'] = np.maximum(self._window['max_e1'], np.abs(out.e1))
+            window['saturated'] += 1
+        self.last_e1 = e1
+        window['max_e1'] = [max(m, abs(e)) for m, e in zip(window['max_e1'], e1)]
         if self.stale is not None:
             self.get_logger().info(f'{self.stale} fresh again: control resumed')
             self.stale = None
         if self.mode == 'realtime' and not self.state_listeners:
             return True  # volatile in realtime: a sample nobody reads is dropped anyway
         self.pub_state.publish(conv.fill_controller_state(
-            self._state_msg, stamp, **{**{f: getattr(out, f) for f in STATE_FIELDS},
-                                       'tau': tau}))
+            self._state_msg, stamp, e1=e1, e2=out[2:4], s=out[4:6], phi_hat=out[6:8],
+            tau=tau))
         return True
 
     def _publish_command(self, stamp, tau):
@@ -409,7 +410,8 @@ class ControllerNode(Node):
             self.get_logger().warn(f'{stale} stale: sending the safe command '
                                    f'({self.safety.safe_mode})')
             self.stale = stale
-        q, v = self.last_state if self.last_state is not None else (None, None)
+        q, v = (map(np.array, self.last_state) if self.last_state is not None
+                else (None, None))
         if stale == 'joint_states' and v is not None:
             v = np.zeros_like(v)  # dq is no longer measured: no damping from a stale one
         tau = safe_torque(self.safety, self.controller.model, q, v,
@@ -448,7 +450,7 @@ class ControllerNode(Node):
         msg = DiagnosticArray(status=[status])
         msg.header.stamp = self.get_clock().now().to_msg()
         self.pub_diagnostics.publish(msg)
-        self._window = {'rejected': 0, 'saturated': 0, 'max_e1': np.zeros(2)}
+        self._window = {'rejected': 0, 'saturated': 0, 'max_e1': [0.0] * len(self.joints)}
 
     # --- live gains --------------------------------------------------------------------
     def _candidate(self, params):

@@ -17,7 +17,8 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from twolink_ros.core.errors import InputError
 from twolink_ros.decode import (  # noqa: F401  (re-exported for the nodes)
-    from_time, read_command, read_joint_state, read_tip_force, read_trajectory, split_ns)
+    from_time, joint_state_floats, read_command, read_joint_state, read_tip_force,
+    read_trajectory, split_ns)
 from twolink_ros.names import STATE_FIELDS
 
 
