@@ -140,12 +140,21 @@ def _entry_point(name: str):
     return entry
 
 
-def wrap_node(out: str, options: str, src: str, name: str, args) -> int:
-    """Run console script ``name``: under cProfile, other options, other sources."""
+def load_entry(name: str, src: str = None):
+    """Return (entry point, its function) of console script ``name``, from ``src`` if given."""
     if src:
         sys.path.insert(0, src)
+        # This script imported the package from the tree (procfs): without dropping it,
+        # the node's modules would come from the tree, not from ``src``.
+        for module in [m for m in sys.modules if m.split('.')[0] == 'twolink_ros']:
+            del sys.modules[module]
     entry = _entry_point(name)
-    main_func = entry.load()
+    return entry, entry.load()
+
+
+def wrap_node(out: str, options: str, src: str, name: str, args) -> int:
+    """Run console script ``name``: under cProfile, other options, other sources."""
+    entry, main_func = load_entry(name, src)
     options = set(filter(None, options.split('+')))
     executor = ({'events', 'single'} & options or {None}).pop()
     if executor:

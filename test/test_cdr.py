@@ -1,5 +1,5 @@
 """
-twolink_ros.cdr against rclpy's own (de)serialisation, and the controller's raw input.
+twolink_ros.cdr against rclpy's (de)serialisation and rosbags', and the nodes' raw input.
 
 The decoder must read every JointState rclpy writes exactly as rclpy reads it (names of
 any length and script, empty sequences, any frame_id: CDR alignment depends on them all),
@@ -16,6 +16,7 @@ from hypothesis import given, settings, strategies as st
 import pytest
 import rclpy
 from rclpy.serialization import deserialize_message, serialize_message
+from rosbags.typesys import get_typestore, Stores
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from support import ROOT
@@ -23,6 +24,7 @@ from twolink_ros import cdr
 from twolink_ros.ros import conversions as conv
 
 REAL_ARM = ROOT / 'config' / 'real_arm.yaml'
+TYPESTORE = get_typestore(Stores.ROS2_JAZZY)  # a third implementation, strict on lengths
 
 text = st.text(st.characters(blacklist_categories=('Cs',), blacklist_characters='\x00'),
                max_size=12)
@@ -197,3 +199,54 @@ def test_controller_rejects_a_malformed_joint_state_with_the_reason(controller):
     assert controller.counters['rejected_inputs'] == 1
     assert controller.last_error.startswith('joint_states: malformed message')
     assert controller.last_state is None
+
+
+@st.composite
+def float64_arrays(draw):
+    """Draw any Float64MultiArray rclpy can serialise (layout dims included)."""
+    from std_msgs.msg import MultiArrayDimension
+    msg = Float64MultiArray(data=draw(st.lists(floats, max_size=6)))
+    msg.layout.dim = [MultiArrayDimension(label=draw(text), size=draw(st.integers(0, 9)),
+                                          stride=draw(st.integers(0, 9)))
+                      for _ in range(draw(st.integers(0, 3)))]
+    msg.layout.data_offset = draw(st.integers(0, 2**32 - 1))
+    return msg
+
+
+@settings(max_examples=200, derandomize=True, database=None, deadline=None)
+@given(msg=float64_arrays())
+def test_command_decoder_reads_what_rclpy_writes(msg):
+    data = serialize_message(msg)
+    assert same_floats(cdr.decode_float64_array(data).data, msg.data)
+    template = cdr.Float64ArrayBytes(data, len(msg.data))
+    values = [float(i) - 0.5 for i in range(len(msg.data))]
+    data = template.encode(values)
+    back = deserialize_message(data, Float64MultiArray)
+    assert list(back.data) == values and back.layout == msg.layout
+    rosbags = TYPESTORE.deserialize_cdr(data, 'std_msgs/msg/Float64MultiArray')
+    assert rosbags.data.tolist() == values  # a strict reader: the exact length
+
+
+def test_every_cut_of_a_command_is_malformed():
+    msg = conv.command([1.0, 2.0], ('shoulder', 'elbow'))
+    data = serialize_message(msg)
+    end = cdr._float64_array_data(data)[1] + 16  # rclpy may pad after the data
+    for cut in range(end):
+        with pytest.raises(cdr.MalformedMessage):
+            cdr.decode_float64_array(data[:cut])
+
+
+@settings(max_examples=100, derandomize=True, database=None, deadline=None)
+@given(msg=joint_states(), stamp=st.integers(0, (2**31 - 1) * 10**9 + 999_999_999))
+def test_joint_state_bytes_are_rclpys_message(msg, stamp):
+    encoder = cdr.JointStateBytes(serialize_message(msg))
+    sizes = (len(msg.position), len(msg.velocity), len(msg.effort))
+    assert encoder.sizes == sizes
+    values = [[float(k * 10 + i) for i in range(n)] for k, n in enumerate(sizes)]
+    data = encoder.encode(stamp, *values)
+    assert len(data) == len(write_joint_state(msg, '<'))  # the exact length, as DDS sends
+    back = deserialize_message(data, JointState)
+    assert conv.from_time(back.header.stamp) == stamp
+    assert TYPESTORE.deserialize_cdr(data, 'sensor_msgs/msg/JointState').name == msg.name
+    assert back.name == msg.name and back.header.frame_id == msg.header.frame_id
+    assert [list(back.position), list(back.velocity), list(back.effort)] == values

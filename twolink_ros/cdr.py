@@ -1,7 +1,7 @@
 """
 Serialised sensor_msgs/JointState and Float64MultiArray bytes, read and written with struct.
 
-The real-time controller takes its joint states raw and publishes its command as bytes:
+The controller and the plant take their inputs raw and publish bytes:
 rclpy's message objects (a Python ``__init__`` per message, header and stamp) cost more
 per tick than the control law (BENCHMARKS.md, "Where the controller's real-time tick
 goes"). Only little-endian plain CDR (XCDR1, what Fast DDS and Cyclone DDS write for
@@ -111,30 +111,87 @@ def decode_joint_state(data: bytes, names_cache: dict) -> JointStateFields:
     return JointStateFields(sec * NS + nanosec, names, position, velocity, effort)
 
 
+class Float64ArrayFields(NamedTuple):
+    """The field of a Float64MultiArray that ``decode.read_command`` reads."""
+
+    data: Tuple[float, ...]
+
+
+def _float64_array_data(buf) -> Tuple[int, int]:
+    """Return (number of data values, offset of the first) of a serialised Float64MultiArray."""
+    count, at = _count(buf, _HEADER, 4 + 8)  # layout.dim: label, size, stride each
+    for _ in range(count):
+        at = _string_end(buf, at)
+        at = _align(at, 4) + 8
+    at = _align(at, 4) + 4  # layout.data_offset
+    n, at = _count(buf, at, 8)
+    return n, (_align(at, 8) if n else at)
+
+
+def decode_float64_array(data: bytes) -> Float64ArrayFields:
+    """Decode a serialised std_msgs/Float64MultiArray; MalformedMessage if it is not one."""
+    try:
+        n, at = _float64_array_data(data)
+        return Float64ArrayFields(struct.unpack_from(f'<{n}d', data, at))
+    except struct.error as err:
+        raise MalformedMessage(str(err)) from None
+
+
+class JointStateBytes:
+    """
+    A serialised JointState whose stamp and values are rewritten in place.
+
+    ``template`` is the serialised message with the names and the lengths of position,
+    velocity and effort it will always have (as serialize_message writes it).
+    """
+
+    def __init__(self, template: bytes):
+        if not is_plain_cdr_le(template):
+            raise ValueError('JointStateBytes: expects a little-endian plain-CDR message')
+        fields = decode_joint_state(template, {})
+        at = _string_end(template, _HEADER + 8)
+        count, at = _count(template, at, 5)
+        for _ in range(count):
+            at = _string_end(template, at)
+        self._packs = []
+        for values in fields[2:]:
+            n, at = _count(template, at, 8)
+            if n:
+                at = _align(at, 8)
+            self._packs.append((struct.Struct(f'<{n}d').pack_into, at))
+            at += 8 * n
+        # serialize_message pads the end (its size estimate); DDS sends the exact length,
+        # and strict readers (rosbags) refuse anything longer.
+        self._buffer = bytearray(template[:at])
+        self.sizes = tuple(map(len, fields[2:]))
+
+    def encode(self, stamp_ns: int, position, velocity, effort) -> bytes:
+        """Return the message bytes with this stamp and these values (the template's sizes)."""
+        buffer = self._buffer
+        _STAMP.pack_into(buffer, _HEADER, *divmod(stamp_ns, NS))
+        for (pack, at), values in zip(self._packs, (position, velocity, effort)):
+            pack(buffer, at, *values)
+        return bytes(buffer)
+
+
 class Float64ArrayBytes:
     """
     A serialised Float64MultiArray whose data doubles are rewritten in place.
 
     ``template`` is the serialised message (any layout) with ``size`` data values, as
-    rclpy.serialization.serialize_message writes it (which may pad the end).
+    rclpy.serialization.serialize_message writes it (its padded end is cut).
     """
 
     def __init__(self, template: bytes, size: int):
         if not is_plain_cdr_le(template):
             raise ValueError('Float64ArrayBytes: expects a little-endian plain-CDR message')
         try:
-            count, at = _count(template, _HEADER, 4 + 8)  # layout.dim: label, size, stride
-            for _ in range(count):
-                at = _string_end(template, at)
-                at = _align(at, 4) + 8
-            at = _align(at, 4) + 4  # layout.data_offset
-            n, at = _count(template, at, 8)
+            n, self._offset = _float64_array_data(template)
         except (struct.error, MalformedMessage) as err:
             raise ValueError(f'Float64ArrayBytes: not a Float64MultiArray ({err})') from None
         if n != size:
             raise ValueError(f'Float64ArrayBytes: {n} data values, expected {size}')
-        self._buffer = bytearray(template)
-        self._offset = _align(at, 8) if n else at
+        self._buffer = bytearray(template[:self._offset + 8 * size])  # as JointStateBytes
         self._pack = struct.Struct(f'<{size}d').pack_into
 
     def encode(self, values) -> bytes:

@@ -35,7 +35,6 @@ callbacks that check inputs): ``LockstepPlant`` joins its inputs by stamp
 by the ``mode`` parameter.
 """
 
-import array
 from dataclasses import replace
 import sys
 import time
@@ -45,12 +44,14 @@ from geometry_msgs.msg import WrenchStamped
 import numpy as np
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
+from rclpy.serialization import deserialize_message, serialize_message
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
+from twolink_ros import cdr
 from twolink_ros.core.config import check_node_arguments
 from twolink_ros.core.errors import ConfigError, InputError
 from twolink_ros.core.lockstep import CONFLICT, LATEST, ONCE, StampJoin
@@ -101,8 +102,10 @@ class PlantBase(Node):
         self.pub_truth = self.create_publisher(
             JointState, topics.LUMPED_DISTURBANCE_PRIVATE,
             topics.qos_of(topics.LUMPED_DISTURBANCE, self.mode))
+        # Commands are taken as bytes, states published as bytes (twolink_ros.cdr): rclpy's
+        # message objects cost more per step than the arm's dynamics.
         self.sub_command = self.create_subscription(Float64MultiArray, topics.COMMANDS,
-                                                    self.on_command, qos)
+                                                    self.on_command, qos, raw=True)
         self.sub_disturbance = self.create_subscription(
             JointTrajectory, topics.DISTURBANCE_TORQUE, self.on_disturbance, qos)
         self.sub_tip = self.create_subscription(WrenchStamped, topics.DISTURBANCE_TIP,
@@ -112,10 +115,13 @@ class PlantBase(Node):
         self.sub_joint_command = (self.create_subscription(
             JointState, p['joint_commands_topic'], self.on_command_joint_state, qos)
             if p['joint_commands_topic'] else None)
-        self._joint_command_msg = Float64MultiArray()
-        # Outgoing messages, built once and refilled each step.
-        self._state_msg = JointState(name=list(self.joints))
-        self._truth_msg = JointState(name=list(self.joints))
+        # Outgoing messages, serialised once and rewritten each step.
+        n = len(self.joints)
+        self._state_bytes = cdr.JointStateBytes(serialize_message(JointState(
+            name=list(self.joints), position=[0.0] * n, velocity=[0.0] * n,
+            effort=[0.0] * n)))
+        self._truth_bytes = cdr.JointStateBytes(serialize_message(JointState(
+            name=list(self.joints), effort=[0.0] * n)))
 
         self.tau_applied = np.zeros(2)
         self.counters = {'rejected_inputs': 0, 'late_commands': 0, 'stale_commands': 0}
@@ -128,10 +134,17 @@ class PlantBase(Node):
         raise NotImplementedError
 
     # --- callbacks check, the mode stores ----------------------------------------------
-    def on_command(self, msg: Float64MultiArray):
-        """Take the effort command; malformed ones are rejected and counted."""
+    def on_command(self, data: bytes):
+        """Take the effort command (serialised); malformed ones are rejected and counted."""
         arrived = time.monotonic_ns()
         try:
+            if cdr.is_plain_cdr_le(data):
+                try:
+                    msg = cdr.decode_float64_array(data)
+                except cdr.MalformedMessage as err:
+                    raise InputError(f'command: malformed message ({err})') from None
+            else:  # another encoding: rclpy reads it
+                msg = deserialize_message(data, Float64MultiArray)
             tau = conv.read_command(msg, len(self.joints))
         except InputError as err:
             self._reject(err)
@@ -140,14 +153,14 @@ class PlantBase(Node):
 
     def on_command_joint_state(self, msg: JointState):
         """Take a JointState effort command by joint name; then as ``on_command``."""
+        arrived = time.monotonic_ns()
         try:
             tau = conv.read_joint_state(msg, self.joints, ('effort',),
                                         self.sub_joint_command.topic_name)['effort']
         except InputError as err:
             self._reject(err)
             return
-        self._joint_command_msg.data = array.array('d', tau.tolist())
-        self.on_command(self._joint_command_msg)
+        self._command_in(tau, arrived)
 
     def on_disturbance(self, msg: JointTrajectory):
         """Take the joint disturbance torque by stamp (each point of the window)."""
@@ -174,19 +187,12 @@ class PlantBase(Node):
 
     # --- outgoing messages -------------------------------------------------------------
     def _publish_state(self, stamp_ns: int):
-        msg = self._state_msg
-        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp_ns, NS)
         x = self.sim.x.tolist()
-        msg.position = array.array('d', x[:2])
-        msg.velocity = array.array('d', x[2:])
-        msg.effort = array.array('d', self.tau_applied.tolist())
-        self.pub_state.publish(msg)
+        self.pub_state.publish(self._state_bytes.encode(stamp_ns, x[:2], x[2:],
+                                                        self.tau_applied.tolist()))
 
     def _publish_truth(self, stamp_ns: int, phi: np.ndarray):
-        msg = self._truth_msg
-        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp_ns, NS)
-        msg.effort = array.array('d', phi.tolist())
-        self.pub_truth.publish(msg)
+        self.pub_truth.publish(self._truth_bytes.encode(stamp_ns, (), (), phi.tolist()))
 
     def _truth(self, tau_d, tip) -> np.ndarray:
         """Lumped disturbance phi at the current state (before the step, as offline)."""
