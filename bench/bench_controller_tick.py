@@ -52,7 +52,6 @@ Usage::
 
 import argparse
 import array
-import json
 import math
 import os
 from pathlib import Path
@@ -68,7 +67,8 @@ sys.path.insert(0, str(HERE))
 sys.path.insert(0, str(ROOT))
 
 from bench_graph import BIN, node_command, stop  # noqa: E402
-from bench_pingpong import bench_environment, export_revision, machine, make_executor  # noqa: E402,E501
+from bench_pingpong import (bench_environment, export_revision, machine,  # noqa: E402
+                            make_executor, write_json)
 from twolink_ros.procfs import cpu_seconds  # noqa: E402
 
 REAL_ARM = ROOT / 'config' / 'real_arm.yaml'
@@ -578,9 +578,7 @@ def main() -> int:
     if profile_dir and reports:
         (profile_dir / 'profile.txt').write_text('\n\n'.join(reports) + '\n')
     if args.json:
-        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.json).write_text(json.dumps({'summary': summary, 'runs': rows,
-                                               'profiles': reports}, indent=2))
+        write_json(args.json, {'summary': summary, 'runs': rows, 'profiles': reports})
     return 0
 
 

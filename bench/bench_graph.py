@@ -27,7 +27,6 @@ are not the benchmark's figure.
 
 import argparse
 import dataclasses
-import json
 import os
 from pathlib import Path
 import re
@@ -44,7 +43,7 @@ sys.path.insert(0, str(HERE))
 sys.path.insert(0, str(ROOT))
 
 from bench_pingpong import (bench_environment, export_revision, machine, PingPong,  # noqa: E402
-                            spread)
+                            spread, write_json)
 from twolink_ros.procfs import cpu_seconds  # noqa: E402
 import yaml  # noqa: E402
 
@@ -477,8 +476,7 @@ def main() -> int:
             print(f'\n## profile of {name}')
             print(profile_report(profile_dir / name, int(args.duration * 1000)))
     if args.json:
-        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.json).write_text(json.dumps({'summary': summary, 'runs': rows}, indent=2))
+        write_json(args.json, {'summary': summary, 'runs': rows})
     return 0
 
 

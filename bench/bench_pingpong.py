@@ -45,6 +45,13 @@ PONG = 'bench_pong'
 EXECUTORS = ('events', 'single', 'single_once')
 
 
+def write_json(path, data) -> None:
+    """Write a bench's figures to ``path`` as indented JSON, making its folder."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(data, indent=2) + '\n')
+
+
 def bench_environment(env=None) -> dict:
     """
     Environment for a benchmark: a private DDS domain, localhost-only discovery.
@@ -328,8 +335,7 @@ def main() -> int:
             pp.close()
     print('machine:', machine())
     if args.json:
-        Path(args.json).write_text(json.dumps({'machine': machine(), 'results': results},
-                                              indent=2))
+        write_json(args.json, {'machine': machine(), 'results': results})
     return 0
 
 

@@ -29,7 +29,6 @@ Usage::
 """
 
 import argparse
-import json
 import os
 from pathlib import Path
 import shutil
@@ -43,7 +42,7 @@ sys.path.insert(0, str(HERE))
 sys.path.insert(0, str(HERE.parent))
 
 from bench_graph import NODES, ONE_POINT, run_graph, Variant  # noqa: E402
-from bench_pingpong import bench_environment, machine, PingPong  # noqa: E402
+from bench_pingpong import bench_environment, machine, PingPong, write_json  # noqa: E402
 
 KEYS = ('ticks', 'deadline_misses', 'deadline_miss_percent', 'longest_miss_run',
         'latency_p50_us', 'latency_p99_us', 'latency_p99.9_us', 'latency_max_us',
@@ -255,9 +254,7 @@ def main() -> int:
               f'{m["deadline_miss_percent"]:.3f} %, longest run {m["longest_miss_run"]:.0f}'
               + (f' -> {res["verdict_1kHz_targets"]}' if res['verdict_1kHz_targets'] else ''))
     if args.json:
-        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.json).write_text(json.dumps({'summary': summary, 'runs': rows,
-                                               'pingpong': pings}, indent=2))
+        write_json(args.json, {'summary': summary, 'runs': rows, 'pingpong': pings})
     return 0
 
 

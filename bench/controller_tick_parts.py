@@ -22,7 +22,6 @@ Usage::
 import argparse
 import array
 import gc
-import json
 import math
 from pathlib import Path
 import struct
@@ -34,7 +33,7 @@ ROOT = HERE.parent
 sys.path.insert(0, str(HERE))
 sys.path.insert(0, str(ROOT))
 
-from bench_pingpong import bench_environment, machine  # noqa: E402
+from bench_pingpong import bench_environment, machine, write_json  # noqa: E402
 from twolink_ros import cdr  # noqa: E402
 
 REAL_ARM = ROOT / 'config' / 'real_arm.yaml'
@@ -248,10 +247,9 @@ def main() -> int:
     for name, us in results.items():
         print(f'  {us:8.2f}  {name}')
     if args.json:
-        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.json).write_text(json.dumps({
+        write_json(args.json, {
             'command': ' '.join(['.venv/bin/python', *sys.argv]), 'machine': machine(),
-            'us_per_call': results}, indent=2))
+            'us_per_call': results})
     return 0
 
 
