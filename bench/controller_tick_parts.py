@@ -122,7 +122,7 @@ def measure(number: int, repeats: int) -> dict:
 
     for _ in range(500):  # past the start-up ramp of the command
         tick()
-    cmd = node._command_msg
+    cmd = conv.command([0.0, 0.0], joints)
     names_cache = {}
     parts = {
         'deserialise JointState (rclpy: message objects)':
@@ -155,12 +155,12 @@ def measure(number: int, repeats: int) -> dict:
             lambda: (setattr(cmd, 'data', array.array('d', out.tau.tolist())),
                      node.pub_command.publish(cmd)),
         "publish the node's cdr.Float64ArrayBytes (no reader)":
-            lambda: node.pub_command.publish(node._command_bytes.encode(out.tau.tolist())),
+            lambda: node.pub_command.publish(node._encode_command(0, out.tau.tolist())),
         'build a JointState command (command_format joint_state)':
             lambda: conv.joint_state(0, joints, effort=out.tau.tolist()),
         '~/state: fill + publish (no reader)':
-            lambda: node.pub_state.publish(conv.fill_controller_state(
-                node._state_msg, 0, **{f: getattr(out, f) for f in STATE_FIELDS})),
+            lambda: node.pub_state.publish(node._state_bytes.encode(
+                0, [x for f in STATE_FIELDS for x in getattr(out, f).tolist()], (), ())),
         'whole on_joint_state, bytes already taken': tick,
     }
     results = {}

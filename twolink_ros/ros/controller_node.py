@@ -112,13 +112,18 @@ class ControllerNode(Node):
         # objects cost more per tick than the law); other encodings go through rclpy.
         self._subscribe(JointState, topics.JOINT_STATES, self.on_joint_state, raw=True)
         self._joint_state_names = {}  # cdr.decode_joint_state's cache
-        # The command and state messages are built once and refilled each step; the
-        # Float64MultiArray command is sent as bytes.
-        self._command_msg = conv.command(np.zeros(len(self.joints)), self.joints)
-        self._command_bytes = cdr.Float64ArrayBytes(serialize_message(self._command_msg),
-                                                    len(self.joints))
-        self._state_msg = conv.controller_state(
-            0, self.joints, **{f: np.zeros(len(self.joints)) for f in STATE_FIELDS})
+        # The command and state messages are serialised once and rewritten each step.
+        zeros = [0.0] * len(self.joints)
+        if self.command_format == 'float64_multi_array':
+            command = cdr.Float64ArrayBytes(serialize_message(conv.command(zeros, self.joints)),
+                                            len(zeros))
+            self._encode_command = lambda stamp, values: command.encode(values)
+        else:
+            command = cdr.JointStateBytes(serialize_message(
+                conv.joint_state(0, self.joints, effort=zeros)))
+            self._encode_command = lambda stamp, values: command.encode(stamp, (), (), values)
+        self._state_bytes = cdr.JointStateBytes(serialize_message(conv.controller_state(
+            0, self.joints, **dict.fromkeys(STATE_FIELDS, zeros))))
         self._subscribe(JointTrajectory, topics.REFERENCE, self.on_reference)
 
         # lockstep: joint states and reference points joined by stamp (core.lockstep);
@@ -368,9 +373,8 @@ class ControllerNode(Node):
             self.stale = None
         if self.mode == 'realtime' and not self.state_listeners:
             return True  # volatile in realtime: a sample nobody reads is dropped anyway
-        self.pub_state.publish(conv.fill_controller_state(
-            self._state_msg, stamp, e1=e1, e2=out[2:4], s=out[4:6], phi_hat=out[6:8],
-            tau=tau))
+        # Positions in the order of conv.controller_state: STATE_FIELDS, then joints.
+        self.pub_state.publish(self._state_bytes.encode(stamp, [*out[:8], *tau], (), ()))
         return True
 
     def _publish_command(self, stamp, tau):
@@ -378,10 +382,7 @@ class ControllerNode(Node):
         values = tau.tolist() if hasattr(tau, 'tolist') else list(tau)
         if self.mode == 'realtime':
             self.ramp.sent(values)
-        if self.command_format == 'float64_multi_array':
-            self.pub_command.publish(self._command_bytes.encode(values))
-        else:
-            self.pub_command.publish(conv.joint_state(stamp, self.joints, effort=values))
+        self.pub_command.publish(self._encode_command(stamp, values))
 
     def _now_ns(self) -> int:
         # Without sim time the node's clock is the system clock: one cheap read.

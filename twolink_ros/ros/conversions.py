@@ -51,11 +51,6 @@ def command(tau: Sequence[float], joints: Sequence[str]) -> Float64MultiArray:
 def controller_state(stamp_ns: int, joints: Sequence[str], **values) -> JointState:
     """Pack the controller internals as a JointState named '<joint>/<quantity>' (plots by name)."""
     msg = JointState(name=[f'{joint}/{field}' for field in STATE_FIELDS for joint in joints])
-    return fill_controller_state(msg, stamp_ns, **values)
-
-
-def fill_controller_state(msg: JointState, stamp_ns: int, **values) -> JointState:
-    """Refill a ``controller_state`` message with new values (cheaper than a new one)."""
     msg.header.stamp.sec, msg.header.stamp.nanosec = split_ns(stamp_ns)
     msg.position = array.array('d', [float(x) for field in STATE_FIELDS
                                      for x in values[field]])
