@@ -33,7 +33,12 @@ before the reference is acquired do not count), warms up ``--warmup`` s, then me
 ``--duration`` s: the target's CPU per tick from /proc (all threads; the main thread
 alone, the Python side, the rest being DDS's threads; and the time in the kernel, which
 Linux splits from user time by sampling: approximate), the driver's CPU per tick, and
-the loop figures. The controller's own counters come from its last /diagnostics.
+the loop figures, and the period of the commands as the driver receives them (median,
+min, max, jitter = max - min, RMS of the deviation from the nominal period:
+``core.loopstats.period_stats``), next to the driver's own tick period (a gap there
+is the driver's, not the target's). The controller's own counters come from its last
+/diagnostics. ``--fifo PRIO`` runs the driver, the trajectory node and the targets under
+SCHED_FIFO (``chrt -f PRIO``).
 
 ``--profile DIR`` runs the controller under ``bench_graph.profile_node`` (cProfile on
 the main thread's CPU clock) and prints, per tick (one tick = one ``on_joint_state``
@@ -46,7 +51,8 @@ Usage::
 
     .venv/bin/python bench/bench_controller_tick.py [--rate 1000] [--duration 15]
         [--repeats 3] [--warmup 2] [--targets controller echo ...] [--nice -10]
-        [--command-format float64_multi_array|joint_state] [--profile DIR]
+        [--fifo 10] [--versus REV] [--command-format float64_multi_array|joint_state]
+        [--profile DIR]
         [--json bench/results/controller_tick.json]
 """
 
@@ -81,7 +87,9 @@ AMPLITUDE = 0.5       # [rad] of the driver's q = 0.5 sin t (the reference's, re
 FIGURES = ('driver_rate_hz', 'cpu_us_per_tick', 'main_thread_cpu_us_per_tick',
            'kernel_cpu_us_per_tick', 'driver_cpu_us_per_tick', 'deadline_miss_percent',
            'longest_miss_run', 'latency_p50_us', 'latency_p99_us', 'latency_p99.9_us',
-           'latency_max_us')
+           'latency_max_us', 'period_median_us', 'period_min_us', 'period_max_us',
+           'period_jitter_us', 'period_rms_us', 'driver_period_max_us',
+           'driver_period_rms_us')
 
 
 def arm_joints() -> tuple:
@@ -240,8 +248,9 @@ class Driver:
         self.commands += 1
         if self.ready_ns is None and self.ready_on == 'command':
             self.ready_ns = arrived
-        if self.stats is not None:
+        if self.stats is not None and not self.done:  # after: the target's safe commands
             self.stats.command_in(arrived)
+            self.arrivals.append(arrived)
 
     def _on_diagnostics(self, msg):
         for status in msg.status:
@@ -268,6 +277,7 @@ class Driver:
         now = time.monotonic_ns()
         if self.stats is not None:
             self.stats.deadline()  # the previous tick's window closes
+            self.ticks_ns.append(now)
             if now >= self.end_ns:
                 self.cpu1 = (cpu_sample(self.pid), cpu_seconds(os.getpid()))
                 self.done = True
@@ -276,6 +286,7 @@ class Driver:
             if now - self.ready_ns >= self.warmup_ns:
                 self.cpu0 = (cpu_sample(self.pid), cpu_seconds(os.getpid()))
                 self.stats = LoopStats(closed=True)
+                self.arrivals, self.ticks_ns = array.array('q'), array.array('q')
                 self.end_ns = now + self.duration_ns
         elif now > self.start_deadline_ns:
             self.done = True  # the target never answered
@@ -303,7 +314,10 @@ class Driver:
             raise RuntimeError(f'no command within {START_TIMEOUT:g} s')
         for _ in range(20):  # the target's last /diagnostics, if one is in flight
             self.executor.spin_once(timeout_sec=0.01)
-        figures = self.stats.values()
+        from twolink_ros.core.loopstats import period_stats
+        figures = {**self.stats.values(), **period_stats(self.arrivals, self.period_ns),
+                   **{f'driver_{k}': v for k, v in
+                      period_stats(self.ticks_ns, self.period_ns).items()}}
         ticks = max(figures['ticks'], 1)
         (cpu0, main0, sys0), own0 = self.cpu0
         (cpu1, main1, sys1), own1 = self.cpu1
@@ -475,12 +489,12 @@ def run_line(r: dict) -> str:
             f'{f["deadline_miss_percent"]:7.2f} {f["deadline_misses"]:6d} '
             f'{f["longest_miss_run"]:5d} {f["latency_p50_us"]:6.0f} {f["latency_p99_us"]:6.0f} '
             f'{f["latency_p99.9_us"]:6.0f} {f["latency_max_us"]:7.0f} '
-            f'{f["driver_rate_hz"]:6.0f}'
+            f'{f["driver_rate_hz"]:6.0f} {f["period_jitter_us"]:7.0f} {f["period_rms_us"]:6.0f}'
             + (f'  {r["controller_counters"]}' if r['controller_counters'] else ''))
 
 
 HEADER = ('rep target       CPU/tick   main  kernel  driver  miss %  misses  run    p50    p99  '
-          'p99.9     max  Hz  [us]')
+          'p99.9     max    Hz  jitter   rms  [us]')
 
 
 def main() -> int:
@@ -498,6 +512,9 @@ def main() -> int:
     p.add_argument('--nice', type=int,
                    help='run the driver, the trajectory and the targets at this niceness '
                         '(e.g. -10, as test_real_arm.py; negative needs CAP_SYS_NICE)')
+    p.add_argument('--fifo', type=int, metavar='PRIO',
+                   help='run the driver, the trajectory and the targets under SCHED_FIFO '
+                        'at PRIO (chrt -f; needs CAP_SYS_NICE or an rtprio limit)')
     p.add_argument('--profile', help='folder: run the controller under cProfile')
     p.add_argument('--json', help='write every figure here')
     p.add_argument('--keep-logs', help='folder for the logs (default: a temp dir)')
@@ -524,6 +541,10 @@ def main() -> int:
         # Before rclpy starts DDS's threads: they inherit the main thread's niceness.
         os.setpriority(os.PRIO_PROCESS, 0, args.nice)
         prefix = ['nice', '-n', str(args.nice)]
+    if args.fifo is not None:
+        # As for nice: DDS's threads inherit the policy of the thread that starts them.
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(args.fifo))
+        prefix += ['chrt', '-f', str(args.fifo)]
     before = export_revision(args.versus, logs) if args.versus else None
     trajectory_log = open(logs / 'trajectory.log', 'w')
     trajectory = subprocess.Popen([*prefix, str(BIN / 'trajectory'), '--ros-args',
@@ -560,6 +581,7 @@ def main() -> int:
     summary = {'command': ' '.join(['.venv/bin/python', *sys.argv]), 'started': started,
                'machine': machine(), 'rate_hz': args.rate, 'duration_s': args.duration,
                'command_format': args.command_format, 'nice': args.nice,
+               'fifo': args.fifo,
                'logs': str(logs),
                **summarize(rows, args.targets)}
     print(f'\nmedian (min-max) over {args.repeats} repeat(s); machine: {summary["machine"]}')
