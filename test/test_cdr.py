@@ -193,12 +193,49 @@ def test_controller_reads_big_endian_joint_states_through_rclpy(controller):
     assert little.position == (0.25, -0.5, 0.0)
 
 
-def test_controller_rejects_a_malformed_joint_state_with_the_reason(controller):
+@pytest.mark.parametrize('order', '<>')
+def test_controller_rejects_a_malformed_joint_state_with_the_reason(controller, order):
+    # Big-endian bytes go through rclpy, which raises its own error type: caught too.
     msg = conv.joint_state(1, controller.joints, (0.1, 0.2), (0.0, 0.0))
-    controller.on_joint_state(write_joint_state(msg, '<')[:-1])
+    controller.on_joint_state(write_joint_state(msg, order)[:-1])
     assert controller.counters['rejected_inputs'] == 1
     assert controller.last_error.startswith('joint_states: malformed message')
     assert controller.last_state is None
+
+
+def write_command(values, order: str) -> bytes:
+    """Serialise a Float64MultiArray without layout in byte ``order``, written by hand."""
+    head = b'\x00\x01\x00\x00' if order == '<' else b'\x00\x00\x00\x00'
+    body = struct.pack(f'{order}III', 0, 0, len(values))  # no dims, data_offset, count
+    padding = b'\x00' * 4 if values else b''  # doubles align to 8 after the header
+    return head + body + padding + struct.pack(f'{order}{len(values)}d', *values)
+
+
+@pytest.fixture
+def plant():
+    """Give a lockstep plant of config/paper.yaml in its own context."""
+    from twolink_ros.ros.plant_node import LockstepPlant
+    context = rclpy.Context()
+    rclpy.init(args=['--ros-args', '--params-file', str(ROOT / 'config' / 'paper.yaml'),
+                     '-r', '__ns:=/test_cdr'], context=context)
+    try:
+        node = LockstepPlant(context=context)
+        yield node
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=context)
+
+
+def test_plant_reads_commands_of_either_byte_order_and_rejects_malformed_ones(plant):
+    taken = []
+    plant._command_in = lambda tau, arrived: taken.append(tau.tolist())
+    for order in '<>':
+        data = write_command([0.5, -0.25], order)
+        assert deserialize_message(data, Float64MultiArray).data.tolist() == [0.5, -0.25]
+        plant.on_command(data)
+        plant.on_command(data[:-1])
+    assert taken == [[0.5, -0.25], [0.5, -0.25]]
+    assert plant.counters['rejected_inputs'] == 2
 
 
 @st.composite

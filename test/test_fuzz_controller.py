@@ -114,8 +114,11 @@ def joint_state(draw):
 
 @st.composite
 def corrupt_joint_state(draw):
-    """Draw a corruption of a valid serialised state: (offset, uint32 written there, cut)."""
-    return CorruptState(draw(st.integers(4, 120)), draw(st.sampled_from(
+    """Draw a corruption of a valid serialised state: (offset, uint32 written there, cut).
+
+    Offset 0 overwrites the encapsulation header: other encodings go through rclpy.
+    """
+    return CorruptState(draw(st.integers(0, 120)), draw(st.sampled_from(
         [0, 1, 3, 2**31, 2**32 - 1]) | st.integers(0, 2**32 - 1)), draw(st.integers(0, 60)))
 
 

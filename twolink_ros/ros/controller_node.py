@@ -47,7 +47,7 @@ from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallba
 from rclpy.exceptions import InvalidParameterTypeException
 from rclpy.node import Node
 from rclpy.qos_overriding_options import InvalidQosOverridesError
-from rclpy.serialization import deserialize_message, serialize_message
+from rclpy.serialization import serialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory
@@ -248,7 +248,7 @@ class ControllerNode(Node):
                 return cdr.decode_joint_state(data, self._joint_state_names)
             except cdr.MalformedMessage as err:
                 raise InputError(f'joint_states: malformed message ({err})') from None
-        msg = deserialize_message(data, JointState)  # another encoding: rclpy reads it
+        msg = conv.deserialize(data, JointState, 'joint_states')  # another encoding
         return cdr.JointStateFields(conv.from_time(msg.header.stamp), tuple(msg.name),
                                     tuple(msg.position), tuple(msg.velocity),
                                     tuple(msg.effort))

@@ -12,6 +12,7 @@ from typing import Dict, Sequence
 
 from builtin_interfaces.msg import Time
 import numpy as np
+from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
@@ -20,6 +21,14 @@ from twolink_ros.decode import (  # noqa: F401  (re-exported for the nodes)
     from_time, joint_state_floats, read_command, read_joint_state, read_tip_force,
     read_trajectory, split_ns)
 from twolink_ros.names import STATE_FIELDS
+
+
+def deserialize(data: bytes, msg_type, what: str):
+    """Return the message of serialised ``data``; InputError naming ``what`` if malformed."""
+    try:
+        return deserialize_message(data, msg_type)
+    except Exception as err:  # noqa: B902 - rclpy raises its private RMWError for bad bytes
+        raise InputError(f'{what}: malformed message ({err})') from None
 
 
 def to_time(stamp_ns: int) -> Time:

@@ -44,7 +44,7 @@ from geometry_msgs.msg import WrenchStamped
 import numpy as np
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from rclpy.serialization import deserialize_message, serialize_message
+from rclpy.serialization import serialize_message
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
@@ -144,7 +144,7 @@ class PlantBase(Node):
                 except cdr.MalformedMessage as err:
                     raise InputError(f'command: malformed message ({err})') from None
             else:  # another encoding: rclpy reads it
-                msg = deserialize_message(data, Float64MultiArray)
+                msg = conv.deserialize(data, Float64MultiArray, 'command')
             tau = conv.read_command(msg, len(self.joints))
         except InputError as err:
             self._reject(err)
