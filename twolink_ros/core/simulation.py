@@ -37,7 +37,7 @@ class SimResult:
     s: np.ndarray
     tip: np.ndarray
     tip_d: np.ndarray
-    controller: str = 'absmc'
+    controller: str
 
     FIELDS = ('q', 'v', 'q_d', 'v_d', 'a_d', 'tau', 'tau_d', 'tip_force', 'phi', 'phi_hat',
               'e1', 'e2', 's', 'tip', 'tip_d')
