@@ -445,3 +445,15 @@ def test_plant_config_defaults_are_the_schema_defaults_and_errors_name_the_field
                              tip_force=[0.5, 0.6])
     for name in ('initial_position', 'initial_velocity', 'tip_force'):
         assert type(getattr(normalised, name)) is tuple, name
+
+
+def test_plant_config_period_in_ns_and_substeps_an_int():
+    """period_ns is 1e9 / rate rounded (the unit of every stamp); substeps 3.0 becomes int 3."""
+    assert PlantConfig().period_ns == 1_000_000
+    assert PlantConfig(rate=400.0).period_ns == 2_500_000
+    assert PlantConfig(rate=3000.0).period_ns == 333_333
+    cfg = PlantConfig(substeps=3.0)
+    assert type(cfg.substeps) is int and cfg.substeps == 3
+    plant = PlantSimulator(cfg)
+    plant.step(0.0, 1e-3, [0.1, 0.2])  # integrates (range(3.0) would raise)
+    assert np.all(np.isfinite(plant.x))
