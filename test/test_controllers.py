@@ -163,10 +163,30 @@ def test_set_gains_checks_type_and_keeps_estimate():
     ctrl.update(0.01, q, v, ref)
     before = ctrl.phi_hat.copy()
     assert np.any(before != 0.0)
-    with pytest.raises(ConfigError):
+    with pytest.raises(ConfigError, match=r'^absmc: expected AbsmcGains$'):
         ctrl.set_gains(PdGravityGains())
     ctrl.set_gains(AbsmcGains(k2=20.0))
     np.testing.assert_array_equal(ctrl.phi_hat, before)
+
+
+def test_skip_interval_integrates_nothing_and_keeps_the_estimate():
+    """After skip_interval the next update integrates over no time; phi_hat and rate kept."""
+    ctrl = Absmc(AbsmcGains(), torque_limit=NO_LIMIT)
+    cases = list(random_cases(23, n=4))
+    for k, case in enumerate(cases[:3]):
+        ctrl.update(0.01 * k, *case)
+    before, rate = ctrl.state, ctrl.rate
+    assert np.any(np.array(before) != 0.0) and np.any(np.array(rate) != 0.0)
+    ctrl.skip_interval()
+    assert ctrl.state == before and ctrl.rate == rate
+    ctrl.update(5.0, *cases[3])  # 4.98 s after the last update, none of it integrated
+    assert ctrl.state == before
+
+
+def test_controller_torque_limit_error_names_the_field():
+    """A controller built directly refuses a non-positive limit naming torque_limit[i]."""
+    with pytest.raises(ConfigError, match=r'^torque_limit\[1\]: '):
+        Absmc(AbsmcGains(), torque_limit=(1.0, 0.0))
 
 
 # --- the laws against their defining equations -------------------------------------------
@@ -566,7 +586,7 @@ def test_time_going_backwards_rejected_state_unchanged(kind):
     ctrl.update(1.0, *cases[0])
     ctrl.update(1.01, *cases[1])
     before = _state(ctrl)
-    with pytest.raises(InputError, match='backwards'):
+    with pytest.raises(InputError, match=r'^time went backwards: 1\.005 < 1\.01$'):
         ctrl.update(1.005, *cases[2])
     after = _state(ctrl)
     assert before[0] == after[0] == 1.01
