@@ -1,5 +1,6 @@
 """Disturbance profiles: values, the sum of a set, deterministic noise, validation."""
 
+from dataclasses import FrozenInstanceError
 import itertools
 
 import numpy as np
@@ -149,6 +150,7 @@ NAN, INF = float('nan'), float('inf')
     (Impulse, {'area': 'big'}, 'impulse.area'),
     (Step, {'start': 'soon'}, 'step.start'),
     (Step, {'amplitude': (1.0, 2.0, 3.0)}, 'step.amplitude'),
+    (Sine, {'start': NAN}, 'sine.start'),
     (Sine, {'frequency': -1.0}, 'sine.frequency'),
     (Sine, {'amplitude': (NAN, 0.0)}, r'sine.amplitude\[0\]'),
     (Noise, {'std': (-0.1, 0.0)}, r'noise.std\[0\]'),
@@ -157,8 +159,8 @@ NAN, INF = float('nan'), float('inf')
     (Noise, {'seed': 1.5}, 'noise.seed'),
 ])
 def test_validation_names_field(cls, kwargs, field):
-    """Each bad profile parameter raises ConfigError naming it."""
-    with pytest.raises(ConfigError, match=field):
+    """Each bad profile parameter raises ConfigError whose message starts with its name."""
+    with pytest.raises(ConfigError, match=f'^{field}'):
         cls(**kwargs)
 
 
@@ -170,5 +172,60 @@ def test_noise_seed_not_a_number_named(seed):
     Regression: int() used to raise OverflowError, ValueError or TypeError with no
     field name.
     """
-    with pytest.raises(ConfigError, match='noise.seed'):
+    with pytest.raises(ConfigError, match='^noise.seed: '):
         Noise(seed=seed)
+
+
+def test_noise_draw_is_the_generator_of_seed_and_nanoseconds():
+    """The draw at t is std * default_rng([seed, t in integer ns]).standard_normal(2)."""
+    noise = Noise(std=(1.0, 2.0), seed=7)
+    for t, ns in ((0.013, 13_000_000), (2.5, 2_500_000_000), (0.1 + 0.2, 300_000_000)):
+        expected = np.array([1.0, 2.0]) * np.random.default_rng([7, ns]).standard_normal(2)
+        np.testing.assert_array_equal(noise.value(t), expected)
+
+
+@pytest.mark.parametrize('cls, numbers, vectors', [
+    (Pulse, ('start', 'width'), ('amplitude',)),
+    (Impulse, ('time', 'width'), ('area',)),
+    (Step, ('start',), ('amplitude',)),
+    (Sine, ('start', 'frequency'), ('amplitude',)),
+    (Noise, (), ('std',)),
+])
+def test_profiles_keep_floats_and_tuples_of_two_floats(cls, numbers, vectors):
+    """Ints and numpy scalars become floats, a list or a scalar a tuple of two floats."""
+    kwargs = dict.fromkeys(numbers, np.float32(0.25))
+    kwargs.update(dict.fromkeys(vectors, 1))  # one number for both axes
+    profile = cls(**kwargs)
+    for name in numbers:
+        assert type(getattr(profile, name)) is float and getattr(profile, name) == 0.25, name
+    for name in vectors:
+        assert getattr(profile, name) == (1.0, 1.0), name
+        assert all(type(v) is float for v in getattr(profile, name)), name
+    assert profile.active and profile.value(10.0).shape == (2,)
+    listed = cls(**dict.fromkeys(vectors, [0.5, 0.25]))
+    assert getattr(listed, vectors[0]) == (0.5, 0.25)
+    if cls is Noise:
+        seeded = Noise(seed=3.0)
+        assert type(seeded.seed) is int and seeded.seed == 3
+
+
+@pytest.mark.parametrize('obj, name', [
+    (Pulse(), 'amplitude'), (Impulse(), 'area'), (Step(), 'amplitude'), (Sine(), 'amplitude'),
+    (Noise(), 'std'), (DisturbanceSet(), 'pulse'), (DisturbanceConfig(), 'torque')])
+def test_disturbances_are_frozen(obj, name):
+    """
+    Profiles, sets and configs are immutable.
+
+    A set caches which of its profiles are active (``_active``); an assignment to a
+    profile or a set would be ignored by that cache, so none is allowed.
+    """
+    with pytest.raises(FrozenInstanceError):
+        setattr(obj, name, getattr(obj, name))
+
+
+def test_default_config_has_no_disturbance():
+    """DisturbanceConfig() holds two empty sets: zero joint torque and zero tip force."""
+    cfg = DisturbanceConfig()
+    assert cfg.torque == DisturbanceSet() and cfg.tip == DisturbanceSet()
+    for part in cfg.sample(6.05):
+        np.testing.assert_array_equal(part, [0.0, 0.0])
