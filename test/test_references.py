@@ -1,5 +1,7 @@
 """Reference trajectories: derivatives against finite differences, waypoints, validation."""
 
+from dataclasses import FrozenInstanceError
+
 import numpy as np
 import pytest
 
@@ -109,6 +111,17 @@ def test_waypoints_hold_outside_span():
         np.testing.assert_array_equal(s.a, [0.0, 0.0])
 
 
+def test_waypoints_rest_at_the_first_time_even_with_a_start_velocity():
+    """At exactly the first waypoint time the reference holds it at rest (v = a = 0)."""
+    ref = WaypointReference([1.0, 2.0], [[0.1, 0.2], [0.3, 0.4]],
+                            velocities=[[0.5, -0.5], [0.0, 0.0]])
+    s = ref.sample(1.0)
+    np.testing.assert_array_equal(s.q, [0.1, 0.2])
+    np.testing.assert_array_equal(s.v, [0.0, 0.0])
+    np.testing.assert_array_equal(s.a, [0.0, 0.0])
+    np.testing.assert_allclose(ref.sample(1.0 + 1e-9).v, [0.5, -0.5], atol=1e-6)
+
+
 @pytest.mark.parametrize('times, positions, velocities, field', [
     ([0.0], [[0.0, 0.0]], None, 'reference.times'),
     ([[0.0, 1.0]], [[0.0, 0.0], [1.0, 1.0]], None, 'reference.times'),
@@ -124,8 +137,8 @@ def test_waypoints_hold_outside_span():
     ([0.0, 1.0], [[0.0, 0.0]] * 2, [[0.0, float('nan')]] * 2, 'reference'),
 ])
 def test_bad_waypoints_rejected(times, positions, velocities, field):
-    """Malformed waypoints raise ConfigError naming the offending field."""
-    with pytest.raises(ConfigError, match=field):
+    """Malformed waypoints raise ConfigError whose message starts with the field."""
+    with pytest.raises(ConfigError, match=f'^{field}'):
         WaypointReference(times, positions, velocities)
 
 
@@ -136,8 +149,8 @@ def test_bad_waypoints_rejected(times, positions, velocities, field):
     ({'offset': (0.0, float('inf'))}, r'reference.offset\[1\]'),
 ])
 def test_bad_sine_rejected(kwargs, field):
-    """Bad sine parameters name the field."""
-    with pytest.raises(ConfigError, match=field):
+    """Bad sine parameters: the message starts with the field."""
+    with pytest.raises(ConfigError, match=f'^{field}'):
         SineReference(**kwargs)
 
 
@@ -150,6 +163,35 @@ def test_bad_sine_rejected(kwargs, field):
     ({'start': (float('nan'), 0.0)}, r'reference.start\[0\]'),
 ])
 def test_bad_quintic_rejected(kwargs, field):
-    """Bad quintic parameters name the field."""
-    with pytest.raises(ConfigError, match=field):
+    """Bad quintic parameters: the message starts with the field."""
+    with pytest.raises(ConfigError, match=f'^{field}'):
         QuinticReference(**kwargs)
+
+
+def test_references_keep_floats_and_tuples_of_two_floats():
+    """Lists, scalars and ints given to a reference become tuples of two floats and floats."""
+    quintic = QuinticReference(start=[0, 1], goal=0.5, t0=1)
+    assert (quintic.start, quintic.goal, quintic.t0) == ((0.0, 1.0), (0.5, 0.5), 1.0)
+    assert type(quintic.t0) is float
+    sine = SineReference(amplitude=1, frequency=[2, 3], phase=0, offset=[0.5, 0])
+    assert (sine.amplitude, sine.frequency, sine.phase, sine.offset) == (
+        (1.0, 1.0), (2.0, 3.0), (0.0, 0.0), (0.5, 0.0))
+    for ref in (quintic, sine):
+        for name in ('start', 'goal', 'amplitude', 'frequency', 'phase', 'offset'):
+            if hasattr(ref, name):
+                assert all(type(v) is float for v in getattr(ref, name)), name
+
+
+@pytest.mark.parametrize('ref, name', [(SineReference(), 'amplitude'),
+                                       (QuinticReference(), 'goal')])
+def test_reference_configs_are_frozen(ref, name):
+    """A sine reference caches its arrays (``_arrays``): no assignment may bypass that."""
+    with pytest.raises(FrozenInstanceError):
+        setattr(ref, name, getattr(ref, name))
+
+
+def test_waypoint_shape_error_gives_both_shapes():
+    """The positions error names the expected and the given shape."""
+    with pytest.raises(ConfigError, match=r'^reference\.positions: expected shape \(2, 2\), '
+                                          r'got \(1, 2\)$'):
+        WaypointReference([0.0, 1.0], [[0.0, 0.0]])
