@@ -115,3 +115,15 @@ def test_simulate_equals_step_by_step_array_loop(paper, kind):
         assert getattr(result, name).shape == expected[name].shape, name
         assert_allclose(getattr(result, name), expected[name], rtol=0.0, atol=1e-12,
                         err_msg=name)
+
+
+def test_simulate_stamps_and_progress(paper):
+    """``t`` is k * period (integer ns); ``progress(k, n)`` is called every 1000 steps."""
+    scenario = _short(paper, duration=2.1, pulse_start=1.5)
+    n = scenario.steps + 1
+    calls = []
+    result = simulate(scenario, progress=lambda k, total: calls.append((k, total)))
+    assert calls == [(0, n), (1000, n), (2000, n)]
+    period_ns = scenario.plant.period_ns
+    np.testing.assert_array_equal(result.t, [k * period_ns * 1e-9 for k in range(n)])
+    assert result.controller == scenario.controller.kind
