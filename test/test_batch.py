@@ -347,6 +347,61 @@ def test_every_feature_batch_equals_simulate(paper, law, gravity, where, profile
     assert np.abs(quiet.q - simulate(lanes.scenario(sc, 0)).q).max() > 1e-7
 
 
+def test_pulse_adds_to_the_other_torque_disturbances_per_joint(paper):
+    """A torque pulse over a step (both different per joint): the batch equals simulate."""
+    sc = _feature_scenario(paper, 'absmc', True, 'torque', 'pulse', False, False)
+    torque = replace(sc.disturbance.torque, step=Step(start=0.01, amplitude=(0.2, -0.1)))
+    sc = replace(sc, disturbance=replace(sc.disturbance, torque=torque))
+    pulse = np.asarray(torque.pulse.amplitude)
+    lanes = Lanes.like(sc, 2, pulse_amplitude=[pulse, pulse * 0.5])
+    batch = simulate_batch(sc, lanes, record=True, settle=0.05)
+    for i in range(len(lanes)):
+        single = simulate(lanes.scenario(sc, i))
+        assert_allclose(batch.series['q'][:, i], single.q, rtol=0.0, atol=1e-9,
+                        err_msg=f'lane {i}')
+
+
+def test_convergence_time_when_only_the_first_or_all_but_the_last_step_is_outside(paper):
+    """
+    convergence_time at both ends of the run, as ``metrics.convergence_time``.
+
+    Joint 1 starts 0.05 rad off and its error decays: a tolerance just below |e(0)| gives
+    t(1), one between the last two errors gives t(n - 1).
+    """
+    sc = replace(paper, duration=0.1, plant=replace(paper.plant, initial_position=(0.05, -0.04)))
+    lanes = Lanes.like(sc, 1)
+    e = np.abs(simulate_batch(sc, lanes, record=True).series['e1'][:, 0, 0])
+    t = _t_of(sc)
+    assert e[0] > e[1:].max() and e[-1] < e[-2]  # the case: first step the largest, decaying
+    for tol, expected in (((e[0] + e[1:].max()) / 2, t[1]), ((e[-1] + e[-2]) / 2, t[-1])):
+        run = simulate_batch(sc, lanes, tolerance=tol, record=True)
+        assert run.convergence_time[0, 0] == expected == convergence_time(
+            t, run.series['e1'][:, 0, 0], tol)
+
+
+def test_a_settle_time_after_the_run_gives_nan_after_settle_metrics_of_each_joint(paper):
+    """No step after ``settle``: both after-settle metrics are NaN, still one per joint."""
+    sc = replace(paper, duration=0.02)
+    res = simulate_batch(sc, Lanes.like(sc, 3, k2=[5.0, 10.0, 20.0]), settle=1.0)
+    for name in ('max_error_after_settle', 'rms_error_after_settle'):
+        value = getattr(res, name)
+        assert value.shape == (3, 2) and np.isnan(value).all(), name
+    assert np.isfinite(res.max_abs_error).all()
+
+
+def test_batch_progress_every_200_steps(paper):
+    """progress(k, n) is called at k = 0, 200, 400, ... with n the number of steps."""
+    sc = replace(paper, duration=0.45)
+    calls = []
+    simulate_batch(sc, Lanes.like(sc, 1), progress=lambda k, n: calls.append((k, n)))
+    assert calls == [(0, 451), (200, 451), (400, 451)]
+
+
+def _t_of(sc):
+    """Stamps [s] of the steps of ``sc``, as the batch stamps them."""
+    return np.arange(sc.steps + 1) * sc.plant.period_ns * 1e-9
+
+
 def test_batch_metrics_have_one_row_per_lane_and_one_column_per_joint(paper):
     """Every metric is (B, 2) but ``finite`` (B,); the series (n, B, 2) with ``t`` (n,)."""
     sc = replace(paper, duration=0.05)
