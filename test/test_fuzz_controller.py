@@ -114,7 +114,8 @@ def joint_state(draw):
 
 @st.composite
 def corrupt_joint_state(draw):
-    """Draw a corruption of a valid serialised state: (offset, uint32 written there, cut).
+    """
+    Draw a corruption of a valid serialised state: (offset, uint32 written there, cut).
 
     Offset 0 overwrites the encapsulation header: other encodings go through rclpy.
     """

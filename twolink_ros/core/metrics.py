@@ -65,13 +65,14 @@ def compute_metrics(t, e1, tau, phi, phi_hat, amplitude=(0.5, 0.5), window=(0.0,
     joints = []
     for j in range(e1.shape[1]):
         tc = convergence_time(t, e1[:, j], tolerance)
+        # tc is one of the window's stamps (never empty after it) or inf (NaN).
         after = np.abs(e1[t >= tc, j]) if np.isfinite(tc) else np.array([np.nan])
         joints.append(JointMetrics(
             max_abs_error=float(np.max(np.abs(e1[:, j]))),
             rms_error=float(np.sqrt(np.mean(e1[:, j] ** 2))),
             max_error_percent=float(100.0 * np.max(np.abs(e1[:, j])) / amplitude[j]),
             convergence_time=tc,
-            max_error_after_convergence=float(np.max(after)) if after.size else 0.0,
+            max_error_after_convergence=float(np.max(after)),
             peak_torque=float(np.max(np.abs(tau[:, j]))),
             torque_variation=float(np.sum(np.abs(np.diff(tau[:, j]))) / span)))
     return RunMetrics(joints, float(np.min(mse)), float(np.max(mse)), float(mse[-1]))
