@@ -7,8 +7,9 @@ urdf/twolink.urdf through ``UrdfModel``), UR5 (6 joints) and Panda (7): B(q) by 
 C(q, dq) dq and g(q) by RNEA, the whole inverse dynamics, forward dynamics by ABA, the
 tip Jacobian, and ``np.linalg.solve`` of B for one right-hand side. Each figure is the
 best of ``--repeats`` timeit loops of ``--number`` calls at a fixed random state within
-the joint limits [us per call]. What an ABSMC update on n joints will cost is about
-inertia + coriolis_torque + gravity + a solve + the law's vector arithmetic.
+the joint limits [us per call]. Then the whole control update on that model, ABSMC
+and computed torque, as offline callers (``Controller.update``) and the controller
+node (``Controller.step``, on floats) run it.
 
 Usage::
 
@@ -17,6 +18,7 @@ Usage::
 """
 
 import argparse
+from dataclasses import replace
 from pathlib import Path
 import sys
 import timeit
@@ -28,7 +30,10 @@ sys.path.insert(0, str(ROOT))
 
 from bench_pingpong import machine, write_json  # noqa: E402
 import numpy as np  # noqa: E402
+from twolink_ros.core.controllers import (AbsmcGains, ComputedTorqueGains,  # noqa: E402
+                                          ControllerConfig, make_controller)
 from twolink_ros.core.model import ArmParameters, TwoLinkModel  # noqa: E402
+from twolink_ros.core.references import ReferenceSample  # noqa: E402
 from twolink_ros.core.urdf_model import UrdfModel  # noqa: E402
 
 ARMS = {  # name: (URDF, gravity in its base frame)
@@ -65,7 +70,42 @@ def measure(model, number: int, repeats: int, rng) -> dict:
         'jacobian of the tip': lambda: model.jacobian(q),
         'np.linalg.solve(B, x)': lambda: np.linalg.solve(b, tau),
     }
+    calls.update(controller_calls(model, q, v, a))
     return {name: best_us(func, number, repeats) for name, func in calls.items()}
+
+
+def controller_calls(model, q, v, a) -> dict:
+    """
+    One control update per call, ``update`` (arrays in and out) and ``step`` (floats).
+
+    The paper arm's closed form runs the controller on ``ArmParameters`` (its fast
+    path); a URDF model runs it through Pinocchio. Gains are the paper's on every joint,
+    no torque limit is met; the clock advances 1 ms per call (ABSMC integrates phi_hat).
+    """
+    n = model.n
+    config = ControllerConfig(absmc=AbsmcGains(lam=(5.0,) * n, k1=(50.0,) * n, h=(3.0,) * n),
+                              computed_torque=ComputedTorqueGains(kp=(100.0,) * n,
+                                                                  kd=(20.0,) * n),
+                              torque_limit=(1e3,) * n)
+    arm = ArmParameters() if isinstance(model, _ClosedForm) else model
+    ref = ReferenceSample(q + 0.01, v, a)
+    floats = (q.tolist(), v.tolist(), [*ref.q.tolist(), *ref.v.tolist(), *ref.a.tolist()])
+    calls = {}
+    for kind in ('absmc', 'computed_torque'):
+        ctrl = make_controller(replace(config, kind=kind), model=arm)
+        clock = [0.0]
+
+        def update(ctrl=ctrl, clock=clock):
+            clock[0] += 1e-3
+            return ctrl.update(clock[0], q, v, ref)
+
+        def step(ctrl=ctrl, clock=clock):
+            clock[0] += 1e-3
+            return ctrl.step(clock[0], *floats)
+
+        calls[f'Controller.update, {kind}'] = update
+        calls[f'Controller.step, {kind}'] = step
+    return calls
 
 
 class _ClosedForm:

@@ -107,7 +107,7 @@ def measure(number: int, repeats: int) -> dict:
 
     def step():
         t[0] += 1e-3
-        return law.step(t[0], 0.1, 0.2, 0.3, 0.4, 0.1, 0.2, 0.3, 0.4, 0.0, 0.0)
+        return law.step(t[0], [0.1, 0.2], [0.3, 0.4], [0.1, 0.2, 0.3, 0.4, 0.0, 0.0])
 
     buffer = bytearray(raw)
     stamp_into = struct.Struct('<iI').pack_into

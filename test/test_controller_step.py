@@ -28,8 +28,8 @@ def test_step_on_floats_is_update_on_arrays(law, gravity):
         q, v = rng.normal(0.0, 1.0, 2), rng.normal(0.0, 3.0 * spread, 2)
         ref = ReferenceSample(q + rng.normal(0.0, spread, 2), *rng.normal(0.0, spread, (2, 2)))
         out = by_update.update(t, q, v, ref)
-        got = by_step.step(t, *q.tolist(), *v.tolist(), *ref.q.tolist(), *ref.v.tolist(),
-                           *ref.a.tolist())
+        got = by_step.step(t, q.tolist(), v.tolist(),
+                           [*ref.q.tolist(), *ref.v.tolist(), *ref.a.tolist()])
         expected = [x for f in STATE_FIELDS for x in getattr(out, f).tolist()]
         assert list(got[:10]) == expected, k
         assert list(got[10:]) == out.saturated.tolist(), k
@@ -40,8 +40,8 @@ def test_step_on_floats_is_update_on_arrays(law, gravity):
 
 def test_step_refuses_time_going_back_and_keeps_its_state():
     ctrl = make_controller(ControllerConfig())
-    ctrl.step(1.0, 0.1, 0.2, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    ctrl.step(1.0, [0.1, 0.2], [0.0, 0.0], [0.0] * 6)
     state, rate = ctrl.state, ctrl.rate
     with pytest.raises(InputError, match='time went backwards: 0.5 < 1.0'):
-        ctrl.step(0.5, 0.1, 0.2, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+        ctrl.step(0.5, [0.1, 0.2], [0.0, 0.0], [0.0] * 6)
     assert ctrl.state == state and ctrl.rate == rate

@@ -146,13 +146,14 @@ def test_make_controller_builds_each_kind():
         assert ctrl.name == ctrl.law.name == kind
 
 
-@pytest.mark.parametrize('kind, size', [('absmc', 2), ('stsmc', 2), ('computed_torque', 0),
-                                        ('smc', 0), ('pd_gravity', 0)])
-def test_each_law_has_the_state_it_integrates(kind, size):
+@pytest.mark.parametrize('kind, stateful', [
+    ('absmc', True), ('stsmc', True), ('computed_torque', False), ('smc', False),
+    ('pd_gravity', False)])
+def test_each_law_has_the_state_it_integrates(kind, stateful):
     """phi_hat (ABSMC) and z (STSMC) per joint; the other laws keep no state."""
     ctrl = make_controller(ControllerConfig(kind=kind))
-    assert LAWS[kind].state_size == size
-    assert ctrl.state == ctrl.rate == (0.0,) * size
+    assert LAWS[kind].stateful == stateful
+    assert ctrl.state == ctrl.rate == (0.0,) * (2 if stateful else 0)
 
 
 def test_set_gains_checks_type_and_keeps_estimate():
@@ -404,24 +405,35 @@ def numpy_law(kind, gains, arm, gravity_compensation, limit, steps):
     Yield the outputs of law ``kind`` over ``steps`` of (t, q, v, ref), evaluated in numpy.
 
     Written from the class docstrings (eq. (44)-(54) for ABSMC) with the model's array
-    forms B(q), C(q, dq) dq, g(q), independently of ``Controller.update``.
+    forms B(q), C(q, dq) dq, g(q), independently of ``Controller.update``. ``arm`` is
+    the paper arm's ``ArmParameters`` or a model of n joints (``UrdfModel``).
     """
-    model, limit = TwoLinkModel(arm), np.asarray(limit)
-    phi_hat, rate, last = np.zeros(2), np.zeros(2), None
+    model = TwoLinkModel(arm) if isinstance(arm, ArmParameters) else arm
+    limit = np.asarray(limit)
+    state, rate, last = np.zeros(model.n), np.zeros(model.n), None
     for t, q, v, ref in steps:
         q, v, q_d, v_d, a_d = (np.asarray(x, float) for x in (q, v, ref.q, ref.v, ref.a))
         dt = 0.0 if last is None else t - last
         last = t
         B, cv = model.inertia(q), model.coriolis_torque(q, v)
-        g = model.gravity(q) if gravity_compensation else np.zeros(2)
+        g = model.gravity(q) if gravity_compensation else np.zeros(model.n)
         e, de = q - q_d, v - v_d
+        phi_hat = np.zeros(model.n)
         if kind == 'absmc':
             lam, k1, h = (np.asarray(x) for x in (gains.lam, gains.k1, gains.h))
-            phi_hat = np.clip(phi_hat + dt * rate, -gains.phi_hat_limit, gains.phi_hat_limit)
+            state = np.clip(state + dt * rate, -gains.phi_hat_limit, gains.phi_hat_limit)
+            phi_hat = state
             e2 = de + k1 * e
             s = lam * e + e2
             tau = B @ (a_d - (k1 + lam) * de - h * s) + cv + g + phi_hat
             rate = -np.linalg.solve(B.T, s) / gains.k2
+        elif kind == 'stsmc':
+            lam, alpha, beta = (np.asarray(x) for x in (gains.lam, gains.alpha, gains.beta))
+            state = state + dt * rate
+            e2, s = de, de + lam * e
+            tau = B @ (a_d - lam * de - alpha * np.sqrt(np.abs(s)) * np.sign(s) + state) + cv + g
+            phi_hat = B @ state
+            rate = -beta * np.sign(s)
         elif kind == 'smc':
             lam, k, w = (np.asarray(x) for x in (gains.lam, gains.k, gains.boundary_layer))
             e2, s = de, de + lam * e
@@ -435,7 +447,7 @@ def numpy_law(kind, gains, arm, gravity_compensation, limit, steps):
                 tau = -kp * e - kd * de + g
         saturated = np.abs(tau) > limit
         if saturated.any():
-            rate = np.zeros(2)  # conditional integration (only ABSMC has a rate)
+            rate = np.zeros(model.n)  # conditional integration (laws with a state)
         yield np.clip(tau, -limit, limit), e, e2, s, phi_hat.copy(), saturated
 
 
@@ -498,6 +510,133 @@ def test_update_equals_numpy_form_of_each_law(kind, mass_scale, gravity_compensa
     assert 60 < clipped < 540 if saturating else clipped == 0  # of 600 joint torques
     if kind == 'absmc':
         assert projected > 0 and np.abs(ctrl.phi_hat).max() <= gains.phi_hat_limit
+
+
+# --- n joints: the same laws on a URDF model --------------------------------------------
+
+URDF = ROOT / 'urdf'
+
+
+def n_joint_gains(kind, n):
+    """Per-joint gains of law ``kind`` for n joints, different on every joint."""
+    ramp = np.linspace(1.0, 2.0, n)
+    two = {'absmc': AbsmcGains(lam=tuple(5.0 * ramp), k1=tuple(40.0 * ramp), h=tuple(3.0 / ramp),
+                               k2=0.5, phi_hat_limit=0.3),
+           'computed_torque': ComputedTorqueGains(kp=tuple(100.0 * ramp), kd=tuple(20.0 * ramp)),
+           'smc': SmcGains(lam=tuple(5.0 * ramp), k=tuple(15.0 / ramp),
+                           boundary_layer=tuple(0.05 * ramp)),
+           'pd_gravity': PdGravityGains(kp=tuple(30.0 * ramp), kd=tuple(3.0 * ramp)),
+           'stsmc': StsmcGains(lam=tuple(4.0 * ramp), alpha=tuple(3.0 * ramp),
+                               beta=tuple(20.0 * ramp))}
+    return two[kind]
+
+
+def n_joint_steps(seed, n, count=200):
+    """Seeded (t, q, v, ref) for n joints with random elapsed times."""
+    rng = np.random.default_rng(seed)
+    t = 0.0
+    for _ in range(count):
+        t += rng.choice([0.0, 1e-3, rng.uniform(0.0, 0.05)])
+        ref = ReferenceSample(*(rng.uniform(-1.0, 1.0, n) for _ in range(3)))
+        yield t, rng.uniform(-np.pi, np.pi, n), rng.uniform(-2.0, 2.0, n), ref
+
+
+@pytest.fixture(scope='module', params=['ur5', 'panda'])
+def urdf_arm(request):
+    """Return the UrdfModel of a shipped 6- or 7-joint arm."""
+    from twolink_ros.core.urdf_model import UrdfModel
+    return UrdfModel(URDF / f'{request.param}.urdf')
+
+
+@pytest.mark.parametrize('kind', KINDS + ['stsmc'])
+@pytest.mark.parametrize('gravity_compensation, saturating', [(True, False), (False, True)])
+def test_n_joint_update_equals_numpy_form_of_each_law(urdf_arm, kind, gravity_compensation,
+                                                      saturating):
+    """
+    Every law on a 6- and a 7-joint URDF model equals its numpy matrix form to 1e-9.
+
+    The law text is the one the paper's arm runs; here B, C dq and g come from Pinocchio
+    and B^-1 s from the n-joint solve. The limit is each joint's median |tau| of the
+    unsaturated run, so about half the torques clip and ABSMC's state freezes.
+    """
+    n = urdf_arm.n
+    gains = n_joint_gains(kind, n)
+    steps = list(n_joint_steps(50 + n, n))
+    limit = (1e9,) * n
+    if saturating:
+        free = numpy_law(kind, gains, urdf_arm, gravity_compensation, limit, steps)
+        limit = tuple(np.median(np.abs([out[0] for out in free]), axis=0))
+    ctrl = make_controller(ControllerConfig(kind=kind, **{kind: gains}, torque_limit=limit),
+                           model=urdf_arm)
+    ctrl.gravity_compensation = gravity_compensation
+    clipped = 0
+    for (t, q, v, ref), want in zip(steps, numpy_law(kind, gains, urdf_arm,
+                                                     gravity_compensation, limit, steps)):
+        out = ctrl.update(t, q, v, ref)
+        for name, a, b in zip(('tau', 'e1', 'e2', 's', 'phi_hat'),
+                              (out.tau, out.e1, out.e2, out.s, out.phi_hat), want):
+            assert a.shape == (n,), name
+            np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-9, err_msg=name)
+        np.testing.assert_array_equal(out.saturated, want[5])
+        clipped += int(out.saturated.sum())
+    assert 0.3 * n * len(steps) < clipped < 0.7 * n * len(steps) if saturating else clipped == 0
+
+
+def test_n_joint_gains_and_limit_must_match_the_model(urdf_arm):
+    """A gain or torque limit with another length than the model's joints is named."""
+    n = urdf_arm.n
+    with pytest.raises(ConfigError, match=rf'^absmc\.lam: expected {n} values .* got 2$'):
+        make_controller(ControllerConfig(), model=urdf_arm)
+    with pytest.raises(ConfigError, match=rf'^torque_limit: expected {n} values, got 2$'):
+        make_controller(ControllerConfig(absmc=n_joint_gains('absmc', n)), model=urdf_arm)
+    ctrl = make_controller(ControllerConfig(absmc=n_joint_gains('absmc', n),
+                                            torque_limit=(1.0,) * n), model=urdf_arm)
+    with pytest.raises(ConfigError, match=r'^absmc\.lam: expected'):
+        ctrl.set_gains(AbsmcGains())
+    with pytest.raises(InputError, match=rf'^q: expected {n} values, got shape \(2,\)$'):
+        ctrl.update(0.0, np.zeros(2), np.zeros(n), ReferenceSample(*np.zeros((3, n))))
+
+
+def test_n_joint_safe_torque_holds_the_urdf_gravity(urdf_arm):
+    """The safe command of an n-joint arm: its gravity torque, damped, clipped, finite."""
+    from twolink_ros.core.safety import safe_torque, SafetyConfig
+    n, q, v = urdf_arm.n, np.linspace(-1.0, 1.0, urdf_arm.n), np.linspace(0.5, -0.5, urdf_arm.n)
+    limit = np.full(n, 1e9)
+    gravity = safe_torque(SafetyConfig(safe_mode='gravity'), urdf_arm, q, v, limit)
+    np.testing.assert_allclose(gravity, urdf_arm.gravity(q), rtol=0, atol=1e-12)
+    damped = safe_torque(SafetyConfig(safe_mode='damping', safe_damping=2.0), urdf_arm, q, v,
+                         limit)
+    np.testing.assert_allclose(damped, urdf_arm.gravity(q) - 2.0 * v, rtol=0, atol=1e-12)
+    small = np.full(n, 0.5)
+    assert np.all(np.abs(safe_torque(SafetyConfig(safe_mode='gravity'), urdf_arm, q, v,
+                                     small)) <= small)
+    assert safe_torque(SafetyConfig(), urdf_arm, None, None, limit).tolist() == [0.0] * n
+
+
+def test_lyapunov_check_for_n_joints():
+    """Eq. (56) for n joints: M is 2n x 2n, and one bad joint of seven is rejected."""
+    good = n_joint_gains('absmc', 7)
+    assert good.lyapunov_matrix().shape == (14, 14)
+    lam, k1, h = list(good.lam), list(good.k1), list(good.h)
+    lam[4], k1[4], h[4] = 0.1, 0.1, 0.1  # h (k1 + lam) = 0.02 < 1/4
+    with pytest.raises(ConfigError, match=r'eq\. \(56\)'):
+        AbsmcGains(lam=lam, k1=k1, h=h)
+
+
+@pytest.mark.parametrize('cls, given, message', [
+    (AbsmcGains, {'lam': (5.0,) * 7}, r'^absmc\.lam: expected 2 values like k1, h, got 7$'),
+    (AbsmcGains, {'lam': (1.0, 2.0, 3.0), 'h': (1.0, 2.0, 3.0)},
+     r'^absmc\.k1: expected 3 values like lam, h, got 2$'),
+    (ComputedTorqueGains, {'kp': (1.0,)},
+     r'^computed_torque\.kp: expected 2 values like kd, got 1$')])
+def test_gain_lengths_disagreeing_are_named(cls, given, message):
+    """
+    All per-joint gains of a law have one length n, that of most of them; the rest are named.
+
+    A tie goes to the fields left at their defaults (what the user did not type).
+    """
+    with pytest.raises(ConfigError, match=message):
+        cls(**given)
 
 
 @pytest.mark.parametrize('kind', KINDS)

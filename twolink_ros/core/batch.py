@@ -37,7 +37,7 @@ from twolink_ros.core.config import Scenario
 from twolink_ros.core.controllers import control_step, LAWS
 from twolink_ros.core.errors import ConfigError
 from twolink_ros.core.integrate import rk4
-from twolink_ros.core.model import Friction, inertia_groups, LaneOps, rigid_body_terms
+from twolink_ros.core.model import Friction, inertia_groups, LaneOps, rigid_body_rows
 from twolink_ros.core.plant import arm_dynamics
 
 LANE_FIELDS = ('mass_scale', 'pulse_amplitude', 'viscous_scale', 'coulomb_scale', 'k2')
@@ -491,7 +491,7 @@ class _Loop:
         x0 = (*sc.plant.initial_position, *sc.plant.initial_velocity)
         X = tuple(np.full(B, float(x)) for x in x0)
         law, gains, lims, groups = self.law, self.gains, self.lims, self.model_groups
-        xc = rate = (np.zeros(B),) * law.state_size
+        xc = rate = (np.zeros(B),) * (2 if law.stateful else 0)
         last_t = None
         phi_hat = np.zeros((2, B))
         absmax = np.zeros((2, B))
@@ -514,12 +514,12 @@ class _Loop:
             q1, q2, v1, v2 = X
             ops = self.ops
             s1, _, s2, c2, s12, _ = ops.trig(q1, q2)
-            terms = rigid_body_terms(groups, s1, s2, c2, s12, v1, v2)
+            terms = rigid_body_rows(groups, s1, s2, c2, s12, v1, v2)
             qd, vd, ad = shared.q_d[j], shared.v_d[j], shared.a_d[j]
             e1, e2 = q1 - qd[0], q2 - qd[1]
-            (tau1, tau2, _, _, _, _, p1, p2, sat1, sat2, xc, rate) = control_step(
+            ((tau1, tau2), _, _, (p1, p2), (sat1, sat2), xc, rate) = control_step(
                 law, gains, lims, xc, rate, 0.0 if last_t is None else tk - last_t,
-                (e1, e2, v1 - vd[0], v2 - vd[1], ad[0], ad[1]), terms, ops)
+                ((e1, e2), (v1 - vd[0], v2 - vd[1]), ad), terms, ops)
             last_t = tk
             E1 = np.array((e1, e2))
             tau = np.array((tau1, tau2))

@@ -6,9 +6,11 @@ control instant with the measured state and the reference, returns the torque to
 until the next instant, and advances its own state (ABSMC's phi_hat) from the previous
 instant to ``t`` with the actual elapsed time -- never a nominal period.
 
-Each controller carries its own ``TwoLinkModel``, which may differ from the plant's
-(mass error). ``gravity_compensation=False`` drops g(q) from the law for drivers that
-compensate gravity themselves. Every torque is saturated at ``torque_limit`` before it
+Each controller carries its own model, which may differ from the plant's (mass error):
+the paper's arm in closed form (``TwoLinkModel``), or any serial arm of n joints from
+its URDF (``urdf_model.UrdfModel``), with one gain and one torque limit per joint.
+``gravity_compensation=False`` drops g(q) from the law for drivers that compensate
+gravity themselves. Every torque is saturated at ``torque_limit`` before it
 leaves the controller; ABSMC then freezes its adaptation (conditional integration) so
 phi_hat cannot wind up while the actuator is saturated.
 
@@ -16,11 +18,13 @@ Each law is written once, as a pure function over explicit state (``LAWS``: name
 law, gains dataclass, parameter descriptions). ``control_step`` is the one sampled step
 around it -- integrate the law's state by forward Euler over the elapsed interval,
 project, evaluate, saturate, freeze the state's rate while saturated -- and runs on
-Python floats for one arm (``Controller.update``) and on lane arrays for a batch
-(``batch.simulate_batch``). Adding a controller is one ``Law`` entry with its gains.
+Python floats for one arm of any number of joints (``Controller.update``) and on lane
+arrays for a batch (``batch.simulate_batch``). Adding a controller is one ``Law`` entry
+with its gains.
 """
 
-from dataclasses import dataclass, field, make_dataclass
+from collections import Counter
+from dataclasses import dataclass, field, fields, make_dataclass
 import math
 from typing import Callable, Optional
 
@@ -28,7 +32,7 @@ import numpy as np
 
 from twolink_ros.core.errors import ConfigError, InputError
 from twolink_ros.core.model import (ArmParameters, FloatOps, inertia_groups,
-                                    rigid_body_terms, TwoLinkModel)
+                                    rigid_body_rows, TwoLinkModel)
 from twolink_ros.core.references import ReferenceSample
 from twolink_ros.core.validate import positive, vector
 
@@ -36,8 +40,40 @@ from twolink_ros.core.validate import positive, vector
 URDF_EFFORT_LIMITS = (10.0, 5.0)
 
 
-def _positive_vector(name, value):
-    return vector(name, value, check=positive)
+def _equal(value, default) -> bool:
+    try:
+        return tuple(value) == tuple(default)
+    except TypeError:
+        return False
+
+
+def _per_joint(section: str, gains, names) -> None:
+    """
+    Validate the per-joint gain vectors ``names`` of ``gains``: positive, one length n.
+
+    n is the length most of them have (ties go to the fields left at their defaults: a
+    default is what the user did not type); a scalar is broadcast to n; any vector of
+    another length is named.
+    """
+    values = {name: getattr(gains, name) for name in names}
+    defaults = {f.name: f.default for f in fields(gains)}
+    lengths = {name: len(v) for name, v in values.items()
+               if not np.isscalar(v) and hasattr(v, '__len__')}
+    n = 2
+    if lengths:
+        count = Counter(lengths.values())
+        best = max(count.values())
+        tied = [size for size, c in count.items() if c == best]
+        at_default = [lengths[name] for name in lengths
+                      if lengths[name] in tied and _equal(values[name], defaults[name])]
+        n = at_default[0] if len(tied) > 1 and at_default else tied[0]
+    agreeing = ', '.join(name for name, size in lengths.items() if size == n)
+    for name, value in values.items():
+        if lengths.get(name, n) != n:
+            raise ConfigError(f'{section}.{name}: expected {n} values like {agreeing}, '
+                              f'got {lengths[name]}')
+        object.__setattr__(gains, name, vector(f'{section}.{name}', value, size=n,
+                                               check=positive))
 
 
 @dataclass(frozen=True)
@@ -56,8 +92,7 @@ class AbsmcGains:
     phi_hat_limit: float = 2.0
 
     def __post_init__(self):
-        for name in ('lam', 'k1', 'h'):
-            object.__setattr__(self, name, _positive_vector(f'absmc.{name}', getattr(self, name)))
+        _per_joint('absmc', self, ('lam', 'k1', 'h'))
         object.__setattr__(self, 'k2', positive('absmc.k2', self.k2))
         object.__setattr__(self, 'phi_hat_limit',
                            positive('absmc.phi_hat_limit', self.phi_hat_limit))
@@ -68,9 +103,9 @@ class AbsmcGains:
                               f'smallest eigenvalue {eig.min():.4g}')
 
     def lyapunov_matrix(self) -> np.ndarray:
-        """M = [[k1 + lam^T h lam, h lam - I/2], [h lam - I/2, h]] of eq. (56), (4, 4)."""
+        """M = [[k1 + lam^T h lam, h lam - I/2], [h lam - I/2, h]] of eq. (56), (2n, 2n)."""
         lam, k1, h = (np.diag(x) for x in (self.lam, self.k1, self.h))
-        off = h @ lam - 0.5 * np.eye(2)
+        off = h @ lam - 0.5 * np.eye(len(self.lam))
         return np.block([[k1 + lam.T @ h @ lam, off], [off, h]])
 
 
@@ -82,8 +117,7 @@ class ComputedTorqueGains:
     kd: tuple = (20.0, 20.0)
 
     def __post_init__(self):
-        object.__setattr__(self, 'kp', _positive_vector('computed_torque.kp', self.kp))
-        object.__setattr__(self, 'kd', _positive_vector('computed_torque.kd', self.kd))
+        _per_joint('computed_torque', self, ('kp', 'kd'))
 
 
 @dataclass(frozen=True)
@@ -99,10 +133,7 @@ class SmcGains:
     boundary_layer: tuple = (0.05, 0.05)
 
     def __post_init__(self):
-        object.__setattr__(self, 'lam', _positive_vector('smc.lam', self.lam))
-        object.__setattr__(self, 'k', _positive_vector('smc.k', self.k))
-        object.__setattr__(self, 'boundary_layer',
-                           _positive_vector('smc.boundary_layer', self.boundary_layer))
+        _per_joint('smc', self, ('lam', 'k', 'boundary_layer'))
 
 
 @dataclass(frozen=True)
@@ -113,8 +144,7 @@ class PdGravityGains:
     kd: tuple = (3.0, 3.0)
 
     def __post_init__(self):
-        object.__setattr__(self, 'kp', _positive_vector('pd_gravity.kp', self.kp))
-        object.__setattr__(self, 'kd', _positive_vector('pd_gravity.kd', self.kd))
+        _per_joint('pd_gravity', self, ('kp', 'kd'))
 
 
 @dataclass(frozen=True)
@@ -132,110 +162,143 @@ class StsmcGains:
     beta: tuple = (200.0, 200.0)
 
     def __post_init__(self):
-        for name in ('lam', 'alpha', 'beta'):
-            object.__setattr__(self, name, _positive_vector(f'stsmc.{name}', getattr(self, name)))
+        _per_joint('stsmc', self, ('lam', 'alpha', 'beta'))
 
 
 # -- the laws: pure functions of (gains k, law state xc, errors, model terms, ops) ---------
 #
-# ``k`` is the law's ``constants(gains)`` (floats, or lane arrays in a batch), ``xc`` its
-# state (a tuple), e = q - q_d, de = dq - dq_d, ad = ddq_d, ``terms`` the controller
-# model's ``rigid_body_terms`` at (q, dq). Each returns
-# (tau1, tau2, x1, x2, s1, s2, phi_hat1, phi_hat2, d xc/dt) with tau not yet saturated
-# (x is the second error signal the paper plots: e2 of ABSMC, de of the others).
+# Every argument that varies per joint is a sequence over the n joints whose items are
+# floats (one arm) or lane arrays (a batch): ``k`` is the law's ``constants(gains)``,
+# ``xc`` its state, e = q - q_d, de = dq - dq_d, ad = ddq_d, ``terms`` = (B, C dq, g) of
+# the controller's model at (q, dq), B as rows. Each returns lists
+# (tau, x, s, phi_hat, d xc/dt) with tau not yet saturated (x is the second error
+# signal the paper plots: e2 of ABSMC, de of the others). Products with B go through
+# ``matvec`` and ``solve_symmetric``, which on two joints are the closed forms the
+# paper's arm always ran.
+
+
+def matvec(rows, x) -> list:
+    """Return B x for B given as rows, each sum taken left to right (two joints: unrolled)."""
+    if len(x) == 2:
+        (b11, b12), (b21, b22) = rows
+        x1, x2 = x
+        return [b11 * x1 + b12 * x2, b21 * x1 + b22 * x2]
+    out = []
+    for row in rows:
+        acc = row[0] * x[0]
+        for j in range(1, len(x)):
+            acc = acc + row[j] * x[j]
+        out.append(acc)
+    return out
+
+
+def solve_symmetric(rows, s) -> list:
+    """
+    Return B^-1 s for a symmetric positive definite B given as rows.
+
+    Two joints: the closed-form 2x2 solve (floats or lane arrays). More: LU by numpy,
+    per lane for a batch.
+    """
+    if len(s) == 2:
+        (b11, b12), (_, b22) = rows
+        det = b11 * b22 - b12 * b12
+        return [(b22 * s[0] - b12 * s[1]) / det, (b11 * s[1] - b12 * s[0]) / det]
+    b = np.moveaxis(np.array(rows, dtype=float), (0, 1), (-2, -1))
+    x = np.linalg.solve(b, np.moveaxis(np.array(s, dtype=float), 0, -1)[..., None])[..., 0]
+    return x.tolist() if x.ndim == 1 else list(np.moveaxis(x, -1, 0))
 
 
 def _absmc_constants(g, k2=None) -> tuple:
-    return (*g.lam, *g.k1, *g.h, float(g.k2) if k2 is None else k2, float(g.phi_hat_limit))
+    return g.lam, g.k1, g.h, float(g.k2) if k2 is None else k2, float(g.phi_hat_limit)
 
 
-def absmc_law(k, xc, e1, e2, de1, de2, ad1, ad2, terms, ops) -> tuple:
+def absmc_law(k, xc, e, de, ad, terms, ops) -> tuple:
     """
     ABSMC, eq. (44)-(54); state xc = phi_hat.
 
     e2 = de1 + k1 e1, s = lam e1 + e2,
     tau = B (ddq_d - (k1 + lam) de1 - h s) + C dq + g + phi_hat,
-    dphi_hat/dt = -(1/k2) B^-T s (54), B^-T s by the closed-form 2x2 solve (B symmetric).
+    dphi_hat/dt = -(1/k2) B^-T s (54), B^-T s = B^-1 s (B symmetric).
     """
-    lam1, lam2, k11, k12, h1, h2, k2, _ = k
-    p1, p2 = xc
-    x1, x2 = de1 + k11 * e1, de2 + k12 * e2
-    s1, s2 = lam1 * e1 + x1, lam2 * e2 + x2
-    b11, b12, b22, cv1, cv2, g1, g2 = terms
-    a1 = ad1 - (k11 + lam1) * de1 - h1 * s1
-    a2 = ad2 - (k12 + lam2) * de2 - h2 * s2
-    tau1 = (b11 * a1 + b12 * a2) + cv1 + g1 + p1
-    tau2 = (b12 * a1 + b22 * a2) + cv2 + g2 + p2
-    det = b11 * b22 - b12 * b12
-    rate = (-((b22 * s1 - b12 * s2) / det) / k2, -((b11 * s2 - b12 * s1) / det) / k2)
-    return tau1, tau2, x1, x2, s1, s2, p1, p2, rate
+    lam, k1, h, k2, _ = k
+    b, cv, g = terms
+    x, s, a = [], [], []
+    for e_i, de_i, ad_i, lam_i, k1_i, h_i in zip(e, de, ad, lam, k1, h):
+        x_i = de_i + k1_i * e_i
+        s_i = lam_i * e_i + x_i
+        x.append(x_i)
+        s.append(s_i)
+        a.append(ad_i - (k1_i + lam_i) * de_i - h_i * s_i)
+    tau = [ba + cv_i + g_i + p_i for ba, cv_i, g_i, p_i in zip(matvec(b, a), cv, g, xc)]
+    return tau, x, s, list(xc), [-r / k2 for r in solve_symmetric(b, s)]
 
 
-def absmc_project(k, xc, ops) -> tuple:
+def absmc_project(k, xc, ops) -> list:
     """Project phi_hat onto |phi_hat_i| <= phi_hat_limit."""
-    lim = k[7]
-    return ops.clip(xc[0], -lim, lim), ops.clip(xc[1], -lim, lim)
+    lim = k[4]
+    return [ops.clip(p, -lim, lim) for p in xc]
 
 
 def _pd_constants(g) -> tuple:
-    kp, kd = g.kp, g.kd
-    return (*kp, *kd, kp[0] / kd[0], kp[1] / kd[1])
+    return g.kp, g.kd, tuple(p / d for p, d in zip(g.kp, g.kd))
 
 
-def computed_torque_law(k, xc, e1, e2, de1, de2, ad1, ad2, terms, ops) -> tuple:
+def _rigid_body_law(b, cv, g, a) -> list:
+    """Return B a + C dq + g: the torque of every law that feeds back through the model."""
+    return [ba + cv_i + g_i for ba, cv_i, g_i in zip(matvec(b, a), cv, g)]
+
+
+def computed_torque_law(k, xc, e, de, ad, terms, ops) -> tuple:
     """Apply computed torque: tau = B (ddq_d - kd de - kp e) + C dq + g, s = de + kp/kd e."""
-    kp1, kp2, kd1, kd2, r1, r2 = k
-    b11, b12, b22, cv1, cv2, g1, g2 = terms
-    a1 = ad1 - kd1 * de1 - kp1 * e1
-    a2 = ad2 - kd2 * de2 - kp2 * e2
-    return ((b11 * a1 + b12 * a2) + cv1 + g1, (b12 * a1 + b22 * a2) + cv2 + g2,
-            de1, de2, de1 + r1 * e1, de2 + r2 * e2, 0.0, 0.0, ())
+    kp, kd, ratio = k
+    a = [ad_i - kd_i * de_i - kp_i * e_i for e_i, de_i, ad_i, kp_i, kd_i in zip(e, de, ad, kp, kd)]
+    return (_rigid_body_law(*terms, a), list(de),
+            [de_i + r * e_i for e_i, de_i, r in zip(e, de, ratio)], [0.0] * len(e), [])
 
 
 def _smc_constants(g) -> tuple:
-    return (*g.lam, *g.k, *g.boundary_layer)
+    return g.lam, g.k, g.boundary_layer
 
 
-def smc_law(k, xc, e1, e2, de1, de2, ad1, ad2, terms, ops) -> tuple:
+def smc_law(k, xc, e, de, ad, terms, ops) -> tuple:
     """Apply SMC: s = de + lam e, tau = B (ddq_d - lam de - k sat(s / w)) + C dq + g."""
-    lam1, lam2, k1, k2, w1, w2 = k
-    s1, s2 = de1 + lam1 * e1, de2 + lam2 * e2
-    a1 = ad1 - lam1 * de1 - k1 * ops.clip(s1 / w1, -1.0, 1.0)
-    a2 = ad2 - lam2 * de2 - k2 * ops.clip(s2 / w2, -1.0, 1.0)
-    b11, b12, b22, cv1, cv2, g1, g2 = terms
-    return ((b11 * a1 + b12 * a2) + cv1 + g1, (b12 * a1 + b22 * a2) + cv2 + g2,
-            de1, de2, s1, s2, 0.0, 0.0, ())
+    lam, gain, width = k
+    s = [de_i + lam_i * e_i for e_i, de_i, lam_i in zip(e, de, lam)]
+    a = [ad_i - lam_i * de_i - k_i * ops.clip(s_i / w_i, -1.0, 1.0)
+         for de_i, ad_i, s_i, lam_i, k_i, w_i in zip(de, ad, s, lam, gain, width)]
+    return _rigid_body_law(*terms, a), list(de), s, [0.0] * len(e), []
 
 
-def pd_gravity_law(k, xc, e1, e2, de1, de2, ad1, ad2, terms, ops) -> tuple:
+def pd_gravity_law(k, xc, e, de, ad, terms, ops) -> tuple:
     """Apply PD plus gravity: tau = -kp e - kd de + g(q), s = de + (kp / kd) e."""
-    kp1, kp2, kd1, kd2, r1, r2 = k
-    g1, g2 = terms[5], terms[6]
-    return (-kp1 * e1 - kd1 * de1 + g1, -kp2 * e2 - kd2 * de2 + g2,
-            de1, de2, de1 + r1 * e1, de2 + r2 * e2, 0.0, 0.0, ())
+    kp, kd, ratio = k
+    tau = [-kp_i * e_i - kd_i * de_i + g_i
+           for e_i, de_i, kp_i, kd_i, g_i in zip(e, de, kp, kd, terms[2])]
+    return (tau, list(de), [de_i + r * e_i for e_i, de_i, r in zip(e, de, ratio)],
+            [0.0] * len(e), [])
 
 
 def _stsmc_constants(g) -> tuple:
-    return (*g.lam, *g.alpha, *g.beta)
+    return g.lam, g.alpha, g.beta
 
 
-def stsmc_law(k, xc, e1, e2, de1, de2, ad1, ad2, terms, ops) -> tuple:
+def stsmc_law(k, xc, e, de, ad, terms, ops) -> tuple:
     """
     Super-twisting SMC; state xc = z, the integral of -beta sgn(s).
 
     s = de + lam e, v = -alpha |s|^(1/2) sgn(s) + z, dz/dt = -beta sgn(s),
     tau = B (ddq_d - lam de + v) + C dq + g; the reported phi_hat is B z.
     """
-    lam1, lam2, al1, al2, be1, be2 = k
-    z1, z2 = xc
-    s1, s2 = de1 + lam1 * e1, de2 + lam2 * e2
-    sg1, sg2 = ops.sign(s1), ops.sign(s2)
-    a1 = ad1 - lam1 * de1 - al1 * abs(s1) ** 0.5 * sg1 + z1
-    a2 = ad2 - lam2 * de2 - al2 * abs(s2) ** 0.5 * sg2 + z2
-    b11, b12, b22, cv1, cv2, g1, g2 = terms
-    return ((b11 * a1 + b12 * a2) + cv1 + g1, (b12 * a1 + b22 * a2) + cv2 + g2,
-            de1, de2, s1, s2, b11 * z1 + b12 * z2, b12 * z1 + b22 * z2,
-            (-be1 * sg1, -be2 * sg2))
+    lam, alpha, beta = k
+    s, a, rate = [], [], []
+    for e_i, de_i, ad_i, z_i, lam_i, al_i, be_i in zip(e, de, ad, xc, lam, alpha, beta):
+        s_i = de_i + lam_i * e_i
+        sg = ops.sign(s_i)
+        s.append(s_i)
+        a.append(ad_i - lam_i * de_i - al_i * abs(s_i) ** 0.5 * sg + z_i)
+        rate.append(-be_i * sg)
+    b = terms[0]
+    return _rigid_body_law(*terms, a), list(de), s, matvec(b, xc), rate
 
 
 @dataclass(frozen=True)
@@ -243,9 +306,9 @@ class Law:
     """
     One controller: its law, gains dataclass and parameter descriptions (one table).
 
-    ``output`` is the law (see above); ``constants(gains)`` its gains as a flat tuple;
-    ``state_size`` the length of its state (0: none), integrated by ``control_step``
-    and then ``project``-ed; ``lane_gains`` the gains a batch lane may override
+    ``output`` is the law (see above); ``constants(gains)`` its gains as a tuple;
+    ``stateful`` whether it keeps a state (one value per joint), integrated by
+    ``control_step`` and then ``project``-ed; ``lane_gains`` the gains a batch lane may override
     (``constants`` takes them as keywords); ``params`` is (gain field, description)
     for the parameter schema (core/params.py) in the order of the gains dataclass.
     """
@@ -256,7 +319,7 @@ class Law:
     output: Callable
     constants: Callable
     params: tuple
-    state_size: int = 0
+    stateful: bool = False
     project: Optional[Callable] = None
     lane_gains: tuple = ()
 
@@ -269,7 +332,7 @@ LAWS = {law.name: law for law in (
          ('h', 'reaching gain h, eq. (47)'),
          ('k2', 'adaptation gain k2, eq. (53)-(54); dphi_hat/dt = -B^-T s / k2'),
          ('phi_hat_limit', 'projection bound on each phi_hat component [N m]')),
-        state_size=2, project=absmc_project, lane_gains=('k2',)),
+        stateful=True, project=absmc_project, lane_gains=('k2',)),
     Law('computed_torque', 'computed torque (feedback linearisation, PD on the error)',
         ComputedTorqueGains, computed_torque_law, _pd_constants,
         (('kp', 'proportional gain [1/s^2]'), ('kd', 'derivative gain [1/s]'))),
@@ -284,7 +347,7 @@ LAWS = {law.name: law for law in (
         (('lam', 'sliding surface gain [1/s]'),
          ('alpha', 'super-twisting gain on |s|^(1/2) sgn(s) [rad^(1/2)/s^(3/2)]'),
          ('beta', 'super-twisting integral gain on sgn(s) [rad/s^3]')),
-        state_size=2),
+        stateful=True),
 )}
 
 GAINS = {name: law.gains for name, law in LAWS.items()}
@@ -303,29 +366,32 @@ def control_step(law: Law, k, lims, xc, rate, dt, errors, terms, ops) -> tuple:
     elapsed ``dt`` with the ``rate`` of the previous step, then is projected; the law is
     evaluated; the torque saturated at ``lims``; and the new rate frozen at zero where a
     joint saturated (conditional integration, so the state cannot wind up).
-    ``errors`` = (e1, e2, de1, de2, ad1, ad2). Returns
-    (tau1, tau2, x1, x2, s1, s2, phi_hat1, phi_hat2, sat1, sat2, xc, rate).
+    ``errors`` = (e, de, ad), each a sequence over the joints. Returns lists
+    (tau, x, s, phi_hat, saturated) and the state and rate as tuples (xc, rate).
     """
-    if law.state_size:
-        xc = tuple([x + dt * r for x, r in zip(xc, rate)])  # a list: cheaper than a generator
-        if law.project is not None:
-            xc = law.project(k, xc, ops)
-    tau1, tau2, x1, x2, s1, s2, p1, p2, rate = law.output(k, xc, *errors, terms, ops)
-    lim1, lim2 = lims
-    sat1, sat2 = abs(tau1) > lim1, abs(tau2) > lim2
-    if law.state_size:
-        frozen = ops.either(sat1, sat2)
-        rate = tuple([ops.where(frozen, 0.0, r) for r in rate])
-    return (ops.clip(tau1, -lim1, lim1), ops.clip(tau2, -lim2, lim2), x1, x2, s1, s2, p1, p2,
-            sat1, sat2, xc, rate)
+    if law.stateful:
+        xc = [x + dt * r for x, r in zip(xc, rate)]
+        xc = tuple(xc if law.project is None else law.project(k, xc, ops))
+    tau, x, s, phi_hat, rate = law.output(k, xc, *errors, terms, ops)
+    clip = ops.clip
+    limited, saturated = [], []
+    for tau_i, lim in zip(tau, lims):
+        limited.append(clip(tau_i, -lim, lim))
+        saturated.append(abs(tau_i) > lim)
+    if law.stateful:
+        rate = ops.unless(ops.any_of(saturated), rate)
+    return limited, x, s, phi_hat, saturated, xc, rate
 
 
 def _config_post_init(self):
-    object.__setattr__(self, 'torque_limit',
-                       vector('torque_limit', self.torque_limit, check=positive))
     if self.kind not in LAWS:
         raise ConfigError(f'controller.type: must be one of {sorted(LAWS)}, '
                           f'got {self.kind!r}')
+    # One limit per joint, as many as the selected law has gains per joint.
+    joints = next((len(v) for v in (getattr(self.gains, f.name) for f in fields(self.gains))
+                   if isinstance(v, tuple)), 2)
+    object.__setattr__(self, 'torque_limit',
+                       vector('torque_limit', self.torque_limit, size=joints, check=positive))
 
 
 # Which law runs, its gains (one field per law of LAWS), and the controller's own model.
@@ -348,7 +414,7 @@ ControllerConfig.__module__ = __name__  # for pickle and the docs: defined here
 @dataclass(frozen=True)
 class ControlOutput:
     """
-    One control step: torque and the internal signals plotted by the paper, each (2,).
+    One control step: torque and the internal signals plotted by the paper, each (n,).
 
     ``tau`` is already saturated; ``saturated`` flags the joints where the law asked for
     more than the limit.
@@ -362,48 +428,61 @@ class ControlOutput:
     saturated: np.ndarray
 
 
-def _pair(name: str, x) -> tuple:
-    """Return input ``name`` as two Python floats; InputError unless shape (2,) and finite."""
-    if type(x) is np.ndarray and x.shape == (2,) and x.dtype.char == 'd':
-        a, b = x.tolist()
-        if math.isfinite(a) and math.isfinite(b):
-            return a, b
+def _joint_floats(name: str, x, n: int) -> list:
+    """Return input ``name`` as n Python floats; InputError unless shape (n,) and finite."""
+    if type(x) is np.ndarray and x.shape == (n,) and x.dtype.char == 'd':
+        values = x.tolist()
+        if all(map(math.isfinite, values)):
+            return values
     x = np.asarray(x)
-    if x.shape != (2,):
-        raise InputError(f'{name}: expected 2 values, got shape {x.shape}')
+    if x.shape != (n,):
+        raise InputError(f'{name}: expected {n} values, got shape {x.shape}')
     if not np.all(np.isfinite(x)):
         raise InputError(f'{name}: non-finite value {x.tolist()}')
-    a, b = x.astype(float).tolist()
-    return a, b
+    return x.astype(float).tolist()
+
+
+def _check_joints(section: str, gains, n: int) -> None:
+    """Raise ConfigError naming a per-joint gain whose length is not the arm's n."""
+    for f in fields(gains):
+        value = getattr(gains, f.name)
+        if isinstance(value, tuple) and len(value) != n:
+            raise ConfigError(f'{section}.{f.name}: expected {n} values (one per joint of '
+                              f'the model), got {len(value)}')
 
 
 class Controller:
     """
-    A law of ``LAWS`` as a sampled-data controller for one arm, on Python floats.
+    A law of ``LAWS`` as a sampled-data controller for one arm of n joints, on floats.
 
     Holds what the caller owns: the law's state ``state`` and its last ``rate``, the
     time of the last update, the gains, the controller's model and the torque limit.
+    The model is the paper's arm (``ArmParameters``, its closed form ``TwoLinkModel``)
+    or any model with ``n``, ``inertia``, ``coriolis_torque`` and ``gravity`` (a
+    ``core.urdf_model.UrdfModel``); gains and torque limit have one value per joint.
     """
 
     law = None  # the Law of a subclass, or given to __init__
 
-    def __init__(self, gains, model: ArmParameters = ArmParameters(),
-                 gravity_compensation: bool = True, torque_limit=URDF_EFFORT_LIMITS,
-                 law: Optional[Law] = None):
+    def __init__(self, gains, model=ArmParameters(), gravity_compensation: bool = True,
+                 torque_limit=URDF_EFFORT_LIMITS, law: Optional[Law] = None):
         if law is not None:
             self.law = law
         self.name = self.law.name
+        self.model = TwoLinkModel(model) if isinstance(model, ArmParameters) else model
+        self.n = self.model.n
+        _check_joints(self.name, gains, self.n)
         self.gains = gains
-        self.model = TwoLinkModel(model)
         self.gravity_compensation = gravity_compensation
-        self.torque_limit = np.asarray(vector('torque_limit', torque_limit, check=positive))
+        self.torque_limit = np.asarray(vector('torque_limit', torque_limit, size=self.n,
+                                              check=positive))
         self.reset()
 
     def reset(self) -> None:
         """Forget all controller state."""
         self._last_t = None
-        self.state = (0.0,) * self.law.state_size
-        self.rate = (0.0,) * self.law.state_size
+        self.state = (0.0,) * (self.n if self.law.stateful else 0)
+        self.rate = self.state
 
     def skip_interval(self) -> None:
         """
@@ -418,6 +497,7 @@ class Controller:
         """Swap in new, already validated gains; state is kept (bumpless for phi_hat)."""
         if not isinstance(gains, type(self.gains)):
             raise ConfigError(f'{self.name}: expected {type(self.gains).__name__}')
+        _check_joints(self.name, gains, self.n)
         self.gains = gains
 
     def update(self, t: float, q, v, ref: ReferenceSample) -> ControlOutput:
@@ -427,52 +507,71 @@ class Controller:
         Raises InputError on malformed or non-finite inputs or time going backwards;
         the controller's state is then unchanged.
         """
-        (e1, e2, x1, x2, z1, z2, p1, p2, tau1, tau2, sat1,
-         sat2) = self.step(t, *_pair('q', q), *_pair('dq', v), *_pair('q_d', ref.q),
-                           *_pair('dq_d', ref.v), *_pair('ddq_d', ref.a))
-        return ControlOutput(np.array([tau1, tau2]), np.array([e1, e2]), np.array([x1, x2]),
-                             np.array([z1, z2]), np.array([p1, p2]), np.array([sat1, sat2]))
+        n = self.n
+        e, x, s, phi_hat, tau, saturated = self._step(
+            t, _joint_floats('q', q, n), _joint_floats('dq', v, n),
+            _joint_floats('q_d', ref.q, n), _joint_floats('dq_d', ref.v, n),
+            _joint_floats('ddq_d', ref.a, n))
+        return ControlOutput(np.array(tau), np.array(e), np.array(x), np.array(s),
+                             np.array(phi_hat), np.array(saturated))
 
-    def step(self, t: float, q1, q2, v1, v2, qd1, qd2, vd1, vd2, ad1, ad2) -> tuple:
+    def step(self, t: float, q, v, ref) -> list:
         """
         ``update`` on Python floats the caller has checked finite (a node's hot path).
 
-        Returns (e1_1, e1_2, e2_1, e2_2, s1, s2, phi_hat1, phi_hat2, tau1, tau2, sat1,
-        sat2): the signals in the order of ``names.STATE_FIELDS``, then the saturation
-        flags. Raises InputError if time goes backwards (the state is then unchanged).
+        ``q``, ``v``: n floats each; ``ref``: 3n floats (q_d, dq_d, ddq_d). Returns 6n
+        values, n each of e1, e2, s, phi_hat (the signals in the order of
+        ``names.STATE_FIELDS``), tau and the saturation flags. Raises InputError if time
+        goes backwards (the state is then unchanged).
         """
+        n = self.n
+        e, x, s, phi_hat, tau, saturated = self._step(t, q, v, ref[:n], ref[n:2 * n],
+                                                      ref[2 * n:])
+        return [*e, *x, *s, *phi_hat, *tau, *saturated]
+
+    def _step(self, t, q, v, q_d, v_d, a_d) -> tuple:
         last = self._last_t
         if last is not None and t < last:
             raise InputError(f'time went backwards: {t} < {last}')
         dt = 0.0 if last is None else t - last
-        groups, lims, k = self._constants()
-        s1, _, s2, c2, s12, _ = FloatOps.trig(q1, q2)
-        terms = rigid_body_terms(groups, s1, s2, c2, s12, v1, v2)
-        e1, e2 = q1 - qd1, q2 - qd2
-        (tau1, tau2, x1, x2, z1, z2, p1, p2, sat1, sat2, self.state,
-         self.rate) = control_step(self.law, k, lims, self.state, self.rate, dt,
-                                   (e1, e2, v1 - vd1, v2 - vd2, ad1, ad2), terms, FloatOps)
+        terms, lims, k = self._terms(q, v)
+        e = [q_i - r for q_i, r in zip(q, q_d)]
+        de = [v_i - r for v_i, r in zip(v, v_d)]
+        tau, x, s, phi_hat, saturated, self.state, self.rate = control_step(
+            self.law, k, lims, self.state, self.rate, dt, (e, de, a_d), terms, FloatOps)
         self._last_t = t
-        return e1, e2, x1, x2, z1, z2, p1, p2, tau1, tau2, sat1, sat2
+        return e, x, s, phi_hat, tau, saturated
+
+    def _terms(self, q, v) -> tuple:
+        """Return ((B rows, C dq, g) at (q, v), torque limits, the law's constants)."""
+        model, lims, k = self._constants()
+        if type(model) is tuple:  # the paper's arm: its inertia groups, closed form
+            s1, _, s2, c2, s12, _ = FloatOps.trig(q[0], q[1])
+            return rigid_body_rows(model, s1, s2, c2, s12, *v), lims, k
+        q, v = np.array(q), np.array(v)
+        g = model.gravity(q).tolist() if self.gravity_compensation else [0.0] * self.n
+        return (model.inertia(q).tolist(), model.coriolis_torque(q, v).tolist(), g), lims, k
 
     def _constants(self) -> tuple:
         """
-        Return (model groups, (lim1, lim2), gains as floats), cached.
+        Return (model, (lim_1, ..., lim_n), the law's constants), cached.
 
-        The groups are ``inertia_groups`` of the controller's model, gravity zero
-        without compensation. The cache holds the objects it was built from, so
-        replacing the model, gains or torque limit (``set_gains`` swaps the immutable
-        gains) or switching gravity compensation refreshes it.
+        For the paper's arm the model is its ``inertia_groups``, gravity zero without
+        compensation. The cache holds the objects it was built from, so replacing the
+        model, gains or torque limit (``set_gains`` swaps the immutable gains) or
+        switching gravity compensation refreshes it.
         """
         key, consts = self.__dict__.get('_fast_cache', ((None,) * 4, None))
         if (key[0] is not self.model or key[1] is not self.gains
                 or key[2] is not self.torque_limit or key[3] is not self.gravity_compensation):
-            p = self.model.params
-            groups = tuple(map(float, inertia_groups(
-                p.m1, p.m2, p.l1, p.p1, p.p2, p.I1, p.I2,
-                p.g if self.gravity_compensation else 0.0)))
+            model = self.model
+            if isinstance(model, TwoLinkModel):
+                p = model.params
+                model = tuple(map(float, inertia_groups(
+                    p.m1, p.m2, p.l1, p.p1, p.p2, p.I1, p.I2,
+                    p.g if self.gravity_compensation else 0.0)))
             lims = tuple(np.asarray(self.torque_limit, float).tolist())
-            consts = (groups, lims, self.law.constants(self.gains))
+            consts = (model, lims, self.law.constants(self.gains))
             self._fast_cache = ((self.model, self.gains, self.torque_limit,
                                  self.gravity_compensation), consts)
         return consts
@@ -485,7 +584,7 @@ class Absmc(Controller):
 
     @property
     def phi_hat(self) -> np.ndarray:
-        """Return the estimate of the lumped disturbance [N m], (2,)."""
+        """Return the estimate of the lumped disturbance [N m], (n,)."""
         return np.array(self.state)
 
     @phi_hat.setter
@@ -515,8 +614,13 @@ CONTROLLERS = {cls.law.name: cls for cls in (Absmc, ComputedTorque, BoundaryLaye
                                              PdGravity)}
 
 
-def make_controller(config) -> Controller:
-    """Build the controller ``config.kind`` with its gains and model."""
+def make_controller(config, model=None) -> Controller:
+    """
+    Build the controller ``config.kind`` with its gains and model.
+
+    ``model``, if given, replaces ``config.model`` (the paper arm's parameters): any
+    model of n joints, e.g. a ``core.urdf_model.UrdfModel``.
+    """
     cls = CONTROLLERS.get(config.kind, Controller)
-    return cls(config.gains, config.model, config.gravity_compensation, config.torque_limit,
-               law=LAWS[config.kind])
+    return cls(config.gains, config.model if model is None else model,
+               config.gravity_compensation, config.torque_limit, law=LAWS[config.kind])

@@ -77,6 +77,8 @@ class TwoLinkModel:
     function of its arguments.
     """
 
+    n = 2  # joints, as ``UrdfModel.n``
+
     def __init__(self, params: ArmParameters = ArmParameters()):
         self.params = params
         p = params
@@ -164,6 +166,12 @@ def rigid_body_terms(groups, s1, s2, c2, s12, v1, v2) -> tuple:
             g1 * s1 + gs, gs)
 
 
+def rigid_body_rows(groups, s1, s2, c2, s12, v1, v2) -> tuple:
+    """Return ``rigid_body_terms`` as (B rows, C dq, g): the form the laws take."""
+    b11, b12, b22, cv1, cv2, g1, g2 = rigid_body_terms(groups, s1, s2, c2, s12, v1, v2)
+    return ((b11, b12), (b12, b22)), (cv1, cv2), (g1, g2)
+
+
 class FloatOps:
     """
     Elementwise primitives on Python floats, for one arm (cheaper than numpy on 2-vectors).
@@ -192,15 +200,12 @@ class FloatOps:
         """Clip x to [lo, hi]; x first keeps NaN, as np.clip does."""
         return min(max(x, lo), hi)
 
-    @staticmethod
-    def where(cond, a, b):
-        """Return a where cond, else b."""
-        return a if cond else b
+    any_of = staticmethod(any)
 
     @staticmethod
-    def either(a, b):
-        """Logical or."""
-        return a or b
+    def unless(cond, values) -> tuple:
+        """Return ``values`` as a tuple, zeros where ``cond``."""
+        return (0.0,) * len(values) if cond else tuple(values)
 
 
 class ArrayOps:
@@ -214,8 +219,16 @@ class ArrayOps:
 
     sign = staticmethod(np.sign)
     clip = staticmethod(np.clip)
-    where = staticmethod(np.where)
-    either = staticmethod(np.logical_or)
+
+    @staticmethod
+    def any_of(flags):
+        """Elementwise or over a sequence of lane arrays."""
+        return np.logical_or.reduce(flags)
+
+    @staticmethod
+    def unless(cond, values) -> tuple:
+        """Return ``values`` as a tuple, zeros in the lanes where ``cond``."""
+        return tuple([np.where(cond, 0.0, v) for v in values])
 
 
 class LaneOps(ArrayOps):

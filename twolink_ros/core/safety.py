@@ -66,18 +66,20 @@ def safe_torque(config: SafetyConfig, model: TwoLinkModel, q: Optional[np.ndarra
                 v: Optional[np.ndarray], torque_limit: np.ndarray,
                 gravity_compensation: bool = True) -> np.ndarray:
     """
-    Return the safe command [N m], (2,), always finite and within ``torque_limit``.
+    Return the safe command [N m], (n,), always finite and within ``torque_limit``.
 
-    Without a trusted last state (q or v None) it is zero torque whatever the mode.
+    ``model`` is the controller's (any with ``gravity(q)``, e.g. a ``UrdfModel``); n is
+    the length of ``torque_limit``. Without a trusted last state (q or v None) it is zero
+    torque whatever the mode.
     """
-    tau = np.zeros(2)
+    tau = np.zeros(len(torque_limit))
     if config.safe_mode != 'zero' and q is not None and v is not None:
         if gravity_compensation:
             tau = tau + model.gravity(q)
         if config.safe_mode == 'damping':
             tau = tau - config.safe_damping * v
     if not np.all(np.isfinite(tau)):
-        tau = np.zeros(2)
+        tau = np.zeros(len(torque_limit))
     return np.clip(tau, -torque_limit, torque_limit)
 
 

@@ -344,18 +344,20 @@ class ControllerNode(Node):
             return False
         # Inputs and reference are checked finite where they entered: the float entry.
         try:
-            out = self.controller.step(stamp * 1e-9, *q, *v, *ref)
+            out = self.controller.step(stamp * 1e-9, q, v, ref)
         except InputError as err:
             self._reject(err)
             return False
-        if not all(map(math.isfinite, out[:10])):
+        n = self.controller.n
+        signals = out[:5 * n]  # e1, e2, s, phi_hat, tau
+        if not all(map(math.isfinite, signals)):
             # Never keep a state that made a non-finite signal: restart the estimate.
             self.controller.reset()
             self._reject(InputError('non-finite control signal: controller state reset'))
             return False
         self.last_stamp = stamp
-        e1 = out[0:2]
-        tau = list(out[8:10])
+        e1 = out[0:n]
+        tau = out[4 * n:5 * n]
         if self.mode == 'realtime':
             tau, ramped = self.ramp.limit(tau)
             if ramped:  # the law's command was not applied: no adaptation over it
@@ -363,7 +365,7 @@ class ControllerNode(Node):
         self._publish_command(stamp, tau)  # first: the plant waits for it
         self.counters['steps'] += 1
         window = self._window
-        if out[10] or out[11]:
+        if any(out[5 * n:]):
             self.counters['saturated_steps'] += 1
             window['saturated'] += 1
         self.last_e1 = e1
@@ -374,7 +376,7 @@ class ControllerNode(Node):
         if self.mode == 'realtime' and not self.state_listeners:
             return True  # volatile in realtime: a sample nobody reads is dropped anyway
         # Positions in the order of conv.controller_state: STATE_FIELDS, then joints.
-        self.pub_state.publish(self._state_bytes.encode(stamp, [*out[:8], *tau], (), ()))
+        self.pub_state.publish(self._state_bytes.encode(stamp, [*out[:4 * n], *tau], (), ()))
         return True
 
     def _publish_command(self, stamp, tau):
