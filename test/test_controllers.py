@@ -613,6 +613,28 @@ def test_n_joint_safe_torque_holds_the_urdf_gravity(urdf_arm):
     assert safe_torque(SafetyConfig(), urdf_arm, None, None, limit).tolist() == [0.0] * n
 
 
+@pytest.mark.parametrize('n', [2, 3, 7])
+def test_matvec_and_solve_on_floats_and_lanes(n):
+    """B x and B^-1 s of the laws equal numpy's, on floats and per lane of lane arrays."""
+    from twolink_ros.core.controllers import matvec, solve_symmetric
+    rng = np.random.default_rng(n)
+    lanes = 5
+    a = rng.normal(size=(lanes, n, n))
+    b = a @ a.transpose(0, 2, 1) + n * np.eye(n)  # symmetric positive definite per lane
+    x = rng.normal(size=(lanes, n))
+    rows = [[b[:, i, j] for j in range(n)] for i in range(n)]
+    got_mv = np.array(matvec(rows, list(x.T))).T
+    got_solve = np.array(solve_symmetric(rows, list(x.T))).T
+    for lane in range(lanes):
+        np.testing.assert_allclose(got_mv[lane], b[lane] @ x[lane], rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(got_solve[lane], np.linalg.solve(b[lane], x[lane]),
+                                   rtol=1e-10, atol=1e-12)
+        floats = b[lane].tolist(), x[lane].tolist()
+        np.testing.assert_allclose(matvec(*floats), b[lane] @ x[lane], rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(solve_symmetric(*floats), np.linalg.solve(b[lane], x[lane]),
+                                   rtol=1e-10, atol=1e-12)
+
+
 def test_lyapunov_check_for_n_joints():
     """Eq. (56) for n joints: M is 2n x 2n, and one bad joint of seven is rejected."""
     good = n_joint_gains('absmc', 7)

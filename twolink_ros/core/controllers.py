@@ -203,9 +203,12 @@ def solve_symmetric(rows, s) -> list:
         (b11, b12), (_, b22) = rows
         det = b11 * b22 - b12 * b12
         return [(b22 * s[0] - b12 * s[1]) / det, (b11 * s[1] - b12 * s[0]) / det]
-    b = np.moveaxis(np.array(rows, dtype=float), (0, 1), (-2, -1))
+    b = np.array(rows, dtype=float)
+    if b.ndim == 2:  # one arm: floats
+        return np.linalg.solve(b, s).tolist()
+    b = np.moveaxis(b, (0, 1), (-2, -1))  # lanes: (n, n, L) -> (L, n, n)
     x = np.linalg.solve(b, np.moveaxis(np.array(s, dtype=float), 0, -1)[..., None])[..., 0]
-    return x.tolist() if x.ndim == 1 else list(np.moveaxis(x, -1, 0))
+    return list(np.moveaxis(x, -1, 0))
 
 
 def _absmc_constants(g, k2=None) -> tuple:
