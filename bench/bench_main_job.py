@@ -39,6 +39,7 @@ sys.path.insert(0, str(ROOT))
 from bench_graph import profile_report, steps_per_second  # noqa: E402
 from bench_pingpong import (bench_environment, export_revision, machine, spread,  # noqa: E402
                             write_json)
+from twolink_ros.core.config import load_scenario  # noqa: E402
 from twolink_ros.procfs import cpu_seconds  # noqa: E402
 
 BIN = Path(sys.executable).parent
@@ -76,6 +77,12 @@ def children(pid: int) -> dict:
     return out
 
 
+def run_steps(config: str, duration: float) -> int:
+    """Return the control steps of a ``duration`` s run of ``config`` (its plant's period)."""
+    period_ns = load_scenario(ROOT / config).plant.period_ns
+    return round(duration * 1e9 / period_ns)
+
+
 def run_once(config: str, duration: float, folder: Path, env: dict, record: bool,
              timeout: float) -> dict:
     """Run ``twolink run`` once: steps/s from the plant log, CPU per step of each process."""
@@ -99,13 +106,17 @@ def run_once(config: str, duration: float, folder: Path, env: dict, record: bool
                     cpu1 = {n: cpu_seconds(p) for n, p in pids.items()}
                 time.sleep(0.01)
         finally:
-            if proc.poll() is None:
-                proc.kill()  # the supervisor stops its nodes on SIGTERM; this is a hang
+            if proc.poll() is None:  # a hang (or Ctrl-C here): the supervisor's own stop
+                proc.terminate()
+                try:
+                    proc.wait(timeout=30)
+                except subprocess.TimeoutExpired:
+                    proc.kill()  # its nodes die with it (their parent-death signal)
             proc.wait(timeout=30)
     if proc.returncode != 0:
         raise RuntimeError(f'twolink run exit {proc.returncode}: see {folder}')
     row = {**steps_per_second(log.read_text(errors='replace')), 'folder': str(folder)}
-    steps = duration * 1000.0
+    steps = run_steps(config, duration)
     if cpu1:
         row['cpu_us_per_step'] = {n: (cpu1[n] - cpu0[n]) * 1e6 / steps for n in cpu1}
         row['cpu_us_per_step']['sum'] = sum(row['cpu_us_per_step'].values())
@@ -117,7 +128,9 @@ def summarize(rows) -> dict:
     cpu = {n: spread([r['cpu_us_per_step'][n] for r in rows if n in r.get('cpu_us_per_step', {})])
            for n in (*PROCESSES, 'sum') if any(n in r.get('cpu_us_per_step', {}) for r in rows)}
     return {'runs': len(rows), 'steps_per_s': spread([r['overall_steps_per_s'] for r in rows]),
-            'steady_steps_per_s': spread([r['steps_per_s'] for r in rows]),
+            # A run of under 2 s of sim time has no steady figure (bench_graph).
+            'steady_steps_per_s': spread([r['steps_per_s'] for r in rows if 'steps_per_s' in r]
+                                         or [float('nan')]),
             'cpu_us_per_step': cpu}
 
 
@@ -176,7 +189,7 @@ def main() -> int:
         print(f'  recorded / no-bag steps/s, paired: {statistics.median(ratio):.2f} '
               f'({min(ratio):.2f}-{max(ratio):.2f})')
     if args.profile:
-        print('\n' + profile_report(Path(args.profile), int(args.duration * 1000),
+        print('\n' + profile_report(Path(args.profile), run_steps(args.config, args.duration),
                                     nodes=PROCESSES))
     if args.json:
         write_json(args.json, {'command': ' '.join(['.venv/bin/python', *sys.argv]),

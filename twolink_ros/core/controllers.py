@@ -386,15 +386,18 @@ def control_step(law: Law, k, lims, xc, rate, dt, errors, terms, ops) -> tuple:
     return limited, x, s, phi_hat, saturated, xc, rate
 
 
+def gain_joints(gains) -> int:
+    """Return the joints a law's gains are for: the one length of its per-joint vectors."""
+    return next(len(value) for value in (getattr(gains, f.name) for f in fields(gains))
+                if isinstance(value, tuple))
+
+
 def _config_post_init(self):
     if self.kind not in LAWS:
         raise ConfigError(f'controller.type: must be one of {sorted(LAWS)}, '
                           f'got {self.kind!r}')
-    # One limit per joint, as many as the selected law has gains per joint.
-    joints = next((len(v) for v in (getattr(self.gains, f.name) for f in fields(self.gains))
-                   if isinstance(v, tuple)), 2)
-    object.__setattr__(self, 'torque_limit',
-                       vector('torque_limit', self.torque_limit, size=joints, check=positive))
+    object.__setattr__(self, 'torque_limit', vector(
+        'torque_limit', self.torque_limit, size=gain_joints(self.gains), check=positive))
 
 
 # Which law runs, its gains (one field per law of LAWS), and the controller's own model.
@@ -446,12 +449,12 @@ def _joint_floats(name: str, x, n: int) -> list:
 
 
 def _check_joints(section: str, gains, n: int) -> None:
-    """Raise ConfigError naming a per-joint gain whose length is not the arm's n."""
-    for f in fields(gains):
-        value = getattr(gains, f.name)
-        if isinstance(value, tuple) and len(value) != n:
-            raise ConfigError(f'{section}.{f.name}: expected {n} values (one per joint of '
-                              f'the model), got {len(value)}')
+    """Raise ConfigError naming the per-joint gains if their length is not the arm's n."""
+    given = gain_joints(gains)
+    if given != n:
+        name = next(f.name for f in fields(gains) if isinstance(getattr(gains, f.name), tuple))
+        raise ConfigError(f'{section}.{name}: expected {n} values (one per joint of the '
+                          f'model), got {given}')
 
 
 class Controller:
