@@ -42,13 +42,12 @@ def test_sigkill_of_twolink_stops_every_node_and_the_bag_is_closed(tmp_path, run
     killed = time.monotonic()
     while any(alive(p) for p in pids.values()) and time.monotonic() - killed < 20.0:
         time.sleep(0.05)
-    # The nodes are asked to stop at once (PR_SET_PDEATHSIG); the recorder then closes
-    # its bag, which takes longer than stopping a node.
+    # The nodes are asked to stop at once (PR_SET_PDEATHSIG) and, their readers stopping
+    # too, do not wait for acknowledgements (they had waited 1-3 s under load).
     gone = time.monotonic() - killed
     assert not [n for n, p in pids.items() if alive(p)], f'still alive after {gone:.1f} s'
-    # Required: none outlives it by more than 2 s (measured here: 0.25 s); 1 s of margin
-    # for a loaded machine.
-    assert gone < 3.0, f'the last node ended {gone:.1f} s after twolink run'
+    # Required: none outlives it by more than 2 s (measured: 0.2-0.45 s, both cores busy).
+    assert gone < 2.0, f'the last node ended {gone:.1f} s after twolink run'
     assert (bag / 'metadata.yaml').is_file()
     for name in ('plant', 'controller', 'trajectory', 'disturbance'):
         assert 'Traceback' not in (logs / f'{name}.log').read_text()

@@ -14,11 +14,14 @@ supervisor keeps the signals pending until the node's own handlers take them.
 
 import random
 import signal
+import subprocess
+import sys
 import threading
 import time
 
 from graph_support import overrides, PAPER, start_graph
 import pytest
+from twolink_ros import procfs
 from twolink_ros.bag.reader import bag_info
 from twolink_ros.ros import stop
 
@@ -125,3 +128,40 @@ def test_terminal_ctrl_c_twice(tmp_path, processes):
     outputs['plant'] = ''.join(head) + outputs['plant']
     _check_clean(procs, outputs, 'ctrl-c')
     assert (tmp_path / 'bag' / 'metadata.yaml').is_file()
+
+
+SUPERVISED = """
+import sys, time
+from twolink_ros.ros import stop
+stop.install()
+print('alive', stop.supervisor_gone(), flush=True)
+deadline = time.monotonic() + 10.0
+while not (stop.requested() and stop.supervisor_gone()) and time.monotonic() < deadline:
+    time.sleep(0.01)
+print('stopped', stop.first_signal().name, stop.supervisor_gone(), flush=True)
+"""
+SUPERVISOR = """
+import os, subprocess, sys
+from twolink_ros.ros import stop
+child = subprocess.Popen([sys.executable, '-c', sys.argv[1]], stdout=sys.stdout,
+                         env={**os.environ, stop.SUPERVISOR_ENV: str(os.getpid())})
+print(child.pid, flush=True)
+sys.stdin.readline()
+os.kill(os.getpid(), 9)
+"""
+
+
+def test_a_node_is_told_when_its_supervisor_dies(tmp_path):
+    # What lets a node skip waiting for readers that stop with it (node_main).
+    out = tmp_path / 'out'
+    with out.open('w') as sink:
+        supervisor = subprocess.Popen([sys.executable, '-c', SUPERVISOR, SUPERVISED],
+                                      stdin=subprocess.PIPE, stdout=sink, text=True)
+    deadline = time.monotonic() + 20.0
+    while 'alive' not in out.read_text() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    child = int(out.read_text().split()[0])
+    supervisor.communicate('\n', timeout=10)
+    while procfs.running(child) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert out.read_text().split('\n')[1:3] == ['alive False', 'stopped SIGTERM True']

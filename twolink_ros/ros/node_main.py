@@ -71,6 +71,11 @@ def wait_for_readers(node) -> bool:
         pending = [p for p in pending if not p.wait_for_all_acked(no_wait)]
         if not pending:
             return True
+        # A dead supervisor stopped every node and the recorder at once (PR_SET_PDEATHSIG):
+        # no reader will keep what is unacknowledged, and the stop must be quick. Asked
+        # each time: the signal can come as one of its threads ends, before it is gone.
+        if stop.supervisor_gone():
+            return False
         if time.monotonic() >= deadline:
             node.get_logger().warn(f'{pending[0].topic_name}: not every reader acknowledged '
                                    f'the last samples within {wait:g} s')

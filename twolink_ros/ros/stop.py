@@ -19,7 +19,8 @@ them once the handlers are in (``twolink run`` does this; a shell cannot).
 Supervised children: when ``SUPERVISOR_ENV`` names the PID of the parent (set by
 ``twolink run``), the child asks the kernel for SIGTERM when that parent dies
 (PR_SET_PDEATHSIG), so no node outlives a SIGKILLed supervisor and the recorder still
-closes its bag.
+closes its bag. The whole graph then stops at once: ``supervisor_gone`` tells a node not
+to wait for readers that are stopping too.
 """
 
 import contextlib
@@ -97,14 +98,24 @@ def ignore() -> None:
         pass
 
 
+def _supervisor() -> int:
+    parent = os.environ.get(SUPERVISOR_ENV, '')
+    return int(parent) if parent.isdigit() else 0
+
+
+def supervisor_gone() -> bool:
+    """Tell whether this process was started by a supervisor that has died since."""
+    parent = _supervisor()
+    return bool(parent) and os.getppid() != parent
+
+
 def _watch_supervisor() -> None:
-    parent = os.environ.get(SUPERVISOR_ENV)
-    if not parent or not parent.isdigit():
+    if not _supervisor():
         return
     try:
         ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGTERM, 0, 0, 0)
     except (AttributeError, OSError):
         return
     # The supervisor may have died before the request was made: then stop now.
-    if os.getppid() != int(parent):
+    if supervisor_gone():
         _handler(signal.SIGTERM, None)
