@@ -20,7 +20,7 @@ from graph_support import overrides, PAPER
 import pytest
 from support import ROOT
 from twolink_ros import names
-from twolink_ros.ros.node_main import ACK_TIMEOUT, STOPPED_ACK_TIMEOUT
+from twolink_ros.ros.node_main import ACK_TIMEOUT, HUNG_EXIT_CODE, STOPPED_ACK_TIMEOUT
 
 READER = r"""
 import sys
@@ -82,3 +82,29 @@ def test_readme_states_the_waits():
     text = ' '.join((ROOT / 'README.md').read_text().split())
     assert f'at most {STOPPED_ACK_TIMEOUT:g} s after a signal' in text
     assert f'{ACK_TIMEOUT:g} s after its own end' in text
+
+
+HANGS_AT_EXIT = r"""
+import os, signal, sys, time
+import rclpy.node
+from twolink_ros.ros import node_main
+node_main.STOPPED_ACK_TIMEOUT, node_main.SHUTDOWN_MARGIN = 0.2, 0.5
+class Hangs(rclpy.node.Node):
+    def __init__(self):
+        super().__init__('hangs_at_exit')
+        self.create_timer(0.1, lambda: os.kill(os.getpid(), signal.SIGTERM))
+    def finish(self):
+        time.sleep(1.0)  # its own work (a bag closing): not cut short
+        print('finished', flush=True)
+    def destroy_node(self):
+        time.sleep(60)  # as a DDS participant that never finishes its destruction
+sys.exit(node_main.run(Hangs, args=[]))
+"""
+
+
+def test_a_hung_clean_up_prints_its_stacks_and_ends():
+    proc = subprocess.run([sys.executable, '-c', HANGS_AT_EXIT], capture_output=True,
+                          text=True, timeout=30)
+    assert proc.returncode == HUNG_EXIT_CODE, proc.stderr
+    assert proc.stdout == 'finished\n'
+    assert 'Timeout' in proc.stderr and 'in destroy_node' in proc.stderr, proc.stderr

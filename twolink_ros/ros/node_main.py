@@ -44,6 +44,7 @@ ACK_TIMEOUT = 10.0
 STOPPED_ACK_TIMEOUT = 4.0
 ACK_POLL = 0.02  # [s] between two checks of the acknowledgements
 SHUTDOWN_MARGIN = 4.0  # [s] beyond the wait, before a shutdown counts as hung
+HUNG_EXIT_CODE = 1  # what faulthandler exits with (fixed by Python)
 
 
 # Monitors: a reader that misses their last sample loses nothing, and a dead one (a
@@ -138,7 +139,10 @@ def run(node_factory, args=None, executor=None) -> int:
     node waits for its readers to acknowledge what it published (``wait_for_readers``,
     over ``outputs()`` if the node defines it, else all its publishers but the
     monitors, ``MONITOR_TOPICS``). It may set ``done`` to stop spinning
-    and ``exit_code`` to report failure. ``executor`` ('single' or 'events') defaults
+    and ``exit_code`` to report failure. A teardown after ``finish()`` that outlasts its waits
+    by ``SHUTDOWN_MARGIN`` (Fast DDS 2.14 can deadlock destroying a participant while its
+    peers leave) prints every thread's stack and exits ``HUNG_EXIT_CODE``: a node never
+    lingers, orphaned and spinning, after its work is closed. ``executor`` ('single' or 'events') defaults
     to the factory's ``executor_kind`` attribute, else 'single'. A node with a
     ``spin_loop(executor)`` method spins itself (e.g. with ``tick_loop``); otherwise
     ``spin_until_done``.
@@ -178,15 +182,17 @@ def run(node_factory, args=None, executor=None) -> int:
         code = 2
     finally:
         # A shutdown that takes longer than its waits allow prints every thread's stack
-        # (faulthandler's own thread needs no GIL), so a hang says where it is.
-        faulthandler.dump_traceback_later(ACK_TIMEOUT + SHUTDOWN_MARGIN if not
-                                          stop.requested() else
-                                          STOPPED_ACK_TIMEOUT + SHUTDOWN_MARGIN)
+        # (faulthandler's own thread needs no GIL, which a hung rcl_node_fini holds).
+        limit = (STOPPED_ACK_TIMEOUT if stop.requested() else ACK_TIMEOUT) + SHUTDOWN_MARGIN
+        faulthandler.dump_traceback_later(limit)
         stop.clear_callbacks()
         if node is not None:
             finish = getattr(node, 'finish', None)
             if finish is not None:
-                finish()
+                finish()  # its own work (closing a bag): never cut short
+        # From here on only DDS is torn down: a hang there also ends the process.
+        faulthandler.dump_traceback_later(limit, exit=True)
+        if node is not None:
             code = code or getattr(node, 'exit_code', 0)
             if code == 0 and node.context.ok():
                 wait_for_readers(node)
