@@ -139,11 +139,12 @@ def run(node_factory, args=None, executor=None) -> int:
     node waits for its readers to acknowledge what it published (``wait_for_readers``,
     over ``outputs()`` if the node defines it, else all its publishers but the
     monitors, ``MONITOR_TOPICS``). It may set ``done`` to stop spinning
-    and ``exit_code`` to report failure. A teardown after ``finish()`` that outlasts its waits
-    by ``SHUTDOWN_MARGIN`` (Fast DDS 2.14 can deadlock destroying a participant while its
-    peers leave) prints every thread's stack and exits ``HUNG_EXIT_CODE``: a node never
-    lingers, orphaned and spinning, after its work is closed. ``executor`` ('single' or 'events') defaults
-    to the factory's ``executor_kind`` attribute, else 'single'. A node with a
+    and ``exit_code`` to report failure. A teardown after ``finish()`` that outlasts
+    its waits by ``SHUTDOWN_MARGIN`` (Fast DDS 2.14 can deadlock destroying a participant
+    while its peers leave) prints every thread's stack and exits ``HUNG_EXIT_CODE``: a
+    node never lingers, orphaned and spinning, after its work is closed. ``executor``
+    ('single' or 'events') defaults to the factory's ``executor_kind`` attribute, else
+    'single'. A node with a
     ``spin_loop(executor)`` method spins itself (e.g. with ``tick_loop``); otherwise
     ``spin_until_done``.
     """
