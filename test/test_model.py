@@ -189,6 +189,26 @@ def test_rk4_exact_on_cubic():
                               abs=1e-13)
 
 
+def test_rk4_on_joint_arrays_equals_it_on_floats():
+    """The one RK4 on (q, dq) arrays of n joints equals it on the 2n floats, bit for bit."""
+    stiffness, damping = np.array([4.0, 9.0, 1.5]), np.array([0.3, 0.1, 0.7])
+
+    def on_arrays(t, x, u, params):
+        q, v = x
+        return v, u - stiffness * q - damping * v + np.sin(t)
+
+    def on_floats(t, x, u, params):
+        q, v = np.array(x[:3]), np.array(x[3:])
+        dq, dv = on_arrays(t, (q, v), u, params)
+        return (*dq.tolist(), *dv.tolist())
+
+    u = np.array([0.2, -0.4, 0.1])
+    q0, v0 = np.array([0.5, -1.0, 2.0]), np.array([0.0, 0.3, -0.2])
+    q, v = rk4(on_arrays, 0.1, (q0, v0), u, 1e-2, 7)
+    flat = rk4(on_floats, 0.1, (*q0.tolist(), *v0.tolist()), u, 1e-2, 7)
+    assert (*q.tolist(), *v.tolist()) == flat
+
+
 def test_rk4_runs_lane_arrays_as_floats():
     """The one RK4 on lane arrays equals it lane by lane on floats (the batch and one arm)."""
     plant = PlantSimulator(PlantConfig(friction=Friction((0.02, 0.03), (0.01, 0.02)),
