@@ -248,9 +248,12 @@ def test_friction_coefficients_are_kept_as_tuples_of_floats():
 
 
 def test_friction_wrong_length():
-    """Friction needs one coefficient per joint."""
-    with pytest.raises(ConfigError, match=r'friction\.viscous'):
+    """Friction needs one coefficient of each kind per joint; the paper's plant has two."""
+    with pytest.raises(ConfigError, match=r'friction\.coulomb: expected 3 values, got 2'):
         Friction(viscous=(0.1, 0.1, 0.1))
+    assert Friction((0.1,) * 7, (0.2,) * 7).torque(np.ones(7)) == pytest.approx([0.3] * 7)
+    with pytest.raises(ConfigError, match=r'friction\.viscous: expected 2 values, got 3'):
+        PlantConfig(friction=Friction((0.1,) * 3, (0.1,) * 3))
 
 
 ARM_FIELDS = ['m1', 'm2', 'l1', 'l2', 'p1', 'p2', 'I1', 'I2', 'g']

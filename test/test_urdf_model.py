@@ -14,7 +14,8 @@ import pytest
 
 from twolink_ros.core.controllers import URDF_EFFORT_LIMITS
 from twolink_ros.core.errors import ConfigError, InputError
-from twolink_ros.core.model import ArmParameters, TwoLinkModel
+from twolink_ros.core.model import ArmParameters, Friction, TwoLinkModel
+from twolink_ros.core.plant import PlantConfig, PlantSimulator, UrdfPlant
 from twolink_ros.core.urdf_model import UrdfModel
 
 URDF_DIR = Path(__file__).resolve().parents[1] / 'urdf'
@@ -375,3 +376,30 @@ def test_wrong_shape_input(twolink):
         urdf.gravity(np.zeros(3))
     with pytest.raises(InputError, match='^tau: '):
         urdf.forward_dynamics(np.zeros(2), np.zeros(2), np.zeros((2, 1)))
+
+
+def test_urdf_plant_of_twolink_equals_the_paper_plant(twolink):
+    """The n-joint plant on urdf/twolink.urdf runs the paper's plant: friction, load, tip."""
+    friction = Friction((0.02, 0.03), (0.01, 0.02))
+    start = {'initial_position': (0.3, -0.2), 'initial_velocity': (0.1, 0.2)}
+    urdf = UrdfPlant(twolink[0], friction, tip_force=(0.1, -0.2, 0.0), substeps=10, **start)
+    paper = PlantSimulator(PlantConfig(friction=friction, tip_force=(0.1, -0.2), substeps=10,
+                                       **start))
+    for k in range(500):
+        tau, tau_d, tip = (np.sin(k * 1e-2), 0.3), (0.05, -0.02 * k * 1e-3), (0.01, 0.0)
+        urdf.step(k * 1e-3, 1e-3, tau, tau_d, (*tip, 0.0))
+        paper.step(k * 1e-3, 1e-3, tau, tau_d, tip)
+    close(np.concatenate([urdf.q, urdf.v]), paper.x, 1e-12)
+    assert np.abs(paper.v).max() > 0.5  # it moved
+
+
+def test_urdf_plant_holds_a_gravity_compensated_panda_still():
+    panda = load('panda')
+    ready = [0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785]
+    plant = UrdfPlant(panda, initial_position=ready, substeps=4)
+    assert plant.friction.viscous == tuple(panda.friction.viscous)  # the URDF's
+    for _ in range(200):
+        plant.step(0.0, 5e-3, panda.gravity(plant.q))
+    close(plant.q, ready, 1e-9)
+    with pytest.raises(ConfigError, match=r'initial_position: expected 7 values, got 2'):
+        UrdfPlant(panda, initial_position=(0.0, 0.0))

@@ -499,11 +499,15 @@ class Controller:
         """
         self._last_t = None
 
-    def set_gains(self, gains) -> None:
-        """Swap in new, already validated gains; state is kept (bumpless for phi_hat)."""
+    def check_gains(self, gains) -> None:
+        """Raise ConfigError unless ``gains`` are of this law and of this arm's n joints."""
         if not isinstance(gains, type(self.gains)):
             raise ConfigError(f'{self.name}: expected {type(self.gains).__name__}')
         _check_joints(self.name, gains, self.n)
+
+    def set_gains(self, gains) -> None:
+        """Swap in new, already validated gains; state is kept (bumpless for phi_hat)."""
+        self.check_gains(gains)
         self.gains = gains
 
     def update(self, t: float, q, v, ref: ReferenceSample) -> ControlOutput:

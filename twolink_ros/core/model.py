@@ -18,6 +18,10 @@ import numpy as np
 
 from twolink_ros.core.validate import non_negative, positive, vector
 
+# Gravity in a URDF's base frame (z up, ROS REP 103) [m/s^2]; the paper arm's frame has it
+# along base +x (``ArmParameters.g``).
+URDF_GRAVITY = (0.0, 0.0, -9.81)
+
 
 @dataclass(frozen=True)
 class ArmParameters:
@@ -53,19 +57,23 @@ class ArmParameters:
 
 @dataclass(frozen=True)
 class Friction:
-    """Joint friction of eq. (27): viscous F_v dq [N m s/rad] + Coulomb F_s sgn(dq) [N m]."""
+    """
+    Joint friction of eq. (27): viscous F_v dq [N m s/rad] + Coulomb F_s sgn(dq) [N m].
+
+    Per joint: two values for the paper arm (the default), n for an arm from its URDF.
+    """
 
     viscous: tuple = (0.0, 0.0)
     coulomb: tuple = (0.0, 0.0)
 
     def __post_init__(self):
         object.__setattr__(self, 'viscous', vector('friction.viscous', self.viscous,
-                                                   check=non_negative))
+                                                   size=None, check=non_negative))
         object.__setattr__(self, 'coulomb', vector('friction.coulomb', self.coulomb,
-                                                   check=non_negative))
+                                                   size=len(self.viscous), check=non_negative))
 
     def torque(self, v: np.ndarray) -> np.ndarray:
-        """Friction torque F_v v + F_s sgn(v), shape (2,)."""
+        """Friction torque F_v v + F_s sgn(v), shape (n,)."""
         return np.asarray(self.viscous) * v + np.asarray(self.coulomb) * np.sign(v)
 
 

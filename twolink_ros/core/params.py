@@ -16,11 +16,11 @@ import difflib
 from typing import Any, Dict, List, Optional
 
 from twolink_ros.core.controllers import (ControllerConfig, describe_laws, LAWS,
-                                          URDF_EFFORT_LIMITS)
+                                          make_controller, URDF_EFFORT_LIMITS)
 from twolink_ros.core.disturbances import (DisturbanceConfig, DisturbanceSet, Impulse, Noise,
                                            Pulse, Sine, Step)
 from twolink_ros.core.errors import ConfigError
-from twolink_ros.core.model import ArmParameters, Friction
+from twolink_ros.core.model import ArmParameters, Friction, URDF_GRAVITY
 from twolink_ros.core.plant import PlantConfig
 from twolink_ros.core.references import QuinticReference, SineReference, WaypointReference
 from twolink_ros.core.safety import SAFE_MODES, SafetyConfig
@@ -225,7 +225,16 @@ CONTROLLER = COMMON + [
     *[_gain(f'{name}.{gain}', _listed(getattr(law.gains, gain)), description)
       for name, law in LAWS.items() for gain, description in law.params],
     ParamSpec('model.mass_scale', 1.0, 'controller model masses and inertias x this '
-              '(1 = exact model)', read_only=True, minimum=0.0, exclusive_minimum=True),
+              '(1 = exact model; the closed-form model only)', read_only=True, minimum=0.0,
+              exclusive_minimum=True),
+    ParamSpec('model.urdf', '', "the arm's URDF (a path or a package:// URL), "
+              'modelled through Pinocchio for the joints named in `joints`, in chain order; '
+              "'' = the paper's two-link arm in closed form (model.m1 .. model.g)",
+              read_only=True),
+    ParamSpec('model.tip_frame', '', 'URDF link or frame whose point the tip force acts on '
+              "('' = the last link)", read_only=True),
+    ParamSpec('model.gravity', list(URDF_GRAVITY), "URDF model: gravity in the URDF's "
+              'base frame [m/s^2]', read_only=True),
     ParamSpec('gravity_compensation', ControllerConfig.gravity_compensation,
               'include g(q) in the law; false for drivers that compensate gravity',
               read_only=True),
@@ -385,12 +394,38 @@ def _arm(p: Dict[str, Any], section: str, prefix: str, scale: float = 1.0) -> Ar
         raise ConfigError(f'{section}.{prefix}.{err}') from None
 
 
-def joints_from_params(p: Dict[str, Any]) -> tuple:
-    """Return the joint names: exactly two, unique, non-empty."""
+def joints_from_params(p: Dict[str, Any], count: Optional[int] = 2) -> tuple:
+    """Return the joint names: ``count`` of them (None: any), unique, non-empty."""
     joints = tuple(p['joints'])
-    if len(joints) != 2 or len(set(joints)) != 2 or not all(joints):
-        raise ConfigError(f'joints: expected two distinct names, got {list(joints)}')
+    if len(set(joints)) != len(joints) or not all(joints) or not joints:
+        raise ConfigError(f'joints: expected distinct non-empty names, got {list(joints)}')
+    if count is not None and len(joints) != count:
+        raise ConfigError(f'joints: expected {count} names (an arm of {count} joints), got '
+                          f'{len(joints)}')
     return joints
+
+
+def model_from_params(p: Dict[str, Any]):
+    """
+    Return the controller's model of an arm with a URDF (``UrdfModel``), else None.
+
+    None stands for the paper's arm in closed form, ``ControllerConfig.model``. The
+    URDF's model keeps the joints named in ``joints``, in their order (which must be the
+    chain's); every other joint of the URDF is locked at 0.
+    """
+    if not p['model.urdf']:
+        return None
+    if p['model.mass_scale'] != 1.0:
+        raise ConfigError('controller.model.mass_scale: scales the closed-form model only; '
+                          'with model.urdf, scale the masses in the URDF')
+    joints = joints_from_params(p, count=None)
+    from twolink_ros.core.urdf_model import resolve_urdf, UrdfModel  # Pinocchio: 80 ms
+    try:
+        return UrdfModel(resolve_urdf(p['model.urdf']), joints=joints,
+                         tip_frame=p['model.tip_frame'] or None, gravity=p['model.gravity'])
+    except ConfigError as err:
+        raise ConfigError(f'controller.{err}'.replace('controller.model.joints:',
+                                                      'controller.joints:')) from None
 
 
 def plant_from_params(p: Dict[str, Any]) -> PlantConfig:
@@ -479,7 +514,7 @@ def _plant_node(p: Dict[str, Any]) -> None:
 
 
 def _controller_node(p: Dict[str, Any]) -> None:
-    controller_from_params(p)
+    make_controller(controller_from_params(p), model_from_params(p))
     safety_from_params(p)
 
 
@@ -500,7 +535,8 @@ def validate_node(section: str, values: Dict[str, Any]) -> Dict[str, Any]:
     """
     merged = with_defaults(NODE_SCHEMAS[section], values, section)
     if 'joints' in merged:
-        joints_from_params(merged)
+        # The controller takes any number of joints (its model says how many).
+        joints_from_params(merged, count=None if section == 'controller' else 2)
     if section in NODE_CHECKS:
         NODE_CHECKS[section](merged)
     return merged

@@ -31,6 +31,7 @@ class PlantConfig:
     substeps: int = 10
 
     def __post_init__(self):
+        vector('friction.viscous', self.friction.viscous)  # the paper arm's two joints
         object.__setattr__(self, 'tip_force', vector('tip_force', self.tip_force))
         object.__setattr__(self, 'initial_position',
                            vector('initial_position', self.initial_position))
@@ -181,3 +182,48 @@ def arm_dynamics(t, x, u, params) -> tuple:
     r2 = ((tau2 - phi2) - cv2) - g2
     det = b11 * b22 - b12 * b12
     return v1, v2, (b22 * r1 - b12 * r2) / det, (b11 * r2 - b12 * r1) / det
+
+
+class UrdfPlant:
+    """
+    An arm of n joints from its URDF, simulated: eq. (27)/(36) in matrix form.
+
+        B(q) ddq + C(q, dq) dq + F_v dq + F_s sgn(dq) + g(q) = tau - J(q)^T h_e - tau_d
+
+    The rigid body is the ``UrdfModel``'s (ABA), the friction one ``Friction`` per joint
+    (default: the URDF's ``<dynamics damping friction>``), h_e a force (3,) at the tip
+    frame in the base frame. The state is (q, dq), two arrays, advanced by the one RK4
+    under held inputs, as ``PlantSimulator`` advances the paper arm's.
+    """
+
+    def __init__(self, model, friction: Friction = None, tip_force=(0.0, 0.0, 0.0),
+                 initial_position=None, initial_velocity=None, substeps: int = 10):
+        n = model.n
+        self.model = model
+        self.friction = friction if friction is not None else Friction(
+            tuple(model.friction.viscous), tuple(model.friction.coulomb))
+        vector('friction.viscous', self.friction.viscous, size=n)
+        self.tip_force = np.array(vector('tip_force', tip_force, size=3))
+        self.q = np.array(vector('initial_position', np.zeros(n) if initial_position is None
+                                 else initial_position, size=n))
+        self.v = np.array(vector('initial_velocity', np.zeros(n) if initial_velocity is None
+                                 else initial_velocity, size=n))
+        self.substeps = integer('substeps', substeps, minimum=1)
+
+    def lumped_disturbance(self, q, v, tau_d, tip_force) -> np.ndarray:
+        """Return phi = F_v dq + F_s sgn(dq) + J^T h_e + tau_d, (n,); h_e the total force."""
+        return self.friction.torque(v) + self.model.jacobian(q).T @ tip_force + tau_d
+
+    def dynamics(self, t: float, x, u, params=None) -> tuple:
+        """(dq, ddq) for x = (q, dq) and u = (tau, tau_d, h_e total), arrays."""
+        q, v = x
+        tau, tau_d, tip_force = u
+        return v, self.model.forward_dynamics(
+            q, v, tau - self.lumped_disturbance(q, v, tau_d, tip_force))
+
+    def step(self, t: float, dt: float, tau, tau_d=None, tip_force=None) -> None:
+        """Advance (q, dq) by ``dt`` seconds holding every input (zero-order hold)."""
+        n = self.model.n
+        u = (np.asarray(tau, float), np.zeros(n) if tau_d is None else np.asarray(tau_d, float),
+             self.tip_force + (0.0 if tip_force is None else np.asarray(tip_force, float)))
+        self.q, self.v = rk4(self.dynamics, t, (self.q, self.v), u, dt, self.substeps)

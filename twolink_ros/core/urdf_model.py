@@ -19,9 +19,8 @@ import numpy as np
 import pinocchio as pin
 
 from twolink_ros.core.errors import ConfigError, InputError
+from twolink_ros.core.model import URDF_GRAVITY
 from twolink_ros.core.validate import vector
-
-DEFAULT_GRAVITY = (0.0, 0.0, -9.81)
 
 
 class JointFriction(NamedTuple):
@@ -64,7 +63,7 @@ class UrdfModel:
 
     """
 
-    def __init__(self, urdf, joints=None, tip_frame=None, gravity=DEFAULT_GRAVITY):
+    def __init__(self, urdf, joints=None, tip_frame=None, gravity=URDF_GRAVITY):
         self.urdf = Path(urdf)
         full = _load(self.urdf)
         self.model = _reduced(full, joints, self.urdf)
@@ -151,6 +150,36 @@ class UrdfModel:
     def potential_energy(self, q) -> float:
         """Potential energy -sum_i m_i g . c_i(q) [J], c_i the centres of mass (base frame)."""
         return float(pin.computePotentialEnergy(self.model, self.data, self._vec('q', q)))
+
+
+def resolve_urdf(path) -> Path:
+    """
+    Return the file that ``path`` names: a path, or a ROS ``package://<package>/<file>``.
+
+    A package URL is looked up in the package's share folder (ament index, as ROS does),
+    and for this package also beside this module (an install without the index, or the
+    source tree).
+    """
+    text = str(path)
+    if not text.startswith('package://'):
+        return Path(text)
+    package, _, relative = text[len('package://'):].partition('/')
+    roots = []
+    try:
+        from ament_index_python.packages import get_package_share_directory
+        roots.append(Path(get_package_share_directory(package)))
+    except (ImportError, LookupError, OSError):  # no index (a pip install), or not in it
+        pass
+    if package == 'twolink_ros':
+        # Installed: <prefix>/lib/pythonX.Y/site-packages/twolink_ros/core/this file;
+        # the source tree: <tree>/twolink_ros/core/this file.
+        here = Path(__file__).resolve().parents
+        roots += [here[min(5, len(here) - 1)] / 'share' / package, here[2]]
+    for root in roots:
+        if (root / relative).is_file():
+            return root / relative
+    raise ConfigError(f'model.urdf: {text!r} not found (looked in '
+                      f'{", ".join(str(r) for r in roots) or "no share folder of " + package})')
 
 
 def _load(path: Path):

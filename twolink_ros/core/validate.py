@@ -1,6 +1,7 @@
 """Small validators shared by the config dataclasses; each names the bad field."""
 
 import math
+from typing import Optional
 
 import numpy as np
 
@@ -54,16 +55,17 @@ def boolean(name: str, value) -> bool:
     return value
 
 
-def vector(name: str, value, size: int = 2, check=finite) -> tuple:
-    """Return ``value`` as a tuple of ``size`` floats, each passing ``check``."""
+def vector(name: str, value, size: Optional[int] = 2, check=finite) -> tuple:
+    """Return ``value`` as ``size`` floats (None: one or more), each passing ``check``."""
     if np.isscalar(value):
-        value = [value] * size
+        value = [value] * (size or 1)
     try:
         items = list(value)
     except TypeError:
-        raise ConfigError(f'{name}: expected a list of {size} numbers, got {value!r}') from None
-    if len(items) != size:
-        raise ConfigError(f'{name}: expected {size} values, got {len(items)}')
+        raise ConfigError(f'{name}: expected a list of {size or "one or more"} numbers, got '
+                          f'{value!r}') from None
+    if len(items) != size if size is not None else not items:
+        raise ConfigError(f'{name}: expected {size or "one or more"} values, got {len(items)}')
     return tuple(check(f'{name}[{i}]', v) for i, v in enumerate(items))
 
 

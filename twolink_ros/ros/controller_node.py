@@ -57,7 +57,8 @@ from twolink_ros.core.controllers import make_controller
 from twolink_ros.core.errors import ConfigError, InputError
 from twolink_ros.core.lockstep import CONFLICT, LATEST, NEW, SAME, StampJoin
 from twolink_ros.core.params import (CONTROLLER, controller_from_params, gains_from_params,
-                                     joints_from_params, safety_from_params)
+                                     joints_from_params, model_from_params,
+                                     safety_from_params)
 from twolink_ros.core.safety import (check_magnitude, check_reference_jump, CommandRamp,
                                      InputWatchdog, ReferenceGate, safe_torque)
 from twolink_ros.core.windows import SampleWindow
@@ -83,11 +84,11 @@ class ControllerNode(Node):
     def __init__(self, **node_options):
         super().__init__('controller', **node_options)
         p = declare(self, CONTROLLER, 'controller')
-        self.joints = joints_from_params(p)
+        self.joints = joints_from_params(p, count=None)  # the model has as many
         self.mode = p['mode']
         self.config = controller_from_params(p)
         self.safety = safety_from_params(p)
-        self.controller = make_controller(self.config)
+        self.controller = make_controller(self.config, model_from_params(p))
         self.command_format = p['command_format']
         self.done = False       # node_main: stop spinning (lockstep: a second graph)
         self.exit_code = 0
@@ -464,7 +465,7 @@ class ControllerNode(Node):
     def _validate_parameters(self, params):
         try:
             candidate = self._candidate(params)
-            gains_from_params(candidate, self.config.kind)
+            self.controller.check_gains(gains_from_params(candidate, self.config.kind))
             safety_from_params(candidate)
         except ConfigError as err:
             return SetParametersResult(successful=False, reason=str(err))
