@@ -129,7 +129,7 @@ def test_waypoints_rest_at_the_first_time_even_with_a_start_velocity():
     ([0.0, 2.0, 1.0], [[0.0, 0.0]] * 3, None, 'reference.times'),
     ([-1.0, 1.0], [[0.0, 0.0]] * 2, None, r'reference.times\[0\]'),
     ([0.0, 1.0], [[0.0, 0.0]], None, 'reference.positions'),
-    ([0.0, 1.0], [[0.0, 0.0, 0.0]] * 2, None, 'reference.positions'),
+    ([0.0, 1.0], [[], []], None, 'reference.positions'),  # (3 values: a 3-joint arm)
     ([0.0, 1.0], [0.0, 0.0], None, 'reference.positions'),
     ([0.0, 1.0], [[0.0, 0.0]] * 2, [[0.0, 0.0]], 'reference.velocities'),
     ([0.0, float('nan')], [[0.0, 0.0]] * 2, None, 'reference'),
@@ -195,3 +195,20 @@ def test_waypoint_shape_error_gives_both_shapes():
     with pytest.raises(ConfigError, match=r'^reference\.positions: expected shape \(2, 2\), '
                                           r'got \(1, 2\)$'):
         WaypointReference([0.0, 1.0], [[0.0, 0.0]])
+
+
+def test_references_of_seven_joints():
+    """Every reference takes one value per joint for any number of joints."""
+    n = 7
+    sine = SineReference(amplitude=[0.1 * i for i in range(n)], frequency=1.0, phase=0.0,
+                         offset=[0.2] * n)
+    quintic = QuinticReference(start=[0.0] * n, goal=[0.1 * i for i in range(n)])
+    waypoints = WaypointReference([0.0, 1.0], [[0.0] * n, [0.5] * n])
+    for ref in (sine, quintic, waypoints):
+        assert ref.n == n
+        sample = ref.sample(0.4)
+        assert sample.q.shape == sample.v.shape == sample.a.shape == (n,)
+    assert sine.sample(1.0).q[3] == pytest.approx(0.2 + 0.3 * np.sin(1.0))
+    with pytest.raises(ConfigError, match=r'^reference\.offset: expected 7 values like '
+                                          r'amplitude, frequency, got 2$'):
+        SineReference(amplitude=[0.1] * n, frequency=[1.0] * n, phase=0.0, offset=(0.0, 0.0))

@@ -23,7 +23,6 @@ arrays for a batch (``batch.simulate_batch``). Adding a controller is one ``Law`
 with its gains.
 """
 
-from collections import Counter
 from dataclasses import dataclass, field, fields, make_dataclass
 import math
 from typing import Callable, Optional
@@ -34,46 +33,10 @@ from twolink_ros.core.errors import ConfigError, InputError
 from twolink_ros.core.model import (ArmParameters, FloatOps, inertia_groups,
                                     rigid_body_rows, TwoLinkModel)
 from twolink_ros.core.references import ReferenceSample
-from twolink_ros.core.validate import positive, vector
+from twolink_ros.core.validate import per_joint, positive, vector
 
 # Effort limits of urdf/twolink.urdf [N m] (a test keeps the two in agreement).
 URDF_EFFORT_LIMITS = (10.0, 5.0)
-
-
-def _equal(value, default) -> bool:
-    try:
-        return tuple(value) == tuple(default)
-    except TypeError:
-        return False
-
-
-def _per_joint(section: str, gains, names) -> None:
-    """
-    Validate the per-joint gain vectors ``names`` of ``gains``: positive, one length n.
-
-    n is the length most of them have (ties go to the fields left at their defaults: a
-    default is what the user did not type); a scalar is broadcast to n; any vector of
-    another length is named.
-    """
-    values = {name: getattr(gains, name) for name in names}
-    defaults = {f.name: f.default for f in fields(gains)}
-    lengths = {name: len(v) for name, v in values.items()
-               if not np.isscalar(v) and hasattr(v, '__len__')}
-    n = 2
-    if lengths:
-        count = Counter(lengths.values())
-        best = max(count.values())
-        tied = [size for size, c in count.items() if c == best]
-        at_default = [lengths[name] for name in lengths
-                      if lengths[name] in tied and _equal(values[name], defaults[name])]
-        n = at_default[0] if len(tied) > 1 and at_default else tied[0]
-    agreeing = ', '.join(name for name, size in lengths.items() if size == n)
-    for name, value in values.items():
-        if lengths.get(name, n) != n:
-            raise ConfigError(f'{section}.{name}: expected {n} values like {agreeing}, '
-                              f'got {lengths[name]}')
-        object.__setattr__(gains, name, vector(f'{section}.{name}', value, size=n,
-                                               check=positive))
 
 
 @dataclass(frozen=True)
@@ -92,7 +55,7 @@ class AbsmcGains:
     phi_hat_limit: float = 2.0
 
     def __post_init__(self):
-        _per_joint('absmc', self, ('lam', 'k1', 'h'))
+        per_joint('absmc', self, ('lam', 'k1', 'h'), check=positive)
         object.__setattr__(self, 'k2', positive('absmc.k2', self.k2))
         object.__setattr__(self, 'phi_hat_limit',
                            positive('absmc.phi_hat_limit', self.phi_hat_limit))
@@ -117,7 +80,7 @@ class ComputedTorqueGains:
     kd: tuple = (20.0, 20.0)
 
     def __post_init__(self):
-        _per_joint('computed_torque', self, ('kp', 'kd'))
+        per_joint('computed_torque', self, ('kp', 'kd'), check=positive)
 
 
 @dataclass(frozen=True)
@@ -133,7 +96,7 @@ class SmcGains:
     boundary_layer: tuple = (0.05, 0.05)
 
     def __post_init__(self):
-        _per_joint('smc', self, ('lam', 'k', 'boundary_layer'))
+        per_joint('smc', self, ('lam', 'k', 'boundary_layer'), check=positive)
 
 
 @dataclass(frozen=True)
@@ -144,7 +107,7 @@ class PdGravityGains:
     kd: tuple = (3.0, 3.0)
 
     def __post_init__(self):
-        _per_joint('pd_gravity', self, ('kp', 'kd'))
+        per_joint('pd_gravity', self, ('kp', 'kd'), check=positive)
 
 
 @dataclass(frozen=True)
@@ -162,7 +125,7 @@ class StsmcGains:
     beta: tuple = (200.0, 200.0)
 
     def __post_init__(self):
-        _per_joint('stsmc', self, ('lam', 'alpha', 'beta'))
+        per_joint('stsmc', self, ('lam', 'alpha', 'beta'), check=positive)
 
 
 # -- the laws: pure functions of (gains k, law state xc, errors, model terms, ops) ---------

@@ -394,6 +394,16 @@ def _arm(p: Dict[str, Any], section: str, prefix: str, scale: float = 1.0) -> Ar
         raise ConfigError(f'{section}.{prefix}.{err}') from None
 
 
+# The nodes that simulate the paper's two-link arm only; the others take any number of
+# joints (the controller's model or the trajectory's values say how many).
+TWO_JOINT_NODES = ('plant', 'disturbance')
+
+
+def node_joints(section: str, p: Dict[str, Any]) -> tuple:
+    """Return the joint names of node ``section`` (``joints_from_params``)."""
+    return joints_from_params(p, 2 if section in TWO_JOINT_NODES else None)
+
+
 def joints_from_params(p: Dict[str, Any], count: Optional[int] = 2) -> tuple:
     """Return the joint names: ``count`` of them (None: any), unique, non-empty."""
     joints = tuple(p['joints'])
@@ -439,22 +449,29 @@ def plant_from_params(p: Dict[str, Any]) -> PlantConfig:
 
 
 def reference_from_params(p: Dict[str, Any]):
-    """Build the reference object selected by ``type``."""
+    """Build the reference object selected by ``type``, one value per joint of ``joints``."""
     kind = choice('trajectory.type', p['type'], TRAJECTORY_TYPES)
-    if kind == 'sine':
-        return SineReference(p['sine.amplitude'], p['sine.frequency'], p['sine.phase'],
-                             p['sine.offset'])
-    if kind == 'quintic':
+    n = len(p['joints'])
+    if kind in ('sine', 'quintic'):
+        fields = {'sine': ('amplitude', 'frequency', 'phase', 'offset'),
+                  'quintic': ('start', 'goal')}[kind]
+        for field in fields:
+            given = len(p[f'{kind}.{field}'])
+            if given != n:
+                raise ConfigError(f'trajectory.{kind}.{field}: expected {n} values (one per '
+                                  f'joint of joints), got {given}')
+        if kind == 'sine':
+            return SineReference(*(p[f'sine.{field}'] for field in fields))
         return QuinticReference(p['quintic.start'], p['quintic.goal'], p['quintic.t0'],
                                 p['quintic.duration'])
     times = list(p['waypoints.times'])
     flat = list(p['waypoints.positions'])
-    if len(flat) != 2 * len(times):
-        raise ConfigError(f'trajectory.waypoints.positions: expected {2 * len(times)} '
-                          f'values (2 per time), got {len(flat)}')
+    if len(flat) != n * len(times):
+        raise ConfigError(f'trajectory.waypoints.positions: expected {n * len(times)} '
+                          f'values ({n} per time), got {len(flat)}')
     vel = list(p['waypoints.velocities'])
-    velocities = None if vel == [0.0] else [vel[i:i + 2] for i in range(0, len(vel), 2)]
-    return WaypointReference(times, [flat[i:i + 2] for i in range(0, len(flat), 2)],
+    velocities = None if vel == [0.0] else [vel[i:i + n] for i in range(0, len(vel), n)]
+    return WaypointReference(times, [flat[i:i + n] for i in range(0, len(flat), n)],
                              velocities)
 
 
@@ -535,8 +552,7 @@ def validate_node(section: str, values: Dict[str, Any]) -> Dict[str, Any]:
     """
     merged = with_defaults(NODE_SCHEMAS[section], values, section)
     if 'joints' in merged:
-        # The controller takes any number of joints (its model says how many).
-        joints_from_params(merged, count=None if section == 'controller' else 2)
+        node_joints(section, merged)
     if section in NODE_CHECKS:
         NODE_CHECKS[section](merged)
     return merged

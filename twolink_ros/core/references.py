@@ -12,12 +12,12 @@ from functools import cached_property
 import numpy as np
 
 from twolink_ros.core.errors import ConfigError
-from twolink_ros.core.validate import finite, non_negative, vector
+from twolink_ros.core.validate import finite, non_negative, per_joint
 
 
 @dataclass(frozen=True)
 class ReferenceSample:
-    """Desired position [rad], velocity [rad/s] and acceleration [rad/s^2], each (2,)."""
+    """Desired position [rad], velocity [rad/s] and acceleration [rad/s^2], each (n,)."""
 
     q: np.ndarray
     v: np.ndarray
@@ -26,7 +26,11 @@ class ReferenceSample:
 
 @dataclass(frozen=True)
 class SineReference:
-    """q_d = offset + amplitude sin(frequency t + phase), per joint; frequency in rad/s."""
+    """
+    q_d = offset + amplitude sin(frequency t + phase), per joint; frequency in rad/s.
+
+    One value per joint in each field; a number is the same for every joint.
+    """
 
     amplitude: tuple = (0.5, 0.5)
     frequency: tuple = (1.0, 1.0)
@@ -34,8 +38,12 @@ class SineReference:
     offset: tuple = (0.0, 0.0)
 
     def __post_init__(self):
-        for name in ('amplitude', 'frequency', 'phase', 'offset'):
-            object.__setattr__(self, name, vector(f'reference.{name}', getattr(self, name)))
+        per_joint('reference', self, ('amplitude', 'frequency', 'phase', 'offset'))
+
+    @property
+    def n(self) -> int:
+        """Number of joints."""
+        return len(self.amplitude)
 
     def sample(self, t: float) -> ReferenceSample:
         """Sample the reference at time ``t`` [s]."""
@@ -69,11 +77,15 @@ class QuinticReference:
     duration: float = 2.0
 
     def __post_init__(self):
-        object.__setattr__(self, 'start', vector('reference.start', self.start))
-        object.__setattr__(self, 'goal', vector('reference.goal', self.goal))
+        per_joint('reference', self, ('start', 'goal'))
         object.__setattr__(self, 't0', finite('reference.t0', self.t0))
         if finite('reference.duration', self.duration) <= 0.0:
             raise ConfigError(f'reference.duration: must be > 0, got {self.duration}')
+
+    @property
+    def n(self) -> int:
+        """Number of joints."""
+        return len(self.start)
 
     def sample(self, t: float) -> ReferenceSample:
         """Sample at ``t`` [s]; holds ``start`` before the move and ``goal`` after it."""
@@ -100,8 +112,9 @@ class WaypointReference:
         positions = np.asarray(positions, dtype=float)
         if times.ndim != 1 or times.size < 2:
             raise ConfigError('reference.times: need at least two waypoint times')
-        if positions.shape != (times.size, 2):
-            raise ConfigError(f'reference.positions: expected shape ({times.size}, 2), '
+        if positions.ndim != 2 or positions.shape[0] != times.size or not positions.shape[1]:
+            joints = positions.shape[1] if positions.ndim == 2 and positions.shape[1] else 'n'
+            raise ConfigError(f'reference.positions: expected shape ({times.size}, {joints}), '
                               f'got {positions.shape}')
         velocities = (np.zeros_like(positions) if velocities is None
                       else np.asarray(velocities, dtype=float))
@@ -114,13 +127,15 @@ class WaypointReference:
             raise ConfigError('reference.times: must strictly increase')
         non_negative('reference.times[0]', times[0])
         self.times, self.positions, self.velocities = times, positions, velocities
+        self.n = positions.shape[1]
 
     def sample(self, t: float) -> ReferenceSample:
         """Sample at ``t`` [s]; holds the first/last waypoint outside the time span."""
         if t <= self.times[0]:
-            return ReferenceSample(self.positions[0].copy(), np.zeros(2), np.zeros(2))
+            return ReferenceSample(self.positions[0].copy(), np.zeros(self.n), np.zeros(self.n))
         if t >= self.times[-1]:
-            return ReferenceSample(self.positions[-1].copy(), np.zeros(2), np.zeros(2))
+            return ReferenceSample(self.positions[-1].copy(), np.zeros(self.n),
+                                   np.zeros(self.n))
         i = int(np.searchsorted(self.times, t, side='right')) - 1
         T = self.times[i + 1] - self.times[i]
         s = (t - self.times[i]) / T

@@ -1,5 +1,7 @@
 """Small validators shared by the config dataclasses; each names the bad field."""
 
+from collections import Counter
+from dataclasses import fields
 import math
 from typing import Optional
 
@@ -74,3 +76,41 @@ def choice(name: str, value: str, options) -> str:
     if value not in options:
         raise ConfigError(f'{name}: must be one of {sorted(options)}, got {value!r}')
     return value
+
+
+def _equal(value, default) -> bool:
+    try:
+        return tuple(value) == tuple(default)
+    except TypeError:
+        return False
+
+
+def per_joint(section: str, config, names, check=finite) -> int:
+    """
+    Validate the per-joint vectors ``names`` of dataclass ``config``: one length n; return n.
+
+    n is the length most of them have (ties go to the fields left at their defaults: a
+    default is what the user did not type; 2, the paper arm's, if every one is a
+    number); a number is broadcast to n; any vector of another length is named. Each
+    field is replaced by its tuple of floats, each passing ``check``.
+    """
+    values = {name: getattr(config, name) for name in names}
+    defaults = {f.name: f.default for f in fields(config)}
+    lengths = {name: len(v) for name, v in values.items()
+               if not np.isscalar(v) and hasattr(v, '__len__')}
+    n = 2
+    if lengths:
+        count = Counter(lengths.values())
+        best = max(count.values())
+        tied = [size for size, c in count.items() if c == best]
+        at_default = [lengths[name] for name in lengths
+                      if lengths[name] in tied and _equal(values[name], defaults[name])]
+        n = at_default[0] if len(tied) > 1 and at_default else tied[0]
+    agreeing = ', '.join(name for name, size in lengths.items() if size == n)
+    for name, value in values.items():
+        if lengths.get(name, n) != n:
+            raise ConfigError(f'{section}.{name}: expected {n} values like {agreeing}, '
+                              f'got {lengths[name]}')
+        object.__setattr__(config, name, vector(f'{section}.{name}', value, size=n,
+                                                check=check))
+    return n

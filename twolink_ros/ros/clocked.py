@@ -27,7 +27,7 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from twolink_ros.core.params import joints_from_params
+from twolink_ros.core.params import node_joints
 from twolink_ros.decode import NS
 from twolink_ros.ros import compat
 from twolink_ros.ros import conversions as conv
@@ -75,7 +75,7 @@ class ClockedSource(Node):
     def __init__(self, name: str, schema):
         super().__init__(name)
         self.params = declare(self, schema, name)
-        self.joints = joints_from_params(self.params)
+        self.joints = node_joints(name, self.params)
         self.mode = self.params['mode']
         self.qos = topics.control_qos(self.mode)
         self.period_ns = int(round(NS / self.params['rate']))

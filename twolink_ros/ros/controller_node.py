@@ -57,8 +57,7 @@ from twolink_ros.core.controllers import make_controller
 from twolink_ros.core.errors import ConfigError, InputError
 from twolink_ros.core.lockstep import CONFLICT, LATEST, NEW, SAME, StampJoin
 from twolink_ros.core.params import (CONTROLLER, controller_from_params, gains_from_params,
-                                     joints_from_params, model_from_params,
-                                     safety_from_params)
+                                     model_from_params, node_joints, safety_from_params)
 from twolink_ros.core.safety import (check_magnitude, check_reference_jump, CommandRamp,
                                      InputWatchdog, ReferenceGate, safe_torque)
 from twolink_ros.core.windows import SampleWindow
@@ -84,7 +83,7 @@ class ControllerNode(Node):
     def __init__(self, **node_options):
         super().__init__('controller', **node_options)
         p = declare(self, CONTROLLER, 'controller')
-        self.joints = joints_from_params(p, count=None)  # the model has as many
+        self.joints = node_joints('controller', p)  # the model has as many
         self.mode = p['mode']
         self.config = controller_from_params(p)
         self.safety = safety_from_params(p)

@@ -56,7 +56,7 @@ from twolink_ros.core.config import check_node_arguments
 from twolink_ros.core.errors import ConfigError, InputError
 from twolink_ros.core.lockstep import CONFLICT, LATEST, ONCE, StampJoin
 from twolink_ros.core.loopstats import LoopStats
-from twolink_ros.core.params import joints_from_params, PLANT, plant_from_params
+from twolink_ros.core.params import node_joints, PLANT, plant_from_params
 from twolink_ros.core.plant import PlantSimulator
 from twolink_ros.core.windows import SampleWindow
 from twolink_ros.decode import NS
@@ -87,7 +87,7 @@ class PlantBase(Node):
         p = declare(self, PLANT, 'plant')
         if p['mode'] != self.mode:
             raise ConfigError(f'plant.mode: {p["mode"]} given to the {self.mode} plant')
-        self.joints = joints_from_params(p)
+        self.joints = node_joints('plant', p)
         self.config = plant_from_params(p)
         self.sim = PlantSimulator(self.config)
         self.period_ns = self.config.period_ns
