@@ -20,9 +20,10 @@ reaches it by configuration and remapping only:
 - pauses its joint_states stream while the last std_msgs/Bool on ``pause_state`` is
   true (the arm keeps moving under the held command), for watchdog tests.
 
-The arm is the core's ``PlantSimulator`` (Table 1 with friction), advanced on every
-timer tick by the wall time that really passed (at most 5 periods, so a stalled
-process is not a jump).
+The arm is the core's ``PlantSimulator`` (Table 1 with friction), or with ``model.urdf``
+set (a path) the ``UrdfPlant`` of that URDF's arm (its joints, named as in the URDF, and its
+friction) starting at ``initial_position``; it is advanced on every timer tick by the
+wall time that really passed (at most 5 periods, so a stalled process is not a jump).
 """
 
 import sys
@@ -36,7 +37,8 @@ from std_msgs.msg import Bool
 
 from twolink_ros.core.errors import ConfigError, InputError
 from twolink_ros.core.model import Friction
-from twolink_ros.core.plant import PlantConfig, PlantSimulator
+from twolink_ros.core.plant import PlantConfig, PlantSimulator, UrdfPlant
+from twolink_ros.core.urdf_model import UrdfModel
 from twolink_ros.ros import conversions as conv
 from twolink_ros.ros import topics
 from twolink_ros.ros.node_main import run
@@ -69,14 +71,24 @@ class StandinDriver(Node):
                                                             0.5).value)
         self.gravity_compensation = bool(
             self.declare_parameter('gravity_compensation', True).value)
+        urdf = str(self.declare_parameter('model.urdf', '').value)
         initial = list(self.declare_parameter('initial_position', [0.0, 0.0]).value)
-        config = PlantConfig(friction=Friction((0.02, 0.02), (0.01, 0.01)), rate=rate,
-                             substeps=4, initial_position=initial)
-        self.sim = PlantSimulator(config)
+        if urdf:
+            model = UrdfModel(urdf)
+            self.joints = tuple(model.joint_names)
+            self.sim = UrdfPlant(model, initial_position=initial, substeps=4)
+        else:
+            self.joints = JOINTS
+            self.sim = PlantSimulator(PlantConfig(
+                friction=Friction((0.02, 0.02), (0.01, 0.01)), rate=rate, substeps=4,
+                initial_position=initial))
+        n = len(self.joints)
+        # Published in reverse order, with a gripper: the controller matches by name.
+        self.published = (*reversed(self.joints), GRIPPER)
         self.period = 1.0 / rate
-        self.command = np.zeros(2)
+        self.command = np.zeros(n)
         self.command_rx = None      # monotonic receive time of the held command
-        self.applied = np.zeros(2)  # command torque applied over the last period
+        self.applied = np.zeros(n)  # command torque applied over the last period
         self.paused = False
         self.last_tick = None
         self.timed_out = False      # the timeout action is applied
@@ -95,7 +107,8 @@ class StandinDriver(Node):
     def on_command(self, msg: JointState):
         """Hold the latest effort command, read by joint name."""
         try:
-            self.command = conv.read_joint_state(msg, JOINTS, ('effort',), 'command')['effort']
+            self.command = conv.read_joint_state(msg, self.joints, ('effort',),
+                                                 'command')['effort']
         except InputError as err:
             self.counters['rejected'] += 1
             self.get_logger().warn(f'rejected command: {err}', throttle_duration_sec=1.0)
@@ -140,9 +153,8 @@ class StandinDriver(Node):
         if self.paused or not self.context.ok():  # not ok: shutting down
             return
         q, v, tau = self.sim.q, self.sim.v, self.applied
-        msg = conv.joint_state(self.get_clock().now().nanoseconds,
-                               (JOINTS[1], JOINTS[0], GRIPPER),
-                               (q[1], q[0], 0.01), (v[1], v[0], 0.0), (tau[1], tau[0], 0.0))
+        msg = conv.joint_state(self.get_clock().now().nanoseconds, self.published,
+                               (*q[::-1], 0.01), (*v[::-1], 0.0), (*tau[::-1], 0.0))
         self.pub.publish(msg)
         self.counters['published'] += 1
 
@@ -150,7 +162,7 @@ class StandinDriver(Node):
         """Torque of the timeout action (before gravity compensation) [N m]."""
         if self.timeout_action == 'damping':
             return -self.timeout_damping * self.sim.v
-        return np.zeros(2)
+        return np.zeros(len(self.joints))
 
     def report(self):
         """Log the counters (ticks, overruns, stale-command ticks, rejected commands)."""

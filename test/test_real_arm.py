@@ -29,54 +29,32 @@ Bounds (generous, for a loaded 2-core machine; ``-s`` prints the measured values
 """
 
 import math
-import threading
 import time
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from diagnostic_msgs.msg import DiagnosticStatus
 import driver_standin as standin
 import numpy as np
 import pytest
-import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
-from sensor_msgs.msg import JointState
+from real_arm_support import (check_tracking, closed_loop, CONVERGE, log_tail, params, RATE,
+                              START_TIMEOUT, topics_of, TRACK_BOUND,
+                              tracking_after_convergence)
 from std_msgs.msg import Bool
-from support import BIN, ProcessGroup, ROOT, spin_until
+from support import ROOT, spin_until
 from twolink_ros.core.config import read_params_file
 from twolink_ros.core.controllers import URDF_EFFORT_LIMITS
-from twolink_ros.core.params import (CONTROLLER, controller_from_params, reference_from_params,
-                                     safety_from_params, TRAJECTORY, with_defaults)
+from twolink_ros.core.params import (controller_from_params, reference_from_params,
+                                     safety_from_params)
 from twolink_ros.ros import conversions as conv
-from twolink_ros.ros import topics
-import yaml
 
 REAL_ARM = ROOT / 'config' / 'real_arm.yaml'
-RATE = 200.0                  # stand-in driver [Hz]: the control rate
 PERIOD = 1.0 / RATE
-STATE_TOPIC = f'{standin.NAMESPACE}/{standin.STATE_TOPIC}'
-COMMAND_TOPIC = f'{standin.NAMESPACE}/{standin.COMMAND_TOPIC}'
-PAUSE_TOPIC = f'{standin.NAMESPACE}/{standin.PAUSE_TOPIC}'
-CONVERGE = 4.0                # [s] after the first command before tracking is measured
-WINDOW = 4.0                  # [s] of tracking measured
-TRACK_BOUND = {'median': 0.02, 'p75': 0.05, 'max': 1.0}  # [rad], per joint; max: bounded
+STATE_TOPIC, COMMAND_TOPIC, PAUSE_TOPIC = topics_of(standin.NAMESPACE)
 PAUSE = 1.5                   # [s] the joint_states stream is cut (>= 1 diagnostics period)
 SLACK = 0.25                  # [s] scheduling slack of the watchdog bound
-START_TIMEOUT = 60.0          # [s] for every process to start and the loop to close
-NICE = -10                    # priority of the loop's processes (see realtime_priority)
-# The monitor keeps 10 s of states and commands, should the test process itself stall.
-DEEP = QoSProfile(depth=2000, reliability=ReliabilityPolicy.RELIABLE)
 
-
-def params():
-    """Read the controller and trajectory parameters of config/real_arm.yaml (schema)."""
-    nodes = read_params_file(REAL_ARM)
-    ctrl = with_defaults(CONTROLLER, nodes['controller'], 'controller')
-    traj = with_defaults(TRAJECTORY, nodes['trajectory'], 'trajectory')
-    return ctrl, traj
-
-
-CTRL, TRAJ = params()
+CTRL, TRAJ = params(REAL_ARM)
 JOINTS = tuple(CTRL['joints'])
 CONFIG = controller_from_params(CTRL)
 SAFETY = safety_from_params(CTRL)
@@ -85,124 +63,11 @@ REFERENCE = reference_from_params(TRAJ)
 WATCHDOG = min(SAFETY.state_timeout, SAFETY.reference_timeout) / 4.0
 
 
-class ArmMonitor(Node):
-    """Records the stand-in's joint_states, the controller's commands and /diagnostics."""
-
-    def __init__(self, context):
-        super().__init__('real_arm_monitor', context=context)
-        self.states = []       # (stamp ns, q (2,) in the order of JOINTS)
-        self.commands = []     # (stamp ns, tau (2,) in the order of JOINTS)
-        self.diagnostics = []  # (monotonic receive time, DiagnosticStatus of the controller)
-        self.create_subscription(JointState, STATE_TOPIC, self._on_state, DEEP)
-        self.create_subscription(JointState, COMMAND_TOPIC, self._on_command, DEEP)
-        self.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, self._on_diagnostics,
-                                 topics.MONITOR_QOS)
-        self.pub_pause = self.create_publisher(Bool, PAUSE_TOPIC, standin.PAUSE_QOS)
-        self.pub_state = self.create_publisher(JointState, STATE_TOPIC, topics.REALTIME_QOS)
-        self.spinner = SingleThreadedExecutor(context=context)
-        self.spinner.add_node(self)
-
-    def _on_state(self, msg):
-        try:
-            js = conv.read_joint_state(msg, JOINTS, ('position',))
-        except ValueError:
-            return  # the malformed ones this test sends itself
-        self.states.append((conv.from_time(msg.header.stamp), js['position']))
-
-    def _on_command(self, msg):
-        tau = conv.read_joint_state(msg, JOINTS, ('effort',), 'command')['effort']
-        self.commands.append((conv.from_time(msg.header.stamp), tau))
-
-    def _on_diagnostics(self, msg):
-        for status in msg.status:
-            if status.name.startswith('controller'):
-                self.diagnostics.append((time.monotonic(), status))
-
-    def spin_for(self, seconds):
-        """Spin for ``seconds`` s."""
-        spin_until(self.spinner, lambda: False, seconds)
-
-    def spin_until(self, predicate, timeout):
-        """Spin until ``predicate()`` or ``timeout`` s; return whether it held."""
-        return spin_until(self.spinner, predicate, timeout)
-
-    def errors(self, start_ns, end_ns):
-        """|q - q_d(stamp)| (N, 2) of the states stamped in [start_ns, end_ns)."""
-        rows = [np.abs(q - REFERENCE.sample(s * 1e-9).q) for s, q in self.states
-                if start_ns <= s < end_ns]
-        return np.array(rows).reshape(-1, 2)
-
-
-def drain(proc, lines):
-    """Read ``proc``'s output in a thread so a full pipe never blocks it."""
-    thread = threading.Thread(target=lambda: lines.extend(proc.stdout), daemon=True)
-    thread.start()
-    return thread
-
-
-def realtime_priority(cmd):
-    """
-    Run ``cmd`` (a venv console script or ``python``) under ``nice -n NICE``.
-
-    A real arm's control processes run at raised priority; here it keeps the loop at
-    its rate while other work loads both cores. Without the permission (not root)
-    ``nice`` says so and runs the command at normal priority.
-    """
-    return ['nice', '-n', str(NICE), str(BIN / cmd[0]), *cmd[1:]]
-
-
-def log_tail(logs, n=30):
-    """Join the last ``n`` lines of each process's output, for failure messages."""
-    return '\n'.join(f'--- {name}\n' + ''.join(lines[-n:]) for name, lines in logs.items())
-
-
-def joint_state_commands(folder):
-    """Write the params file that has the controller command JointState, as the stand-in takes."""
-    override = folder / 'joint_state_format.yaml'
-    override.write_text(yaml.safe_dump(
-        {'/**/controller': {'ros__parameters': {'command_format': 'joint_state'}}}))
-    return override
-
-
-# The stand-in driver at the loop's rate.
-STANDIN = ['python', str(ROOT / 'test' / 'driver_standin.py'), '--ros-args',
-           '-p', f'rate:={RATE}']
-
-
-def close_loop(monitor, group, commands: dict, logs: dict) -> None:
-    """Start ``commands`` at the loop's priority, output into ``logs``; wait for the loop."""
-    for name, cmd in commands.items():
-        logs[name] = []
-        drain(group.start(realtime_priority(cmd)), logs[name])
-    ok = monitor.spin_until(lambda: len(monitor.commands) > RATE, START_TIMEOUT)
-    assert ok, 'the loop did not close\n' + log_tail(logs)
-
-
 @pytest.fixture(scope='module')
 def arm(realtime_exclusive, tmp_path_factory):
     """Stand-in driver, trajectory and controller running; the loop closed."""
-    override = joint_state_commands(tmp_path_factory.mktemp('real_arm'))
-    group = ProcessGroup()
-    context = rclpy.Context()
-    rclpy.init(context=context)
-    logs = {}
-    try:
-        monitor = ArmMonitor(context)
-        close_loop(monitor, group, {
-            'driver': STANDIN,
-            'trajectory': ['trajectory', '--ros-args', '--params-file', str(REAL_ARM)],
-            'controller': ['controller', '--ros-args', '--params-file', str(REAL_ARM),
-                           '--params-file', str(override),
-                           '-r', f'joint_states:={STATE_TOPIC}',
-                           '-r', f'/controller/commands:={COMMAND_TOPIC}'],
-        }, logs)
-        monitor.logs = logs
-        monitor.group = group
-        monitor.first_command_ns = monitor.commands[0][0]
-        yield monitor
-    finally:
-        group.stop_all()
-        rclpy.try_shutdown(context=context)
+    with closed_loop(REAL_ARM, JOINTS, REFERENCE, tmp_path_factory.mktemp('real_arm')) as loop:
+        yield loop
 
 
 def test_real_arm_yaml_matches_the_schema():
@@ -216,26 +81,9 @@ def test_real_arm_yaml_matches_the_schema():
     assert CONFIG.absmc.phi_hat_limit == 0.5
 
 
-def check_tracking(err, when, logs):
-    """Assert the TRACK_BOUND statistics of ``err`` (N, 2) [rad], printing them."""
-    stats = {'median': np.median(err, axis=0), 'p75': np.percentile(err, 75, axis=0),
-             'p90': np.percentile(err, 90, axis=0),
-             'rms': np.sqrt((err ** 2).mean(axis=0)), 'max': err.max(axis=0)}
-    print(f'\ntracking {when}, {len(err)} states: ' + ', '.join(
-        f'{k} {np.array2string(v, precision=4)}' for k, v in stats.items()) + ' rad')
-    for key, bound in TRACK_BOUND.items():
-        assert np.all(stats[key] < bound), f'{key} {stats[key]} >= {bound}\n' + log_tail(logs)
-
-
 def test_tracks_the_standin_arm(arm):
     """After CONVERGE s the stand-in arm follows q_d within TRACK_BOUND; commands bounded."""
-    start = arm.first_command_ns + int(CONVERGE * 1e9)
-    end = start + int(WINDOW * 1e9)
-    ok = arm.spin_until(lambda: arm.states and arm.states[-1][0] >= end, CONVERGE + WINDOW + 30)
-    assert ok, log_tail(arm.logs)
-    err = arm.errors(start, end)
-    assert len(err) > 0.5 * WINDOW * RATE, f'only {len(err)} states in {WINDOW} s'
-    check_tracking(err, f'after {CONVERGE:g} s', arm.logs)
+    check_tracking(tracking_after_convergence(arm), f'after {CONVERGE:g} s', arm.logs)
     taus = np.array([tau for _, tau in arm.commands])
     assert np.all(np.isfinite(taus)) and np.all(np.abs(taus) <= LIMIT)
 

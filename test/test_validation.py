@@ -118,6 +118,12 @@ def test_shipped_configs_apply_in_any_namespace(config):
     assert all(name == '/**' or name.startswith('/**/') for name in sections), sections
     for name in schema.NODE_SCHEMAS:
         args = ['x', '--ros-args', '--params-file', str(config)]
+        if name in schema.TWO_JOINT_NODES and 'panda' in config.name:
+            # The paper arm's plant is refused a 7-joint arm's file, in one line.
+            with pytest.raises(ConfigError, match=r'^joints: expected 2 names \(an arm of 2 '
+                                                  r'joints\), got 7$'):
+                check_node_arguments(args, name)
+            continue
         root = check_node_arguments(args, name)
         assert check_node_arguments(args + ['-r', '__ns:=/arm/left'], name) == root, name
 

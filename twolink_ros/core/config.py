@@ -499,10 +499,13 @@ def check_node_arguments(argv: Sequence[str], node_name: str) -> Dict[str, Any]:
             check_section(section, {key: value}, f'{flag} {arg}', own)
             rules.append([(section, {key: value})])
     # The files as `twolink sim` reads them; the -p rules reach this process's node only.
+    # A 7-joint arm's file (its /** joints) is no error for the two-link plant it does
+    # not start.
     merged = merge_sections(*files)
     for other in schema.NODE_SCHEMAS:
         if other != node_name:
-            schema.validate_node(other, node_values(merged, other, other, namespace))
+            schema.validate_node(other, node_values(merged, other, other, namespace),
+                                 any_joints=True)
     if own is None:
         return {}
     merged = merge_sections(*rules)

@@ -542,16 +542,21 @@ NODE_CHECKS = {
 }
 
 
-def validate_node(section: str, values: Dict[str, Any]) -> Dict[str, Any]:
+def validate_node(section: str, values: Dict[str, Any],
+                  any_joints: bool = False) -> Dict[str, Any]:
     """
     Check the flat parameters of node ``section`` as that node does at start-up.
 
     Unknown names, types, ranges and choices, then the node's own builders (joints,
     gains, eq. (56), safety): the one validator of `twolink sim`, run and the nodes.
-    Return the values merged over the defaults.
+    Return the values merged over the defaults. ``any_joints``: accept any number of
+    joints, also for a node of the two-link arm (a file's ``/**`` section checked for a
+    node that it will not start).
     """
     merged = with_defaults(NODE_SCHEMAS[section], values, section)
-    if 'joints' in merged:
+    if 'joints' in merged and any_joints:
+        joints_from_params(merged, None)
+    elif 'joints' in merged:
         node_joints(section, merged)
     if section in NODE_CHECKS:
         NODE_CHECKS[section](merged)
