@@ -143,13 +143,13 @@ NAN, INF = float('nan'), float('inf')
     (Pulse, {'width': 0.0}, 'pulse.width'),
     (Pulse, {'width': -0.1}, 'pulse.width'),
     (Pulse, {'start': NAN}, 'pulse.start'),
-    (Pulse, {'amplitude': (0.5,)}, 'pulse.amplitude'),
+    (Pulse, {'amplitude': ()}, 'pulse.amplitude'),
     (Pulse, {'amplitude': (0.5, INF)}, r'pulse.amplitude\[1\]'),
     (Impulse, {'width': 0.0}, 'impulse.width'),
     (Impulse, {'time': INF}, 'impulse.time'),
     (Impulse, {'area': 'big'}, 'impulse.area'),
     (Step, {'start': 'soon'}, 'step.start'),
-    (Step, {'amplitude': (1.0, 2.0, 3.0)}, 'step.amplitude'),
+    (Step, {'amplitude': []}, 'step.amplitude'),
     (Sine, {'start': NAN}, 'sine.start'),
     (Sine, {'frequency': -1.0}, 'sine.frequency'),
     (Sine, {'amplitude': (NAN, 0.0)}, r'sine.amplitude\[0\]'),
@@ -229,3 +229,17 @@ def test_default_config_has_no_disturbance():
     assert cfg.torque == DisturbanceSet() and cfg.tip == DisturbanceSet()
     for part in cfg.sample(6.05):
         np.testing.assert_array_equal(part, [0.0, 0.0])
+
+
+def test_a_set_has_one_size_of_any_number_of_axes():
+    """Active profiles agree on the axes (one per joint); inactive ones follow; sized(n)."""
+    seven = DisturbanceSet(pulse=Pulse(amplitude=[0.1] * 7), noise=Noise(std=[0.01] * 7))
+    assert seven.size == 7 and seven.value(6.05).shape == (7,)
+    assert seven.step.amplitude == (0.0,) * 7
+    with pytest.raises(ConfigError, match=r'^step\.amplitude: expected 2 values like the '
+                                          r'other active profiles, got 3$'):
+        DisturbanceSet(pulse=Pulse(amplitude=(0.5, 0.5)), step=Step(amplitude=(1.0, 2.0, 3.0)))
+    assert DisturbanceSet().sized(7).value(0.0).shape == (7,)
+    with pytest.raises(ConfigError, match=r'^torque\.pulse\.amplitude: expected 7 values, '
+                                          r'got 2$'):
+        DisturbanceSet(pulse=Pulse(amplitude=(0.5, 0.5))).sized(7, 'torque.')

@@ -8,12 +8,19 @@ The joint disturbance ``tau_d`` is a load torque in the sense of eq. (1); the ti
 adds to the contact force ``h_e`` and reaches the joints as J^T(q) h_e, eq. (36).
 """
 
-from dataclasses import dataclass, field
+from collections import Counter
+from dataclasses import dataclass, field, replace
 from functools import cached_property
 
 import numpy as np
 
+from twolink_ros.core.errors import ConfigError
 from twolink_ros.core.validate import finite, integer, non_negative, positive, vector
+
+
+def _axes(name: str, value, check=finite) -> tuple:
+    """One value per axis, any number of axes; a number is the paper arm's two."""
+    return vector(name, value, size=2 if np.isscalar(value) else None, check=check)
 
 
 @dataclass(frozen=True)
@@ -27,7 +34,7 @@ class Pulse:
     def __post_init__(self):
         object.__setattr__(self, 'start', finite('pulse.start', self.start))
         object.__setattr__(self, 'width', positive('pulse.width', self.width))
-        object.__setattr__(self, 'amplitude', vector('pulse.amplitude', self.amplitude))
+        object.__setattr__(self, 'amplitude', _axes('pulse.amplitude', self.amplitude))
 
     @property
     def active(self) -> bool:
@@ -37,7 +44,7 @@ class Pulse:
     def value(self, t: float) -> np.ndarray:
         """Value at ``t`` [s]."""
         on = self.start <= t < self.start + self.width
-        return np.asarray(self.amplitude) if on else np.zeros(2)
+        return np.asarray(self.amplitude) if on else np.zeros(len(self.amplitude))
 
 
 @dataclass(frozen=True)
@@ -51,7 +58,7 @@ class Impulse:
     def __post_init__(self):
         object.__setattr__(self, 'time', finite('impulse.time', self.time))
         object.__setattr__(self, 'width', positive('impulse.width', self.width))
-        object.__setattr__(self, 'area', vector('impulse.area', self.area))
+        object.__setattr__(self, 'area', _axes('impulse.area', self.area))
 
     @property
     def active(self) -> bool:
@@ -61,7 +68,7 @@ class Impulse:
     def value(self, t: float) -> np.ndarray:
         """Value at ``t`` [s]: area / width inside the window, else zero."""
         on = self.time <= t < self.time + self.width
-        return np.asarray(self.area) / self.width if on else np.zeros(2)
+        return np.asarray(self.area) / self.width if on else np.zeros(len(self.area))
 
 
 @dataclass(frozen=True)
@@ -73,7 +80,7 @@ class Step:
 
     def __post_init__(self):
         object.__setattr__(self, 'start', finite('step.start', self.start))
-        object.__setattr__(self, 'amplitude', vector('step.amplitude', self.amplitude))
+        object.__setattr__(self, 'amplitude', _axes('step.amplitude', self.amplitude))
 
     @property
     def active(self) -> bool:
@@ -82,7 +89,7 @@ class Step:
 
     def value(self, t: float) -> np.ndarray:
         """Value at ``t`` [s]."""
-        return np.asarray(self.amplitude) if t >= self.start else np.zeros(2)
+        return np.asarray(self.amplitude) if t >= self.start else np.zeros(len(self.amplitude))
 
 
 @dataclass(frozen=True)
@@ -95,7 +102,7 @@ class Sine:
 
     def __post_init__(self):
         object.__setattr__(self, 'start', finite('sine.start', self.start))
-        object.__setattr__(self, 'amplitude', vector('sine.amplitude', self.amplitude))
+        object.__setattr__(self, 'amplitude', _axes('sine.amplitude', self.amplitude))
         object.__setattr__(self, 'frequency', non_negative('sine.frequency', self.frequency))
 
     @property
@@ -106,7 +113,7 @@ class Sine:
     def value(self, t: float) -> np.ndarray:
         """Value at ``t`` [s]."""
         if t < self.start:
-            return np.zeros(2)
+            return np.zeros(len(self.amplitude))
         return np.asarray(self.amplitude) * np.sin(self.frequency * (t - self.start))
 
 
@@ -123,7 +130,7 @@ class Noise:
     seed: int = 0
 
     def __post_init__(self):
-        object.__setattr__(self, 'std', vector('noise.std', self.std, check=non_negative))
+        object.__setattr__(self, 'std', _axes('noise.std', self.std, check=non_negative))
         object.__setattr__(self, 'seed', integer('noise.seed', self.seed, minimum=0))
 
     @property
@@ -135,14 +142,24 @@ class Noise:
         """Value at ``t`` [s]."""
         std = np.asarray(self.std)
         if not std.any():
-            return np.zeros(2)
+            return np.zeros(std.size)
         rng = np.random.default_rng([self.seed, int(round(t * 1e9))])
-        return std * rng.standard_normal(2)
+        return std * rng.standard_normal(std.size)
+
+
+# The vector field of each profile: one value per axis (joint, or tip direction).
+AXES_FIELD = {Pulse: 'amplitude', Impulse: 'area', Step: 'amplitude', Sine: 'amplitude',
+              Noise: 'std'}
 
 
 @dataclass(frozen=True)
 class DisturbanceSet:
-    """Sum of one profile of each kind; a profile with zero amplitude contributes nothing."""
+    """
+    Sum of one profile of each kind; a profile with zero amplitude contributes nothing.
+
+    Every active profile has ``size`` axes (one per joint, or per tip direction); the
+    inactive ones are made zeros of that size (``sized`` gives the set another size).
+    """
 
     pulse: Pulse = field(default_factory=Pulse)
     impulse: Impulse = field(default_factory=Impulse)
@@ -150,9 +167,42 @@ class DisturbanceSet:
     sine: Sine = field(default_factory=Sine)
     noise: Noise = field(default_factory=Noise)
 
+    def __post_init__(self):
+        # The active profiles say how many axes (most of them); the others follow.
+        axes = {name: len(getattr(p, AXES_FIELD[type(p)])) for name, p in self._named()}
+        active = [axes[name] for name, p in self._named() if p.active]
+        size = Counter(active or axes.values()).most_common(1)[0][0]
+        object.__setattr__(self, 'size', size)
+        for name, profile in self._named():
+            if axes[name] != size and profile.active:
+                raise ConfigError(f'{name}.{AXES_FIELD[type(profile)]}: expected {size} '
+                                  f'values like the other active profiles, got {axes[name]}')
+            if axes[name] != size:
+                object.__setattr__(self, name, replace(
+                    profile, **{AXES_FIELD[type(profile)]: (0.0,) * size}))
+
+    def _named(self):
+        return [(name, getattr(self, name)) for name in ('pulse', 'impulse', 'step', 'sine',
+                                                          'noise')]
+
+    def sized(self, size: int, section: str = '') -> 'DisturbanceSet':
+        """
+        Return this set for ``size`` axes: inactive profiles become zeros of that size.
+
+        An active profile of another size is an error naming it (under ``section``).
+        """
+        profiles = {}
+        for name, profile in self._named():
+            key = AXES_FIELD[type(profile)]
+            given = len(getattr(profile, key))
+            if given != size and profile.active:
+                raise ConfigError(f'{section}{name}.{key}: expected {size} values, got {given}')
+            profiles[name] = profile if given == size else replace(profile, **{key: (0.0,) * size})
+        return DisturbanceSet(**profiles)
+
     def value(self, t: float) -> np.ndarray:
-        """Total value at ``t`` [s], shape (2,)."""
-        total = np.zeros(2)
+        """Total value at ``t`` [s], shape (size,)."""
+        total = np.zeros(self.size)
         for profile in self._active:  # the same sum as over all five: a zero adds nothing
             total = total + profile.value(t)
         return total
@@ -177,5 +227,5 @@ class DisturbanceConfig:
     tip: DisturbanceSet = field(default_factory=DisturbanceSet)
 
     def sample(self, t: float):
-        """(tau_d, tip force) at ``t`` [s], each (2,)."""
+        """(tau_d, tip force) at ``t`` [s]: (n joints,) and (2,) or (3,) tip directions."""
         return self.torque.value(t), self.tip.value(t)
