@@ -147,6 +147,7 @@ class Noise:
         return std * rng.standard_normal(std.size)
 
 
+PROFILES = ('pulse', 'impulse', 'step', 'sine', 'noise')  # the fields of a DisturbanceSet
 # The vector field of each profile: one value per axis (joint, or tip direction).
 AXES_FIELD = {Pulse: 'amplitude', Impulse: 'area', Step: 'amplitude', Sine: 'amplitude',
               Noise: 'std'}
@@ -182,8 +183,7 @@ class DisturbanceSet:
                     profile, **{AXES_FIELD[type(profile)]: (0.0,) * size}))
 
     def _named(self):
-        return [(name, getattr(self, name)) for name in ('pulse', 'impulse', 'step', 'sine',
-                                                          'noise')]
+        return [(name, getattr(self, name)) for name in PROFILES]
 
     def sized(self, size: int, section: str = '') -> 'DisturbanceSet':
         """
