@@ -2,15 +2,18 @@
 """
 The k2 stability boundary of the ABSMC adaptive loop per control rate (docs/PAPER.md).
 
-The paper scenario of config/paper.yaml with the phi_hat projection and the torque
-saturation lifted (1e9), so that neither hides a growing oscillation; each run is
-``--duration`` s (default 60) of ``simulate``. A run is unstable when its envelope of
-|s| over the last 10 s exceeds that over [10, 20) s, exceeds 1 rad/s, or is not finite.
-The boundary is bisected over k2 (``--steps`` halvings of a bracket that is widened
-first). ``--friction`` keeps the config's F_v, F_s and tip force; without it both are 0.
+The scenario of ``--config`` (default config/paper.yaml; an arm of a URDF, e.g.
+config/panda.yaml, the same way) with the phi_hat projection and the torque saturation
+lifted (1e9), so that neither hides a growing oscillation; each run is ``--duration`` s
+(default 60) of ``simulate`` with RK4 at ``--rk4-rate`` (default 10 kHz). A run is
+unstable when its envelope of |s| over the last 10 s exceeds that over [10, 20) s,
+exceeds 1 rad/s, or is not finite. The boundary is bisected over k2 (``--steps``
+halvings of a bracket that is widened first, from ``--guess`` x 1000 / rate).
+``--friction`` keeps the config's F_v, F_s and tip force; without it both are 0.
 
 Run from the repository root, e.g.
-``.venv/bin/python bench/k2_boundary.py --rate 250 500 1000 2000 --friction both``.
+``.venv/bin/python bench/k2_boundary.py --rate 250 500 1000 2000 --friction both``, or
+``... --config config/panda.yaml --rate 1000 --friction yes --duration 30 --rk4-rate 2000``.
 """
 
 import argparse
@@ -30,14 +33,16 @@ from twolink_ros.core.simulation import simulate  # noqa: E402
 PAPER = Path(__file__).resolve().parents[1] / 'config' / 'paper.yaml'
 
 
-def run(scenario, k2, rate, duration, friction):
-    """Simulate ``duration`` s at ``rate`` Hz (10 kHz RK4) with gain ``k2``, limits lifted."""
-    plant = replace(scenario.plant, rate=float(rate), substeps=max(1, round(10_000 / rate)))
+def run(scenario, k2, rate, duration, friction, rk4_rate=10_000.0):
+    """Simulate ``duration`` s at ``rate`` Hz (RK4 at ``rk4_rate``), gain ``k2``, no limits."""
+    n = len(scenario.joints)
+    plant = replace(scenario.plant, rate=float(rate), substeps=max(1, round(rk4_rate / rate)))
     if not friction:
-        plant = replace(plant, friction=Friction(), tip_force=(0.0, 0.0))
+        plant = replace(plant, friction=Friction((0.0,) * n, (0.0,) * n),
+                        tip_force=(0.0,) * len(plant.tip_force))
     absmc = replace(scenario.controller.absmc, k2=k2, phi_hat_limit=1e9)
     return simulate(replace(scenario, duration=duration, plant=plant, controller=replace(
-        scenario.controller, absmc=absmc, torque_limit=(1e9, 1e9))))
+        scenario.controller, absmc=absmc, torque_limit=(1e9,) * n)))
 
 
 def growth(result, duration):
@@ -49,18 +54,18 @@ def growth(result, duration):
     return late / s[(result.t >= 10.0) & (result.t < 20.0)].max()
 
 
-def boundary(scenario, rate, duration, friction, steps, guess):
+def boundary(scenario, rate, duration, friction, steps, guess, rk4_rate=10_000.0):
     """Bisect k2 between a growing and a decaying run; return (low, high, ratios)."""
     ratios = {}
 
     def unstable(k2):
-        ratios[k2] = growth(run(scenario, k2, rate, duration, friction), duration)
+        ratios[k2] = growth(run(scenario, k2, rate, duration, friction, rk4_rate), duration)
         return ratios[k2] > 1.0
     low, high = guess / 1.25, guess * 1.25
-    while not unstable(low):
-        low /= 1.25
+    while not unstable(low):  # every k2 tried on the way out narrows the other side
+        low, high = low / 1.25, min(high, low)
     while unstable(high):
-        high *= 1.25
+        low, high = max(low, high), high * 1.25
     for _ in range(steps):
         mid = 0.5 * (low + high)
         low, high = (mid, high) if unstable(mid) else (low, mid)
@@ -74,13 +79,17 @@ def main(argv=None):
     p.add_argument('--friction', choices=('no', 'yes', 'both'), default='both')
     p.add_argument('--duration', type=float, default=60.0)
     p.add_argument('--steps', type=int, default=7)
+    p.add_argument('--config', type=Path, default=PAPER)
+    p.add_argument('--rk4-rate', type=float, default=10_000.0)
+    p.add_argument('--guess', type=float, default=1.5, help='k2 at 1 kHz to start from')
     args = p.parse_args(argv)
-    scenario = load_scenario(PAPER)
+    scenario = load_scenario(args.config)
     for rate in args.rate:
         for friction in {'no': (False,), 'yes': (True,), 'both': (False, True)}[args.friction]:
             low, high, ratios = boundary(scenario, rate, args.duration, friction, args.steps,
-                                         1.5 * 1000.0 / rate)
-            print(f'{rate:g} Hz, friction {"yes" if friction else "no"}: boundary k2 in '
+                                         args.guess * 1000.0 / rate, args.rk4_rate)
+            print(f'{args.config.name}, {rate:g} Hz, friction {"yes" if friction else "no"}: '
+                  f'boundary k2 in '
                   f'[{low:.4g}, {high:.4g}] ({args.duration:g} s runs); ratios ' +
                   ', '.join(f'{k:.4g}: {r:.3g}' for k, r in sorted(ratios.items())),
                   flush=True)

@@ -18,8 +18,7 @@ from real_arm_support import (check_tracking, closed_loop, CONVERGE, params, TRA
                               tracking_after_convergence)
 from support import ROOT
 from twolink_ros.core.controllers import make_controller
-from twolink_ros.core.params import (controller_from_params, model_from_params,
-                                     reference_from_params)
+from twolink_ros.core.params import controller_from_params, reference_from_params
 
 PANDA = ROOT / 'config' / 'panda_real_arm.yaml'
 NAMESPACE = '/standin_panda'
@@ -30,8 +29,8 @@ READY = [0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785]
 
 
 def test_panda_config_builds_a_seven_joint_controller_from_the_urdf():
-    model = model_from_params(CTRL)
-    controller = make_controller(controller_from_params(CTRL), model)
+    controller = make_controller(controller_from_params(CTRL))
+    model = controller.model
     assert controller.n == len(JOINTS) == 7 and model.joint_names == list(JOINTS)
     limit = np.asarray(CTRL['torque_limit'])
     assert np.all(limit <= model.effort_limit)

@@ -118,8 +118,8 @@ def test_shipped_configs_apply_in_any_namespace(config):
     assert all(name == '/**' or name.startswith('/**/') for name in sections), sections
     for name in schema.NODE_SCHEMAS:
         args = ['x', '--ros-args', '--params-file', str(config)]
-        if name in schema.TWO_JOINT_NODES and 'panda' in config.name:
-            # The paper arm's plant is refused a 7-joint arm's file, in one line.
+        if name == 'plant' and config.name == 'panda_real_arm.yaml':
+            # The paper arm's plant (no arm.urdf) is refused a 7-joint file, in one line.
             with pytest.raises(ConfigError, match=r'^joints: expected 2 names \(an arm of 2 '
                                                   r'joints\), got 7$'):
                 check_node_arguments(args, name)

@@ -205,6 +205,7 @@ class Evaluation:
     tolerance: float = CONVERGENCE_TOLERANCE
     mse_start: float = float('nan')
     notes: List[str] = field(default_factory=list)
+    paper_arm: bool = True  # the paper's two-link arm: its numbers are compared
 
     @property
     def regimes(self) -> Dict[str, RegimeResult]:
@@ -219,8 +220,10 @@ class Evaluation:
                      for j in self.after.metrics.joints)
 
     def rows(self) -> List[ComparisonRow]:
-        """Our figures next to the paper's, regime by regime."""
+        """Our figures next to the paper's, regime by regime (none for another arm)."""
         rows = []
+        if not self.paper_arm:
+            return rows
         w = self.without
         tol = f'< {self.tolerance:g} rad'
         regime = 'without disturbance' if self.disturbance is not None else 'whole run'
@@ -279,17 +282,19 @@ class Evaluation:
                        f'{row.unit} vs paper {row.paper:.4g} {row.unit} '
                        f'({row.ratio:.2f}x, {word}).')
         w = self.without.metrics
+        paper = (f', the paper {PAPER_PHI_HAT_MSE[0]:.3g} .. {PAPER_PHI_HAT_MSE[1]:.3g}'
+                 if self.paper_arm else '')
         out.append(f'phi_hat MSE over the {self.without.title.lower()} window spans '
-                   f'{w.phi_hat_mse_min:.3g} .. {w.phi_hat_mse_max:.3g} (N m)^2, the '
-                   f'paper {PAPER_PHI_HAT_MSE[0]:.3g} .. {PAPER_PHI_HAT_MSE[1]:.3g}; our '
+                   f'{w.phi_hat_mse_min:.3g} .. {w.phi_hat_mse_max:.3g} (N m)^2{paper}; our '
                    f'MSE at the first instant is {self.mse_start:.3g} (N m)^2 '
                    '(phi_hat starts at 0, so this is the initial phi squared).')
         if self.after is not None:
             d = self.disturbance
+            paper = (f' (paper: {PAPER_PULSE_AMPLITUDE} delta(t) at {PAPER_PULSE_TIME} s)'
+                     if self.paper_arm else '')
             out.append(f'Disturbance found in the run: starts at {d.start:.4g} s, lasts '
                        f'{d.width:.4g} s, peak joint torque {_fmt_pair(d.peak_torque)} N m, '
-                       f'peak extra tip force {_fmt_pair(d.peak_tip_force)} N '
-                       f'(paper: {PAPER_PULSE_AMPLITUDE} delta(t) at {PAPER_PULSE_TIME} s).')
+                       f'peak extra tip force {_fmt_pair(d.peak_tip_force)} N{paper}.')
             for j, joint in enumerate(self.joints):
                 before = self.without.metrics.joints[j].max_abs_error
                 after = self.after.metrics.joints[j].max_abs_error
@@ -314,7 +319,7 @@ class Evaluation:
                 'start': d.start, 'last': d.last, 'width': d.width,
                 'peak_torque': list(d.peak_torque), 'peak_tip_force': list(d.peak_tip_force)},
             'regimes': {name: r.as_dict(self.joints) for name, r in self.regimes.items()},
-            'paper': paper_numbers(self.joints),
+            'paper': paper_numbers(self.joints) if self.paper_arm else None,
             'comparison': [{'regime': r.regime, 'quantity': r.quantity, 'unit': r.unit,
                             'joint': r.joint, 'paper': r.paper, 'ours': r.ours,
                             'ratio': r.ratio} for r in self.rows()],
@@ -355,7 +360,8 @@ def evaluate(result: SimResult, joints: Sequence[str] = ('joint1', 'joint2'),
         without = RegimeResult('without_disturbance', 'Whole run', full.window,
                                full.metrics, full.max_error_time)
         return Evaluation(tuple(joints), full, without, disturbance=None,
-                          tolerance=tolerance, mse_start=mse0, notes=notes)
+                          tolerance=tolerance, mse_start=mse0, notes=notes,
+                          paper_arm=result.arm == 'paper')
     before = float(t[t < dist.start][-1])
     without = evaluate_window(result, 'without_disturbance', 'Without disturbance',
                               first, before, tolerance)
@@ -363,7 +369,8 @@ def evaluate(result: SimResult, joints: Sequence[str] = ('joint1', 'joint2'),
                          full.metrics, full.max_error_time)
     after = evaluate_window(result, 'after_disturbance', 'After the disturbance onset',
                             dist.start, last, tolerance)
-    return Evaluation(tuple(joints), full, without, with_, after, dist, tolerance, mse0)
+    return Evaluation(tuple(joints), full, without, with_, after, dist, tolerance, mse0,
+                      paper_arm=result.arm == 'paper')
 
 
 def scenario_notes(scenario) -> List[str]:
@@ -381,11 +388,17 @@ def scenario_notes(scenario) -> List[str]:
              f'Initial state q(0) = {list(p.initial_position)} rad, dq(0) = '
              f'{list(p.initial_velocity)} rad/s; control rate {p.rate:g} Hz with '
              f'zero-order hold, {p.substeps} RK4 substeps per period (ours).']
-    same = c.model == p.arm
-    notes.append('Controller model of the arm: ' + (
-        "identical to the plant's (Table 1)." if same else
-        f"differs from the plant's (m1 {c.model.m1:g} vs {p.arm.m1:g} kg, m2 "
-        f'{c.model.m2:g} vs {p.arm.m2:g} kg).'))
+    if p.urdf_arm is not None or c.urdf_arm is not None:
+        plant_arm = 'Table 1' if p.urdf_arm is None else p.urdf_arm.urdf
+        model = 'Table 1' if c.urdf_arm is None else c.urdf_arm.urdf
+        notes.append(f'Arm: {plant_arm} (plant), {model} (controller model), joints '
+                     f'{", ".join(scenario.joints)}.')
+    else:
+        same = c.model == p.arm
+        notes.append('Controller model of the arm: ' + (
+            "identical to the plant's (Table 1)." if same else
+            f"differs from the plant's (m1 {c.model.m1:g} vs {p.arm.m1:g} kg, m2 "
+            f'{c.model.m2:g} vs {p.arm.m2:g} kg).'))
     pulse = scenario.disturbance.torque.pulse
     if np.any(np.asarray(pulse.amplitude)):
         notes.append(f'Joint torque pulse {list(pulse.amplitude)} N m from {pulse.start:g} s '

@@ -22,7 +22,8 @@ from twolink_ros.analysis.tables import OutputError
 from twolink_ros.core.simulation import SimResult
 
 REF_STYLE = {'color': 'black', 'linestyle': '--', 'linewidth': 1.2}
-JOINT_COLORS = ('tab:blue', 'tab:red')
+JOINT_COLORS = ('tab:blue', 'tab:red', 'tab:green', 'tab:purple', 'tab:brown', 'tab:pink',
+                'tab:olive', 'tab:cyan', 'tab:gray')
 PULSE_STYLE = {'color': 'tab:orange', 'alpha': 0.25, 'linewidth': 0}
 DPI = 150
 # Zoom of Figs. 10-11 around the disturbance onset [s]: before, after.
@@ -38,13 +39,27 @@ def _new(nrows: int, ncols: int, title: str, size=(7.5, 5.5), **kw):
     return fig, axes
 
 
+def _color(j: int) -> str:
+    return JOINT_COLORS[j % len(JOINT_COLORS)]
+
+
 def _sub(j: int) -> str:
-    return '(' + 'abcdefgh'[j] + ')'
+    return '(' + 'abcdefghijklmnopqrstuvwxyz'[j] + ')'
+
+
+def _rows(joints, per_row=2.75, extra=0.0):
+    """Return the height of a figure with one row of panels per joint (5.5 in for two)."""
+    return max(5.5, per_row * len(joints) + extra)
+
+
+def _paper(result: SimResult, values):
+    """Return the paper's per-joint figure, or None for every joint of another arm."""
+    return values if result.arm == 'paper' else (None,) * result.q.shape[1]
 
 
 def _track(ax, t, actual, desired, j: int, what: str = 'q'):
     """Actual (thick, light, below) and desired (dashed black, on top) of joint j."""
-    ax.plot(t, actual, color=JOINT_COLORS[j], linewidth=2.4, alpha=0.7,
+    ax.plot(t, actual, color=_color(j), linewidth=2.4, alpha=0.7,
             label=f'actual ${what}_{j + 1}$')
     ax.plot(t, desired, **REF_STYLE, label=f'desired ${what}_{{d{j + 1}}}$')
 
@@ -59,8 +74,10 @@ def _mark_disturbance(ax, dist: Optional[paper.DisturbanceWindow], label: bool =
 
 
 def fig05_tracking(result: SimResult, joints: Sequence[str]) -> Figure:
-    """Fig. 5: q_1, q_2 and their references q_d vs time [rad]."""
-    fig, axes = _new(2, 1, 'Fig. 5  Trajectory tracking of the two-link arm', sharex=True)
+    """Fig. 5: q_1 .. q_n and their references q_d vs time [rad]."""
+    arm = 'the two-link arm' if result.arm == 'paper' else f'{len(joints)} joints'
+    fig, axes = _new(len(joints), 1, f'Fig. 5  Trajectory tracking of {arm}', sharex=True,
+                     size=(7.5, _rows(joints)))
     for j, joint in enumerate(joints):
         ax = axes[j, 0]
         _track(ax, result.t, result.q[:, j], result.q_d[:, j], j)
@@ -80,14 +97,14 @@ def fig06_torque(result: SimResult, joints: Sequence[str]) -> Figure:
     flattens the rest of the curve, so each panel's y range is set by the torque after
     0.05 s and the spike is marked by its value.
     """
-    fig, axes = _new(2, 1, 'Fig. 6  Actuated torque in the joint space (control signal)',
-                     sharex=True)
+    fig, axes = _new(len(joints), 1, 'Fig. 6  Actuated torque in the joint space (control '
+                     'signal)', sharex=True, size=(7.5, _rows(joints)))
     dist = paper.find_disturbance(result)
     late = result.t >= min(0.05, result.t[-1])
     for j, joint in enumerate(joints):
         ax = axes[j, 0]
         tau = result.tau[:, j]
-        ax.plot(result.t, tau, color=JOINT_COLORS[j], linewidth=1.0,
+        ax.plot(result.t, tau, color=_color(j), linewidth=1.0,
                 label=f'$\\tau_{j + 1}$ (command)')
         _mark_disturbance(ax, dist)
         lo, hi = float(np.min(tau[late])), float(np.max(tau[late]))
@@ -137,17 +154,18 @@ def fig07_errors(result: SimResult, joints: Sequence[str],
     """
     evaluation = evaluation or paper.evaluate(result, joints)
     regime = evaluation.without
-    fig, axes = _new(2, 1, 'Fig. 7  Trajectory tracking errors in joint space', sharex=True)
+    fig, axes = _new(len(joints), 1, 'Fig. 7  Trajectory tracking errors in joint space',
+                     sharex=True, size=(7.5, _rows(joints)))
+    paper_max = _paper(result, paper.PAPER_WITHOUT.max_abs_error)
     for j, joint in enumerate(joints):
         ax = axes[j, 0]
         where = ' before disturbance' if evaluation.disturbance is not None else ''
-        _error_panel(ax, result, j, evaluation, regime, paper.PAPER_WITHOUT.max_abs_error[j],
-                     JOINT_COLORS[j], where)
+        _error_panel(ax, result, j, evaluation, regime, paper_max[j], _color(j), where)
         _mark_disturbance(ax, evaluation.disturbance)
         ax.set_ylabel(f'$q_{j + 1} - q_{{d{j + 1}}}$ [rad]')
         ax.set_title(f'{_sub(j)} {joint}', loc='left', fontsize=10)
         ax.legend(loc='upper right', fontsize=7, ncol=2)
-        _fit_errors(ax, result.e1[:, j], paper.PAPER_WITHOUT.max_abs_error[j])
+        _fit_errors(ax, result.e1[:, j], paper_max[j])
     axes[-1, 0].set_xlabel('time t [s]')
     return fig
 
@@ -161,24 +179,33 @@ def fig08_task_space(result: SimResult, joints: Sequence[str]) -> Figure:
     """
     Fig. 8: tip path in task space, actual vs desired [m], and the tip error [mm].
 
-    The frame is the paper's: x along gravity, y across it, angles from x (q = 0 hangs
+    The paper arm's frame: x along gravity, y across it, angles from x (q = 0 hangs
     down). The path is drawn with y to the right and x downwards, so the picture shows
-    the arm as it hangs, with equal scales on both axes.
+    the arm as it hangs, with equal scales on both axes. For an arm of a URDF the path is
+    the x-y projection of the 3-D tip; the error is the 3-D distance.
     """
     fig, axes = _new(2, 1, 'Fig. 8  Trajectory tracking in the operating space of the '
                      'end-effector', size=(7.5, 6.5))
     ax, ax_err = axes[0, 0], axes[1, 0]
-    ax.plot(result.tip[:, 1], result.tip[:, 0], color='tab:blue', linewidth=2.4, alpha=0.7,
+    # The paper's plane is drawn as the arm hangs (y right, x down); the tip of an arm
+    # of a URDF is projected on its base's x-y plane, seen from above.
+    across, down = (1, 0) if result.arm == 'paper' else (0, 1)
+    tip, tip_d = result.tip, result.tip_d
+    ax.plot(tip[:, across], tip[:, down], color='tab:blue', linewidth=2.4, alpha=0.7,
             label='actual tip $p$')
-    ax.plot(result.tip_d[:, 1], result.tip_d[:, 0], **REF_STYLE, label='desired tip $p_d$')
-    ax.plot(result.tip[0, 1], result.tip[0, 0], 's', color='tab:green', markersize=5,
+    ax.plot(tip_d[:, across], tip_d[:, down], **REF_STYLE, label='desired tip $p_d$')
+    ax.plot(tip[0, across], tip[0, down], 's', color='tab:green', markersize=5,
             label=f'start (t = {result.t[0]:g} s)')
-    ax.plot(result.tip[-1, 1], result.tip[-1, 0], 'o', color='tab:blue', markersize=4,
+    ax.plot(tip[-1, across], tip[-1, down], 'o', color='tab:blue', markersize=4,
             label=f'end (t = {result.t[-1]:.3g} s)')
     ax.set_aspect('equal', adjustable='datalim')
-    ax.invert_yaxis()
-    ax.set_xlabel('y [m]')
-    ax.set_ylabel('x (along gravity, down) [m]')
+    if result.arm == 'paper':
+        ax.invert_yaxis()
+        ax.set_xlabel('y [m]')
+        ax.set_ylabel('x (along gravity, down) [m]')
+    else:
+        ax.set_xlabel('x [m] (base frame, seen from above)')
+        ax.set_ylabel('y [m]')
     ax.set_title('(a) tip path', loc='left', fontsize=10)
     ax.legend(loc='lower center', fontsize=8, ncol=2)
     err = 1e3 * np.linalg.norm(result.tip - result.tip_d, axis=1)
@@ -198,16 +225,18 @@ def fig09_phi_hat_mse(result: SimResult, joints: Sequence[str]) -> Figure:
     The MSE is the mean over joints of (phi - phi_hat)^2 at each instant, phi being the
     plant's true lumped disturbance; the paper's reported range is drawn dotted.
     """
-    fig, axes = _new(3, 1, 'Fig. 9  Mean square error of the estimate $\\hat\\varphi(q, \\dot q)$',
-                     size=(7.5, 7.0), sharex=True, height_ratios=(1.4, 1, 1))
+    fig, axes = _new(1 + len(joints), 1, 'Fig. 9  Mean square error of the estimate '
+                     '$\\hat\\varphi(q, \\dot q)$', size=(7.5, _rows(joints, 2.25, 2.5)),
+                     sharex=True, height_ratios=(1.4, *(1,) * len(joints)))
     mse = paper.phi_hat_mse(result)
     floor = 1e-12
     ax = axes[0, 0]
     ax.semilogy(result.t, np.maximum(mse, floor), color='tab:blue', linewidth=1.0,
                 label='MSE $\\frac{1}{2}\\sum_i(\\varphi_i - \\hat\\varphi_i)^2$')
-    lo, hi = paper.PAPER_PHI_HAT_MSE
-    ax.axhline(hi, color='gray', linestyle=':', label=f'paper max {hi:g}')
-    ax.axhline(lo, color='gray', linestyle='-.', label=f'paper min {lo:g}')
+    lo, hi = paper.PAPER_PHI_HAT_MSE if result.arm == 'paper' else (np.inf, 0.0)
+    if result.arm == 'paper':
+        ax.axhline(hi, color='gray', linestyle=':', label=f'paper max {hi:g}')
+        ax.axhline(lo, color='gray', linestyle='-.', label=f'paper min {lo:g}')
     _mark_disturbance(ax, paper.find_disturbance(result))
     finite = mse[np.isfinite(mse) & (mse > 0)]
     if finite.size:
@@ -218,7 +247,7 @@ def fig09_phi_hat_mse(result: SimResult, joints: Sequence[str]) -> Figure:
     for j, joint in enumerate(joints):
         ax = axes[j + 1, 0]
         ax.plot(result.t, result.phi[:, j], **REF_STYLE, label=f'true $\\varphi_{j + 1}$')
-        ax.plot(result.t, result.phi_hat[:, j], color=JOINT_COLORS[j], linewidth=1.0,
+        ax.plot(result.t, result.phi_hat[:, j], color=_color(j), linewidth=1.0,
                 label=f'estimate $\\hat\\varphi_{j + 1}$')
         ax.set_ylabel(f'$\\varphi_{j + 1}$ [N m]')
         ax.set_title(f'{_sub(j + 1)} {joint}', loc='left', fontsize=10)
@@ -241,8 +270,8 @@ def fig10_disturbance_tracking(result: SimResult, joints: Sequence[str]) -> Opti
     dist = paper.find_disturbance(result)
     if dist is None:
         return None
-    fig, axes = _new(2, 2, 'Fig. 10  Trajectory tracking under external disturbance',
-                     size=(10, 5.5), width_ratios=(1.6, 1))
+    fig, axes = _new(len(joints), 2, 'Fig. 10  Trajectory tracking under external '
+                     'disturbance', size=(10, _rows(joints)), width_ratios=(1.6, 1))
     lo, hi = _zoom_window(result, dist)
     zoom = (result.t >= lo - 1e-9) & (result.t <= hi + 1e-9)
     for j, joint in enumerate(joints):
@@ -274,19 +303,19 @@ def fig11_disturbance_errors(result: SimResult, joints: Sequence[str],
     dist = evaluation.disturbance
     if dist is None:
         return None
-    fig, axes = _new(2, 2, 'Fig. 11  Tracking errors under external disturbance',
-                     size=(10, 5.5), width_ratios=(1.6, 1))
+    fig, axes = _new(len(joints), 2, 'Fig. 11  Tracking errors under external disturbance',
+                     size=(10, _rows(joints)), width_ratios=(1.6, 1))
     lo, hi = _zoom_window(result, dist)
+    paper_max = _paper(result, paper.PAPER_WITH.max_abs_error)
     for j, joint in enumerate(joints):
         ax = axes[j, 0]
-        _error_panel(ax, result, j, evaluation, evaluation.with_,
-                     paper.PAPER_WITH.max_abs_error[j], JOINT_COLORS[j])
+        _error_panel(ax, result, j, evaluation, evaluation.with_, paper_max[j], _color(j))
         _mark_disturbance(ax, dist)
-        _fit_errors(ax, result.e1[:, j], paper.PAPER_WITH.max_abs_error[j])
+        _fit_errors(ax, result.e1[:, j], paper_max[j])
         ax.legend(loc='upper right', fontsize=6, ncol=2)
         ax.set_title(f'{_sub(2 * j)} {joint}, full run', loc='left', fontsize=10)
         ax = axes[j, 1]
-        _error_panel(ax, result, j, evaluation, evaluation.after, None, JOINT_COLORS[j],
+        _error_panel(ax, result, j, evaluation, evaluation.after, None, _color(j),
                      ' after onset')
         _mark_disturbance(ax, dist, label=False)
         ax.set_xlim(lo, hi)
@@ -382,7 +411,7 @@ def comparison_figure(results: Mapping[str, SimResult], stats: Mapping[str, dict
                 off = (i * len(joints) + j - (len(keys) * len(joints) - 1) / 2) * width
                 ax.bar(x + off, vals, width, label=f'{name}, {joint}',
                        hatch='//' if i else None, alpha=0.85,
-                       color=JOINT_COLORS[j], edgecolor='black', linewidth=0.5)
+                       color=_color(j), edgecolor='black', linewidth=0.5)
         ax.set_xticks(x, labels, rotation=15)
         if log:
             ax.set_yscale('log')

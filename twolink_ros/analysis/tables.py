@@ -216,8 +216,13 @@ def report_markdown(title: str, evaluation, source_lines: Sequence[str] = (),
            f'Run: {r.window[0]:.4g} .. {r.window[1]:.4g} s. Errors e = q - q_d in rad (the '
            'paper\'s "mm" are radians), percentages of the paper\'s 0.5 rad amplitude, '
            'torques in N m, phi_hat MSE in (N m)^2.', '',
-           '## Source', '', bullet_list(source_lines), '',
-           "## The paper's numbers side by side", '']
+           '## Source', '', bullet_list(source_lines), '']
+    if not ev.paper_arm:  # another arm: its own figures, no comparison with the paper's
+        out += ['## Findings', '', bullet_list(ev.findings()), '']
+        if config_notes:
+            out += ['### Our values', '', bullet_list(config_notes), '']
+        return '\n'.join(out + _metrics_and_files(ev, joints, figures, files))
+    out += ["## The paper's numbers side by side", '']
     if ev.disturbance is not None:
         d = ev.disturbance
         out += [f'The run carries the disturbance (onset t_p = {d.start:.4g} s), so one run '
@@ -241,7 +246,12 @@ def report_markdown(title: str, evaluation, source_lines: Sequence[str] = (),
             bullet_list(paper.REASONS), '']
     if config_notes:
         out += ['### Our values', '', bullet_list(config_notes), '']
-    out += ['## Metrics', '']
+    return '\n'.join(out + _metrics_and_files(ev, joints, figures, files))
+
+
+def _metrics_and_files(ev, joints, figures, files) -> List[str]:
+    """Return the metrics of each regime, the figures and the files of a report page."""
+    out = ['## Metrics', '']
     for reg in [ev.full] + [x for x in (ev.without, ev.after)
                             if x is not None and x.window != ev.full.window]:
         out += [f'### {reg.title}: {reg.window[0]:.4g} .. {reg.window[1]:.4g} s', '',
@@ -252,4 +262,4 @@ def report_markdown(title: str, evaluation, source_lines: Sequence[str] = (),
         out += ['']
     if files:
         out += ['## Files', '', bullet_list(f'`{Path(f).name}`' for f in files), '']
-    return '\n'.join(out)
+    return out

@@ -148,10 +148,11 @@ def _simulate_and_report(args, scenario, out_dir, progress) -> int:
           f'{result.t[0]:g} .. {result.t[-1]:g} s ({result.t.size} steps)\n')
     print('Whole run:\n')
     print(tables.metrics_table(evaluation.full.metrics, joints))
-    print("\nThe paper's numbers side by side (without disturbance: before the onset; "
-          'with: the full run):\n')
-    print(tables.comparison_table(evaluation.rows(), joints))
-    print('\nWhere we differ:')
+    if evaluation.paper_arm:
+        print("\nThe paper's numbers side by side (without disturbance: before the onset; "
+              'with: the full run):\n')
+        print(tables.comparison_table(evaluation.rows(), joints))
+    print('\nWhere we differ:' if evaluation.paper_arm else '\nFindings:')
     print(tables.bullet_list(evaluation.findings()))
     print('\nOur values of what the paper leaves open:')
     print(tables.bullet_list(notes))

@@ -42,6 +42,7 @@ from twolink_ros.core.batch import Lanes, simulate_batch, WorkerError
 from twolink_ros.core.config import load_scenario, require_finite_run
 from twolink_ros.core.controllers import describe_laws, LAWS
 from twolink_ros.core.errors import ConfigError
+from twolink_ros.core.plant import two_link_only
 
 # CLI axis -> (label for tables and plots, lane fields it sets).
 AXES = {
@@ -133,6 +134,7 @@ def build_grid(args, scenario):
 def run(args) -> int:
     """Run the sweep, print the table (or JSON), write CSV/JSON/plot into --out."""
     scenario = load_scenario(args.config)
+    two_link_only(scenario.plant, 'twolink sweep (the batched core)')
     if args.duration is None:
         require_finite_run(scenario)  # plant.duration 0 (until stopped) is for the graph
     duration = scenario.duration if args.duration is None else args.duration

@@ -401,7 +401,7 @@ def scenario_from_params(nodes: Dict[str, Dict[str, Any]]) -> Scenario:
             raise ConfigError(f'{name}: unknown node section{hint}')
     merged = {name: schema.validate_node(name, nodes.get(name, {}))
               for name in schema.NODE_SCHEMAS}
-    joints = {name: schema.joints_from_params(merged[name]) for name in schema.SCHEMAS}
+    joints = {name: schema.node_joints(name, merged[name]) for name in schema.SCHEMAS}
     if len(set(joints.values())) != 1:
         raise ConfigError(f'joints: every node must use the same joints, got {joints}')
     plant = merged['plant']

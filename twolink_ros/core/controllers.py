@@ -31,7 +31,7 @@ import numpy as np
 
 from twolink_ros.core.errors import ConfigError, InputError
 from twolink_ros.core.model import (ArmParameters, FloatOps, inertia_groups,
-                                    rigid_body_rows, TwoLinkModel)
+                                    rigid_body_rows, TwoLinkModel, UrdfArm)
 from twolink_ros.core.references import ReferenceSample
 from twolink_ros.core.validate import per_joint, positive, vector
 
@@ -361,6 +361,9 @@ def _config_post_init(self):
                           f'got {self.kind!r}')
     object.__setattr__(self, 'torque_limit', vector(
         'torque_limit', self.torque_limit, size=gain_joints(self.gains), check=positive))
+    if self.urdf_arm is not None and len(self.urdf_arm.joints) != len(self.torque_limit):
+        raise ConfigError(f'torque_limit: expected {len(self.urdf_arm.joints)} values (one '
+                          f'per joint), got {len(self.torque_limit)}')
 
 
 # Which law runs, its gains (one field per law of LAWS), and the controller's own model.
@@ -370,13 +373,15 @@ ControllerConfig = make_dataclass(
     + [(name, law.gains, field(default_factory=law.gains)) for name, law in LAWS.items()]
     + [('model', ArmParameters, field(default_factory=ArmParameters)),
        ('gravity_compensation', bool, field(default=True)),
-       ('torque_limit', tuple, field(default=URDF_EFFORT_LIMITS))],
+       ('torque_limit', tuple, field(default=URDF_EFFORT_LIMITS)),
+       ('urdf_arm', Optional[UrdfArm], field(default=None))],
     frozen=True,
     namespace={'__post_init__': _config_post_init,
                'gains': property(lambda self: getattr(self, self.kind),
                                  doc='Gains of the selected law.'),
                '__doc__': 'Which law runs, its gains (one field per law), and the '
-                          "controller's own model of the arm."})
+                          "controller's own model of the arm: ``model`` (the paper arm's "
+                          'parameters) unless ``urdf_arm`` names an arm of a URDF.'})
 ControllerConfig.__module__ = __name__  # for pickle and the docs: defined here
 
 
@@ -591,9 +596,12 @@ def make_controller(config, model=None) -> Controller:
     """
     Build the controller ``config.kind`` with its gains and model.
 
-    ``model``, if given, replaces ``config.model`` (the paper arm's parameters): any
-    model of n joints, e.g. a ``core.urdf_model.UrdfModel``.
+    The model is ``model`` if given (any model of n joints, e.g. a
+    ``core.urdf_model.UrdfModel``), else the URDF arm of ``config.urdf_arm``, else the
+    paper arm of ``config.model``.
     """
+    if model is None:
+        model = config.model if config.urdf_arm is None else config.urdf_arm.load()
     cls = CONTROLLERS.get(config.kind, Controller)
-    return cls(config.gains, config.model if model is None else model,
-               config.gravity_compensation, config.torque_limit, law=LAWS[config.kind])
+    return cls(config.gains, model, config.gravity_compensation, config.torque_limit,
+               law=LAWS[config.kind])

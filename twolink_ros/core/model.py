@@ -12,6 +12,7 @@ or (2, 2), SI units (rad, rad/s, N m, N).
 """
 
 from dataclasses import dataclass, replace
+import functools
 import math
 
 import numpy as np
@@ -21,6 +22,37 @@ from twolink_ros.core.validate import non_negative, positive, vector
 # Gravity in a URDF's base frame (z up, ROS REP 103) [m/s^2]; the paper arm's frame has it
 # along base +x (``ArmParameters.g``).
 URDF_GRAVITY = (0.0, 0.0, -9.81)
+
+
+@dataclass(frozen=True)
+class UrdfArm:
+    """
+    Which arm of a URDF to model: the file, its joints (chain order), tip frame, gravity.
+
+    A plain description (a config holds it; no Pinocchio until ``load``). ``urdf`` is a
+    path or a ``package://`` URL (``urdf_model.resolve_urdf``); ``tip_frame`` '' is the
+    last link.
+    """
+
+    urdf: str
+    joints: tuple
+    tip_frame: str = ''
+    gravity: tuple = URDF_GRAVITY
+
+    def __post_init__(self):
+        object.__setattr__(self, 'joints', tuple(str(j) for j in self.joints))
+        object.__setattr__(self, 'gravity', vector('model.gravity', self.gravity, size=3))
+
+    def load(self):
+        """Return the ``UrdfModel`` (loaded once per description and process)."""
+        return _load_urdf_arm(self)
+
+
+@functools.lru_cache(maxsize=16)
+def _load_urdf_arm(arm: UrdfArm):
+    from twolink_ros.core.urdf_model import resolve_urdf, UrdfModel  # Pinocchio: 80 ms
+    return UrdfModel(resolve_urdf(arm.urdf), joints=arm.joints, tip_frame=arm.tip_frame or None,
+                     gravity=arm.gravity)
 
 
 @dataclass(frozen=True)

@@ -20,7 +20,7 @@ from twolink_ros.core.controllers import (ControllerConfig, describe_laws, LAWS,
 from twolink_ros.core.disturbances import (DisturbanceConfig, DisturbanceSet, Impulse, Noise,
                                            Pulse, Sine, Step)
 from twolink_ros.core.errors import ConfigError
-from twolink_ros.core.model import ArmParameters, Friction, URDF_GRAVITY
+from twolink_ros.core.model import ArmParameters, Friction, URDF_GRAVITY, UrdfArm
 from twolink_ros.core.plant import PlantConfig
 from twolink_ros.core.references import QuinticReference, SineReference, WaypointReference
 from twolink_ros.core.safety import SAFE_MODES, SafetyConfig
@@ -98,6 +98,20 @@ def _arm_specs(prefix: str, what: str, read_only: bool = False) -> List[ParamSpe
                       f'{what} {k} [{u}] (Table 1)', read_only=read_only, minimum=0.0,
                       exclusive_minimum=k not in ('p1', 'p2', 'g'))
             for k, u in units.items()]
+
+
+def _urdf_specs(prefix: str) -> List[ParamSpec]:
+    """Return the specs of an arm of a URDF, not the paper's closed form (``UrdfArm``)."""
+    return [
+        ParamSpec(f'{prefix}.urdf', '', "the arm's URDF (a path or a package:// URL), "
+                  'modelled through Pinocchio for the joints named in `joints`, in chain '
+                  f"order; '' = the paper's two-link arm in closed form ({prefix}.m1 .. "
+                  f'{prefix}.g)', read_only=True),
+        ParamSpec(f'{prefix}.tip_frame', '', 'URDF link or frame whose point the tip force '
+                  "acts on ('' = the last link)", read_only=True),
+        ParamSpec(f'{prefix}.gravity', list(URDF_GRAVITY), "URDF arm: gravity in the URDF's "
+                  'base frame [m/s^2]', read_only=True),
+    ]
 
 
 def _disturbance_specs(prefix: str, unit: str) -> List[ParamSpec]:
@@ -183,7 +197,7 @@ PLANT = COMMON + [
               'sensor_msgs/JointState efforts (matched by joint name) on this topic, as '
               "ros2_control's joint_state_topic_hardware_interface publishes them; '' = off",
               read_only=True),
-] + _arm_specs('arm', 'plant', read_only=True)
+] + _arm_specs('arm', 'plant', read_only=True) + _urdf_specs('arm')
 
 # Trajectory and disturbance nodes: samples per message.
 SOURCE = [
@@ -227,14 +241,7 @@ CONTROLLER = COMMON + [
     ParamSpec('model.mass_scale', 1.0, 'controller model masses and inertias x this '
               '(1 = exact model; the closed-form model only)', read_only=True, minimum=0.0,
               exclusive_minimum=True),
-    ParamSpec('model.urdf', '', "the arm's URDF (a path or a package:// URL), "
-              'modelled through Pinocchio for the joints named in `joints`, in chain order; '
-              "'' = the paper's two-link arm in closed form (model.m1 .. model.g)",
-              read_only=True),
-    ParamSpec('model.tip_frame', '', 'URDF link or frame whose point the tip force acts on '
-              "('' = the last link)", read_only=True),
-    ParamSpec('model.gravity', list(URDF_GRAVITY), "URDF model: gravity in the URDF's "
-              'base frame [m/s^2]', read_only=True),
+    *_urdf_specs('model'),
     ParamSpec('gravity_compensation', ControllerConfig.gravity_compensation,
               'include g(q) in the law; false for drivers that compensate gravity',
               read_only=True),
@@ -394,14 +401,15 @@ def _arm(p: Dict[str, Any], section: str, prefix: str, scale: float = 1.0) -> Ar
         raise ConfigError(f'{section}.{prefix}.{err}') from None
 
 
-# The nodes that simulate the paper's two-link arm only; the others take any number of
-# joints (the controller's model or the trajectory's values say how many).
-TWO_JOINT_NODES = ('plant', 'disturbance')
-
-
 def node_joints(section: str, p: Dict[str, Any]) -> tuple:
-    """Return the joint names of node ``section`` (``joints_from_params``)."""
-    return joints_from_params(p, 2 if section in TWO_JOINT_NODES else None)
+    """
+    Return the joint names of node ``section`` (``joints_from_params``).
+
+    The plant of the paper's arm has two; a plant of a URDF's arm, the controller (its
+    model says how many), the trajectory and the disturbance any number.
+    """
+    two = section == 'plant' and not p['arm.urdf']
+    return joints_from_params(p, 2 if two else None)
 
 
 def joints_from_params(p: Dict[str, Any], count: Optional[int] = 2) -> tuple:
@@ -415,37 +423,41 @@ def joints_from_params(p: Dict[str, Any], count: Optional[int] = 2) -> tuple:
     return joints
 
 
-def model_from_params(p: Dict[str, Any]):
+def urdf_arm_from_params(p: Dict[str, Any], prefix: str, section: str):
     """
-    Return the controller's model of an arm with a URDF (``UrdfModel``), else None.
+    Return the ``UrdfArm`` of ``<prefix>.urdf``, loaded once to check it, or None.
 
-    None stands for the paper's arm in closed form, ``ControllerConfig.model``. The
-    URDF's model keeps the joints named in ``joints``, in their order (which must be the
-    chain's); every other joint of the URDF is locked at 0.
+    None stands for the paper's arm in closed form. The URDF's model keeps the joints
+    named in ``joints``, in their order (which must be the chain's); every other joint
+    of the URDF is locked at 0.
     """
-    if not p['model.urdf']:
+    if not p[f'{prefix}.urdf']:
         return None
-    if p['model.mass_scale'] != 1.0:
-        raise ConfigError('controller.model.mass_scale: scales the closed-form model only; '
-                          'with model.urdf, scale the masses in the URDF')
-    joints = joints_from_params(p, count=None)
-    from twolink_ros.core.urdf_model import resolve_urdf, UrdfModel  # Pinocchio: 80 ms
+    arm = UrdfArm(p[f'{prefix}.urdf'], joints_from_params(p, count=None),
+                  p[f'{prefix}.tip_frame'], p[f'{prefix}.gravity'])
     try:
-        return UrdfModel(resolve_urdf(p['model.urdf']), joints=joints,
-                         tip_frame=p['model.tip_frame'] or None, gravity=p['model.gravity'])
+        arm.load()
     except ConfigError as err:
-        raise ConfigError(f'controller.{err}'.replace('controller.model.joints:',
-                                                      'controller.joints:')) from None
+        message = str(err).replace('model.joints:', 'joints:', 1).replace(
+            'model.', f'{prefix}.', 1)
+        raise ConfigError(f'{section}.{message}') from None
+    return arm
 
 
 def plant_from_params(p: Dict[str, Any]) -> PlantConfig:
     """Build the PlantConfig from a flat parameter dict (``with_defaults`` applied)."""
     choice('plant.mode', p['mode'], MODES)
-    return PlantConfig(arm=_arm(p, 'plant', 'arm'),
-                       friction=Friction(p['friction.viscous'], p['friction.coulomb']),
-                       tip_force=p['tip_force'], initial_position=p['initial_position'],
-                       initial_velocity=p['initial_velocity'], rate=p['rate'],
-                       substeps=p['substeps'])
+    try:
+        return PlantConfig(arm=_arm(p, 'plant', 'arm'),
+                           friction=Friction(p['friction.viscous'], p['friction.coulomb']),
+                           tip_force=p['tip_force'], initial_position=p['initial_position'],
+                           initial_velocity=p['initial_velocity'], rate=p['rate'],
+                           substeps=p['substeps'],
+                           urdf_arm=urdf_arm_from_params(p, 'arm', 'plant'))
+    except ConfigError as err:
+        message = str(err)
+        raise ConfigError(message if message.startswith('plant.') else
+                          f'plant.{message}') from None
 
 
 def reference_from_params(p: Dict[str, Any]):
@@ -489,9 +501,10 @@ def _disturbance_set(p: Dict[str, Any], prefix: str) -> DisturbanceSet:
 
 
 def disturbance_from_params(p: Dict[str, Any]) -> DisturbanceConfig:
-    """Build the DisturbanceConfig from a flat parameter dict."""
-    return DisturbanceConfig(torque=_disturbance_set(p, 'torque'),
-                             tip=_disturbance_set(p, 'tip'))
+    """Build the DisturbanceConfig from a flat parameter dict: tau_d per joint of joints."""
+    return DisturbanceConfig(
+        torque=_disturbance_set(p, 'torque').sized(len(p['joints']), 'disturbance.torque.'),
+        tip=_disturbance_set(p, 'tip'))
 
 
 def gains_from_params(p: Dict[str, Any], kind: str):
@@ -509,9 +522,13 @@ def controller_from_params(p: Dict[str, Any]) -> ControllerConfig:
     defaults = ControllerConfig()
     sections = {name: getattr(defaults, name) for name in LAWS}
     sections[kind] = gains_from_params(p, kind)
+    urdf_arm = urdf_arm_from_params(p, 'model', 'controller')
+    if urdf_arm is not None and p['model.mass_scale'] != 1.0:
+        raise ConfigError('controller.model.mass_scale: scales the closed-form model only; '
+                          'with model.urdf, scale the masses in the URDF')
     return ControllerConfig(kind=kind, model=model,
                             gravity_compensation=bool(p['gravity_compensation']),
-                            torque_limit=p['torque_limit'], **sections)
+                            torque_limit=p['torque_limit'], urdf_arm=urdf_arm, **sections)
 
 
 def safety_from_params(p: Dict[str, Any]) -> SafetyConfig:
@@ -531,7 +548,7 @@ def _plant_node(p: Dict[str, Any]) -> None:
 
 
 def _controller_node(p: Dict[str, Any]) -> None:
-    make_controller(controller_from_params(p), model_from_params(p))
+    make_controller(controller_from_params(p))
     safety_from_params(p)
 
 

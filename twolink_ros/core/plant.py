@@ -9,18 +9,26 @@ with friction is the lumped disturbance phi that ABSMC estimates, eq. (43).
 """
 
 from dataclasses import dataclass
+from typing import Optional
 
 import numpy as np
 
+from twolink_ros.core.errors import ConfigError
 from twolink_ros.core.integrate import rk4
 from twolink_ros.core.model import (ArmParameters, FloatOps, Friction, rigid_body_terms,
-                                    TwoLinkModel)
+                                    TwoLinkModel, UrdfArm)
 from twolink_ros.core.validate import integer, positive, vector
 
 
 @dataclass(frozen=True)
 class PlantConfig:
-    """Everything the plant simulator needs besides its inputs."""
+    """
+    Everything the plant simulator needs besides its inputs.
+
+    The arm is the paper's (``arm``, two joints) unless ``urdf_arm`` names an arm of a
+    URDF; then friction and the initial state have one value per joint of it, and the tip
+    force is (x, y, z) in its base frame, or (x, y) for (x, y, 0).
+    """
 
     arm: ArmParameters = ArmParameters()
     friction: Friction = Friction()
@@ -29,14 +37,18 @@ class PlantConfig:
     initial_velocity: tuple = (0.0, 0.0)
     rate: float = 1000.0
     substeps: int = 10
+    urdf_arm: Optional[UrdfArm] = None
 
     def __post_init__(self):
-        vector('friction.viscous', self.friction.viscous)  # the paper arm's two joints
-        object.__setattr__(self, 'tip_force', vector('tip_force', self.tip_force))
+        n = 2 if self.urdf_arm is None else len(self.urdf_arm.joints)
+        vector('friction.viscous', self.friction.viscous, size=n)
+        tip = self.tip_force
+        object.__setattr__(self, 'tip_force', vector(
+            'tip_force', tip, size=2 if self.urdf_arm is None or len(tip) == 2 else 3))
         object.__setattr__(self, 'initial_position',
-                           vector('initial_position', self.initial_position))
+                           vector('initial_position', self.initial_position, size=n))
         object.__setattr__(self, 'initial_velocity',
-                           vector('initial_velocity', self.initial_velocity))
+                           vector('initial_velocity', self.initial_velocity, size=n))
         positive('rate', self.rate)
         object.__setattr__(self, 'substeps', integer('substeps', self.substeps, minimum=1))
 
@@ -78,6 +90,10 @@ class PlantSimulator:
         jth = np.stack([jac[0, 0] * h_e[:, 0] + jac[1, 0] * h_e[:, 1],
                         jac[0, 1] * h_e[:, 0] + jac[1, 1] * h_e[:, 1]], axis=1)
         return self.friction.torque(v) + jth + tau_d
+
+    def tip_positions(self, q) -> np.ndarray:
+        """Tip positions (N, 2) of the joint positions ``q`` (N, 2), one row per instant."""
+        return self.model.tip_position(np.asarray(q).T).T.reshape(-1, 2)
 
     def dynamics(self, t: float, x: np.ndarray, u: np.ndarray, params=None) -> np.ndarray:
         """
@@ -184,6 +200,27 @@ def arm_dynamics(t, x, u, params) -> tuple:
     return v1, v2, (b22 * r1 - b12 * r2) / det, (b11 * r2 - b12 * r1) / det
 
 
+def two_link_only(config: PlantConfig, what: str) -> None:
+    """Raise ConfigError for an arm of a URDF: ``what`` simulates the paper's arm only."""
+    if config.urdf_arm is not None:
+        raise ConfigError(f"plant.arm.urdf: {what} simulates the paper's two-link arm only "
+                          f'so far; `twolink sim` runs {config.urdf_arm.urdf}')
+
+
+def make_plant(config: PlantConfig):
+    """Return the simulator of ``config``'s arm: ``UrdfPlant`` of its URDF, else the paper's."""
+    if config.urdf_arm is None:
+        return PlantSimulator(config)
+    return UrdfPlant(config.urdf_arm.load(), config.friction, config.tip_force,
+                     config.initial_position, config.initial_velocity, config.substeps)
+
+
+def _tip_3d(force) -> np.ndarray:
+    """Return a tip force as (x, y, z); a planar (x, y) is (x, y, 0)."""
+    force = np.asarray(force, float)
+    return np.append(force, 0.0) if force.shape == (2,) else force
+
+
 class UrdfPlant:
     """
     An arm of n joints from its URDF, simulated: eq. (27)/(36) in matrix form.
@@ -203,7 +240,7 @@ class UrdfPlant:
         self.friction = friction if friction is not None else Friction(
             tuple(model.friction.viscous), tuple(model.friction.coulomb))
         vector('friction.viscous', self.friction.viscous, size=n)
-        self.tip_force = np.array(vector('tip_force', tip_force, size=3))
+        self.tip_force = _tip_3d(vector('tip_force', tip_force, size=len(tip_force)))
         self.q = np.array(vector('initial_position', np.zeros(n) if initial_position is None
                                  else initial_position, size=n))
         self.v = np.array(vector('initial_velocity', np.zeros(n) if initial_velocity is None
@@ -213,6 +250,15 @@ class UrdfPlant:
     def lumped_disturbance(self, q, v, tau_d, tip_force) -> np.ndarray:
         """Return phi = F_v dq + F_s sgn(dq) + J^T h_e + tau_d, (n,); h_e the total force."""
         return self.friction.torque(v) + self.model.jacobian(q).T @ tip_force + tau_d
+
+    def _lumped_disturbance_series(self, q, v, tau_d, tip_force) -> np.ndarray:
+        """``lumped_disturbance`` row by row over a run: (N, n); tip forces (N, 2 or 3)."""
+        return np.array([self.lumped_disturbance(*row, self.tip_force + _tip_3d(tip))
+                         for *row, tip in zip(q, v, tau_d, tip_force)]).reshape(-1, self.q.size)
+
+    def tip_positions(self, q) -> np.ndarray:
+        """Tip positions (N, 3) in the base frame of the joint positions ``q`` (N, n)."""
+        return np.array([self.model.tip_position(row) for row in q]).reshape(-1, 3)
 
     def dynamics(self, t: float, x, u, params=None) -> tuple:
         """(dq, ddq) for x = (q, dq) and u = (tau, tau_d, h_e total), arrays."""
@@ -225,5 +271,5 @@ class UrdfPlant:
         """Advance (q, dq) by ``dt`` seconds holding every input (zero-order hold)."""
         n = self.model.n
         u = (np.asarray(tau, float), np.zeros(n) if tau_d is None else np.asarray(tau_d, float),
-             self.tip_force + (0.0 if tip_force is None else np.asarray(tip_force, float)))
+             self.tip_force + (0.0 if tip_force is None else _tip_3d(tip_force)))
         self.q, self.v = rk4(self.dynamics, t, (self.q, self.v), u, dt, self.substeps)

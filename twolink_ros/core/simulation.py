@@ -14,12 +14,17 @@ import numpy as np
 
 from twolink_ros.core.config import Scenario
 from twolink_ros.core.controllers import make_controller
-from twolink_ros.core.plant import PlantSimulator
+from twolink_ros.core.plant import make_plant
 
 
 @dataclass
 class SimResult:
-    """Time series of a run; arrays have shape (N,) for ``t`` and (N, 2) otherwise."""
+    """
+    Time series of a run: ``t`` (N,), per joint (N, n), tip (N, 2) or (N, 3).
+
+    ``tip``, ``tip_d`` are (N, 2) for the paper's planar arm, (N, 3) for an arm of a URDF;
+    ``tip_force`` has the disturbance's tip axes.
+    """
 
     t: np.ndarray
     q: np.ndarray
@@ -38,6 +43,7 @@ class SimResult:
     tip: np.ndarray
     tip_d: np.ndarray
     controller: str
+    arm: str = 'paper'  # the paper's two-link arm, or the URDF of the arm simulated
 
     FIELDS = ('q', 'v', 'q_d', 'v_d', 'a_d', 'tau', 'tau_d', 'tip_force', 'phi', 'phi_hat',
               'e1', 'e2', 's', 'tip', 'tip_d')
@@ -61,13 +67,14 @@ def simulate(scenario: Scenario, controller: Optional[str] = None,
     ctrl_cfg = scenario.controller if controller is None else replace(
         scenario.controller, kind=controller)
     ctrl = make_controller(ctrl_cfg)
-    plant = PlantSimulator(scenario.plant)
+    plant = make_plant(scenario.plant)
     period_ns = scenario.plant.period_ns
     n = scenario.steps + 1
     # One float array per series from the start (budget.SIM_BYTES_PER_STEP); the per-step
     # arrays wait in a short list and are copied in per chunk (cheaper than row writes).
-    store = np.empty((len(_STEP_FIELDS), n, 2))
-    chunk = []
+    store = np.empty((len(_STEP_FIELDS), n, plant.q.size))
+    tip_forces = np.empty((n, scenario.disturbance.tip.size))
+    chunk, tips = [], []
     t = np.zeros(n)
     sample_ref, sample_dist = scenario.reference.sample, scenario.disturbance.sample
     for k in range(n):
@@ -77,33 +84,38 @@ def simulate(scenario: Scenario, controller: Optional[str] = None,
         tau_d, tip_force = sample_dist(tk)
         out = ctrl.update(tk, q, v, ref)
         t[k] = tk
-        chunk.append((q, v, ref.q, ref.v, ref.a, out.tau, tau_d, tip_force, out.phi_hat,
+        chunk.append((q, v, ref.q, ref.v, ref.a, out.tau, tau_d, out.phi_hat,
                       out.e1, out.e2, out.s))
+        tips.append(tip_force)
         if len(chunk) == _CHUNK or k + 1 == n:
+            tip_forces[k + 1 - len(tips):k + 1] = tips
+            tips.clear()
             _flush(store, k + 1 - len(chunk), chunk)
         if k + 1 < n:
             dt = (stamp_ns(k + 1, period_ns) - stamp_ns(k, period_ns)) * 1e-9
             plant.step(tk, dt, out.tau, tau_d, tip_force)
         if progress is not None and k % 1000 == 0:
             progress(k, n)
-    rec = dict(zip(_STEP_FIELDS, store))
+    rec = dict(zip(_STEP_FIELDS, store), tip_force=tip_forces)
     rec['phi'] = plant._lumped_disturbance_series(rec['q'], rec['v'], rec['tau_d'],
                                                   rec['tip_force'])
-    rec['tip'] = plant.model.tip_position(rec['q'].T).T.reshape(n, 2)
-    rec['tip_d'] = plant.model.tip_position(rec['q_d'].T).T.reshape(n, 2)
-    return SimResult(t=t, controller=ctrl_cfg.kind, **rec)
+    rec['tip'] = plant.tip_positions(rec['q'])
+    rec['tip_d'] = plant.tip_positions(rec['q_d'])
+    arm = scenario.plant.urdf_arm
+    return SimResult(t=t, controller=ctrl_cfg.kind, arm='paper' if arm is None else arm.urdf,
+                     **rec)
 
 
-# Series recorded at each step; the rest of SimResult.FIELDS is derived from them.
-_STEP_FIELDS = ('q', 'v', 'q_d', 'v_d', 'a_d', 'tau', 'tau_d', 'tip_force', 'phi_hat',
-                'e1', 'e2', 's')
+# Series of one value per joint recorded at each step; with tip_force (one per tip
+# direction) the rest of SimResult.FIELDS is derived from them.
+_STEP_FIELDS = ('q', 'v', 'q_d', 'v_d', 'a_d', 'tau', 'tau_d', 'phi_hat', 'e1', 'e2', 's')
 
 
 _CHUNK = 1024  # steps collected before they are copied into the series
 
 
 def _flush(store: np.ndarray, k0: int, chunk: list) -> None:
-    """Copy the step tuples of ``chunk`` into ``store[:, k0:]`` (fields, steps, 2); empty it."""
+    """Copy the step tuples of ``chunk`` into ``store[:, k0:]`` (fields, steps, n); empty it."""
     store[:, k0:k0 + len(chunk)] = np.array(chunk, dtype=float).reshape(
-        len(chunk), len(_STEP_FIELDS), 2).transpose(1, 0, 2)
+        len(chunk), len(_STEP_FIELDS), store.shape[2]).transpose(1, 0, 2)
     chunk.clear()

@@ -57,7 +57,7 @@ from twolink_ros.core.controllers import make_controller
 from twolink_ros.core.errors import ConfigError, InputError
 from twolink_ros.core.lockstep import CONFLICT, LATEST, NEW, SAME, StampJoin
 from twolink_ros.core.params import (CONTROLLER, controller_from_params, gains_from_params,
-                                     model_from_params, node_joints, safety_from_params)
+                                     node_joints, safety_from_params)
 from twolink_ros.core.safety import (check_magnitude, check_reference_jump, CommandRamp,
                                      InputWatchdog, ReferenceGate, safe_torque)
 from twolink_ros.core.windows import SampleWindow
@@ -87,7 +87,7 @@ class ControllerNode(Node):
         self.mode = p['mode']
         self.config = controller_from_params(p)
         self.safety = safety_from_params(p)
-        self.controller = make_controller(self.config, model_from_params(p))
+        self.controller = make_controller(self.config)
         self.command_format = p['command_format']
         self.done = False       # node_main: stop spinning (lockstep: a second graph)
         self.exit_code = 0

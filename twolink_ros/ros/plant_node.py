@@ -57,7 +57,7 @@ from twolink_ros.core.errors import ConfigError, InputError
 from twolink_ros.core.lockstep import CONFLICT, LATEST, ONCE, StampJoin
 from twolink_ros.core.loopstats import LoopStats
 from twolink_ros.core.params import node_joints, PLANT, plant_from_params
-from twolink_ros.core.plant import PlantSimulator
+from twolink_ros.core.plant import PlantSimulator, two_link_only
 from twolink_ros.core.windows import SampleWindow
 from twolink_ros.decode import NS
 from twolink_ros.ros import conversions as conv
@@ -89,6 +89,7 @@ class PlantBase(Node):
             raise ConfigError(f'plant.mode: {p["mode"]} given to the {self.mode} plant')
         self.joints = node_joints('plant', p)
         self.config = plant_from_params(p)
+        two_link_only(self.config, 'the plant node')
         self.sim = PlantSimulator(self.config)
         self.period_ns = self.config.period_ns
         self.last_step = int(round(p['duration'] * self.config.rate)) or None
