@@ -1,10 +1,11 @@
 """
-Arms of n joints from their URDF, offline: the paper's scenario on the UR5 and the Panda.
+Arms of n joints from their URDF: the paper's scenario on the UR5 and the Panda.
 
 The same ``simulate`` that runs the paper arm runs ``UrdfPlant`` and a controller whose
 model is a ``UrdfModel`` (Pinocchio). On urdf/twolink.urdf that path gives the paper
 arm's closed-form results; config/ur5.yaml and config/panda.yaml converge and recover
-from their torque pulse.
+from their torque pulse; the Panda's lockstep graph (``twolink run``, DDS on the test
+session's domain) records what the offline run computes.
 """
 
 from dataclasses import replace
@@ -14,9 +15,14 @@ import subprocess
 import numpy as np
 import pytest
 from support import BIN, ROOT
+from twolink_ros.analysis.bag_series import read_bag
 from twolink_ros.core.config import load_scenario
+from twolink_ros.core.controllers import LAWS
+from twolink_ros.core.errors import ConfigError
 from twolink_ros.core.model import UrdfArm
+from twolink_ros.core.params import CONTROLLER, controller_from_params, with_defaults
 from twolink_ros.core.simulation import simulate
+import yaml
 
 PAPER = ROOT / 'config' / 'paper.yaml'
 TWOLINK = str(ROOT / 'urdf' / 'twolink.urdf')
@@ -78,10 +84,52 @@ def test_twolink_sim_reports_an_arm_of_seven_joints(tmp_path):
     assert "paper's numbers" not in (out / 'report.md').read_text()
 
 
-@pytest.mark.parametrize('command', ['run', 'sweep'])
-def test_graph_and_sweep_refuse_an_arm_of_a_urdf_in_one_line(command):
-    proc = subprocess.run([str(BIN / 'twolink'), command, str(ROOT / 'config' / 'panda.yaml')],
+def test_seven_joint_graph_equals_its_offline_run(tmp_path):
+    """
+    `twolink run` on the Panda: the lockstep graph's bag equals `simulate` to 1e-9.
+
+    config/panda.yaml shortened to 1 s, with its torque pulse at 0.5 s and a 3-D tip
+    force stepping in at 0.3 s (published as WrenchStamped, waited for by the plant).
+    """
+    raw = yaml.safe_load((ROOT / 'config' / 'panda.yaml').read_text())
+    raw['/**/plant']['ros__parameters'].update(duration=1.0, tip_wrench_input=True)
+    dist = raw['/**/disturbance']['ros__parameters']
+    dist['torque']['pulse']['start'] = 0.5
+    dist.update(publish_tip=True, tip={'step': {'start': 0.3, 'amplitude': [1.0, 0.0, -2.0]}})
+    config = tmp_path / 'panda_short.yaml'
+    config.write_text(yaml.safe_dump(raw))
+    bag = tmp_path / 'bag'
+    proc = subprocess.run([str(BIN / 'twolink'), 'run', str(config), '--bag', str(bag)],
+                          capture_output=True, text=True, timeout=240)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    scenario = load_scenario(config)
+    expected = simulate(scenario)
+    graph = read_bag(bag, arm=scenario.plant.urdf_arm, label='absmc').result
+    assert graph.q.shape == expected.q.shape == (1001, 7)
+    assert np.abs(expected.tip_force).max() == 2.0 and np.abs(expected.tau_d).max() == 2.0
+    for name in ('q', 'v', 'q_d', 'tau', 'tau_d', 'tip_force', 'phi', 'phi_hat', 'e1', 's',
+                 'tip'):
+        np.testing.assert_allclose(getattr(graph, name), getattr(expected, name), rtol=0,
+                                   atol=1e-9, err_msg=name)
+    assert (tmp_path / 'bag-report' / 'fig05_tracking.png').is_file()
+
+
+def test_sweep_refuses_an_arm_of_a_urdf_in_one_line():
+    """The batched core is the paper arm's: one line naming the field, exit 2."""
+    proc = subprocess.run([str(BIN / 'twolink'), 'sweep', str(ROOT / 'config' / 'panda.yaml')],
                           capture_output=True, text=True, timeout=60)
     assert proc.returncode == 2
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and 'plant.arm.urdf' in lines[0], proc.stderr
+
+
+def test_a_law_picked_without_its_gains_has_them_for_every_joint():
+    """Per-joint defaults (one value for all) follow the arm; other values never do."""
+    joints = [f'j{i}' for i in range(7)]
+    p = with_defaults(CONTROLLER, {'joints': joints, 'type': 'smc',
+                                   'torque_limit': [5.0] * 7}, 'controller')
+    smc = controller_from_params(p).smc
+    assert smc.lam == (LAWS['smc'].gains().lam[0],) * 7 and len(smc.boundary_layer) == 7
+    typed = with_defaults(CONTROLLER, {**p, 'smc.lam': [4.0, 6.0]}, 'controller')
+    with pytest.raises(ConfigError, match=r'^smc\.lam: expected 7 values like k, '):
+        controller_from_params(typed)

@@ -124,9 +124,10 @@ def read_trajectory(msg, joints: Sequence[str],
     return stamps, out
 
 
-def read_tip_force(msg, what: str = 'tip wrench') -> np.ndarray:
-    """Planar tip force (x, y) [N] of a WrenchStamped, checked finite."""
-    force = np.array([float(msg.wrench.force.x), float(msg.wrench.force.y)])
+def read_tip_force(msg, what: str = 'tip wrench', axes: int = 2) -> np.ndarray:
+    """Tip force [N] of a WrenchStamped, checked finite: planar (x, y), or (x, y, z)."""
+    f = msg.wrench.force
+    force = np.array([float(f.x), float(f.y), float(f.z)][:axes])
     if not np.all(np.isfinite(force)):
         raise InputError(f'{what}: non-finite force {force.tolist()}')
     return force

@@ -47,7 +47,7 @@ import numpy as np
 
 from twolink_ros.bag.reader import RecoveringReader
 from twolink_ros.core.errors import ConfigError, TwolinkError
-from twolink_ros.core.model import ArmParameters, TwoLinkModel
+from twolink_ros.core.model import ArmParameters, TwoLinkModel, UrdfArm
 from twolink_ros.core.simulation import SimResult
 from twolink_ros.decode import (from_time, read_joint_state, read_tip_force,
                                 read_trajectory, seconds)
@@ -165,7 +165,7 @@ class _Series:
             self.data[stamp] = values
 
 
-def _samples(kind, msg, joints, state_names):
+def _samples(kind, msg, joints, state_names, tip_axes=2):
     """
     Return [(stamp, values)] of one message (several for a trajectory).
 
@@ -186,7 +186,7 @@ def _samples(kind, msg, joints, state_names):
         values = read_joint_state(msg, state_names, ('position',), kind)['position']
         return [(stamp, tuple(values.reshape(len(STATE_FIELDS), -1)))]
     if kind == DISTURBANCE_TIP:
-        return [(stamp, (read_tip_force(msg),))]
+        return [(stamp, (read_tip_force(msg, axes=tip_axes),))]
     # disturbance torque of older bags (JointState) and the lumped disturbance
     return [(stamp, (read_joint_state(msg, joints, ('effort',), kind)['effort'],))]
 
@@ -209,7 +209,7 @@ def _first_joint_names(raw: RecoveringReader, ns: str, store) -> Tuple[str, ...]
     return ()
 
 
-def read_bag(path, arm: Optional[ArmParameters] = None, label: str = 'unknown',
+def read_bag(path, arm=None, label: str = 'unknown',
              joints: Optional[Sequence[str]] = None,
              namespace: Optional[str] = None) -> BagRun:
     """
@@ -217,8 +217,11 @@ def read_bag(path, arm: Optional[ArmParameters] = None, label: str = 'unknown',
 
     ``joints`` defaults to the joint names of the first /reference message (else of the
     first /joint_states); ``label`` becomes ``SimResult.controller`` (the controller
-    kind is not recorded). ``arm`` [Table 1 by default] is used for the tip positions.
-    Raises BagError if the bag cannot be read or a needed topic is missing.
+    kind is not recorded). ``arm`` gives the tip positions: the paper arm's
+    ``ArmParameters`` [Table 1 by default, for two joints] or the ``UrdfArm`` the bag was
+    recorded with (its tip forces are then (x, y, z)); a bag of another number of joints
+    read without its arm has no tip positions (NaN). Raises BagError if the bag cannot be
+    read or a needed topic is missing.
     """
     try:
         raw = RecoveringReader(path)
@@ -233,9 +236,9 @@ def read_bag(path, arm: Optional[ArmParameters] = None, label: str = 'unknown',
                        f'{", ".join(sorted(topics)) or "none"})')
     store = _typestore()
     joints = tuple(joints) if joints else _first_joint_names(raw, ns, store)
-    if len(joints) != 2:
-        raise BagError(f'{raw.path}: expected 2 joints, the bag names {list(joints)}; '
-                       'pass joints=')
+    if not joints:
+        raise BagError(f'{raw.path}: no joint names in the bag; pass joints=')
+    tip_axes = 3 if isinstance(arm, UrdfArm) else 2
     state_names = [f'{j}/{f}' for f in STATE_FIELDS for j in joints]
     kinds = {names[k]: k for k in (*REQUIRED, *OPTIONAL, DISTURBANCE_TIP)}
     series = {k: _Series() for k in kinds.values()}
@@ -243,7 +246,7 @@ def read_bag(path, arm: Optional[ArmParameters] = None, label: str = 'unknown',
         kind = kinds[topic]
         try:
             samples = _samples(kind, store.deserialize_cdr(data, msgtype), joints,
-                               state_names)
+                               state_names, tip_axes)
         except Exception:  # noqa: B902 -- a corrupt or foreign message counts as rejected
             samples = None
         for stamp, values in samples or [(0, None)]:
@@ -278,14 +281,24 @@ def read_bag(path, arm: Optional[ArmParameters] = None, label: str = 'unknown',
     return run
 
 
+def _tips(arm, joints, q) -> tuple:
+    """Return (tip positions of ``q``, the arm's name) for ``SimResult``."""
+    if isinstance(arm, UrdfArm):
+        model = arm.load()
+        return np.array([model.tip_position(row) for row in q]).reshape(-1, 3), arm.urdf
+    if len(joints) == 2:
+        return TwoLinkModel(arm or ArmParameters()).tip_position(q.T).T.reshape(-1, 2), 'paper'
+    return np.full((len(q), 3), np.nan), f'an arm of {len(joints)} joints, its URDF not given'
+
+
 def _assemble(kept, series, joints, arm, label) -> SimResult:
-    n = len(kept)
+    n, width = len(kept), len(joints)
 
     def _column(kind, i, default=np.nan):
         data = series[kind].data
         if not data:
-            return np.full((n, 2), default)
-        return np.array([data[s][i] for s in kept], dtype=float).reshape(n, 2)
+            return np.full((n, width), default)
+        return np.array([data[s][i] for s in kept], dtype=float).reshape(n, width)
     tip = series[DISTURBANCE_TIP].data
     if tip:
         tip_stamps = np.array(sorted(tip), dtype=np.int64)
@@ -293,17 +306,16 @@ def _assemble(kept, series, joints, arm, label) -> SimResult:
         pos = np.searchsorted(tip_stamps, np.asarray(kept, dtype=np.int64), side='right') - 1
         tip_force = np.where((pos >= 0)[:, None], tip_values[np.maximum(pos, 0)], 0.0)
     else:
-        tip_force = np.zeros((n, 2))
+        tip_force = np.zeros((n, 3 if isinstance(arm, UrdfArm) else 2))
     state = {f: _column(CONTROLLER_STATE, i) for i, f in enumerate(STATE_FIELDS)}
     q, q_d = _column(JOINT_STATES, 0), _column(REFERENCE, 0)
-    model = TwoLinkModel(arm or ArmParameters())
+    (tip, name), (tip_d, _) = _tips(arm, joints, q), _tips(arm, joints, q_d)
     return SimResult(
         t=seconds(np.asarray(kept, dtype=np.int64)), q=q, v=_column(JOINT_STATES, 1),
         q_d=q_d, v_d=_column(REFERENCE, 1), a_d=_column(REFERENCE, 2),
         tau=state['tau'], tau_d=_column(DISTURBANCE_TORQUE, 0, 0.0), tip_force=tip_force,
         phi=_column(LUMPED_DISTURBANCE, 0), phi_hat=state['phi_hat'], e1=state['e1'],
-        e2=state['e2'], s=state['s'], tip=model.tip_position(q.T).T.reshape(n, 2),
-        tip_d=model.tip_position(q_d.T).T.reshape(n, 2), controller=label)
+        e2=state['e2'], s=state['s'], tip=tip, tip_d=tip_d, controller=label, arm=name)
 
 
 def _applied_torque_error(kept, series) -> float:

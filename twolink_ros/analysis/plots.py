@@ -381,12 +381,16 @@ def comparison_figure(results: Mapping[str, SimResult], stats: Mapping[str, dict
     'rms_after' [rad], 'peak_torque' [N m], 'torque_variation' [N m/s]; ``settle`` [s]
     is the start of the window after convergence, shaded out in the error panels.
     """
-    fig = Figure(figsize=(11, 7.5), layout='constrained')
-    axes = fig.subplots(2, 2)
+    # The error panels two per row, one per joint (the paper's arm: one row), then the bars.
+    rows = (len(joints) + 1) // 2
+    fig = Figure(figsize=(11, 3.75 * (rows + 1)), layout='constrained')
+    axes = fig.subplots(rows + 1, 2)
+    if len(joints) % 2:
+        axes[rows - 1, 1].set_visible(False)
     fig.suptitle('ABSMC and baselines on the same scenario', fontsize=11)
     labels = list(results)
     for j, joint in enumerate(joints):
-        ax = axes[0, j]
+        ax = axes[j // 2, j % 2]
         for label in labels:
             r = results[label]
             ax.plot(r.t, r.e1[:, j], linewidth=1.0, label=label)
@@ -420,10 +424,10 @@ def comparison_figure(results: Mapping[str, SimResult], stats: Mapping[str, dict
         ax.set_title(f'{sub} {title}', loc='left', fontsize=10)
         ax.grid(True, axis='y', alpha=0.3, which='both')
         ax.legend(fontsize=7)
-    _bars(axes[1, 0], (('max_abs_error', 'max |e|'),
-                       ('rms_after', f'RMS e after {settle:g} s')),
-          'error [rad]', 'tracking error (log scale)', '(c)', True)
-    _bars(axes[1, 1], (('peak_torque', 'peak |tau| [N m]'),
-                       ('torque_variation', 'torque variation [N m/s]')),
-          'N m  |  N m/s', 'peak torque and chattering', '(d)', False)
+    _bars(axes[rows, 0], (('max_abs_error', 'max |e|'),
+                          ('rms_after', f'RMS e after {settle:g} s')),
+          'error [rad]', 'tracking error (log scale)', _sub(len(joints)), True)
+    _bars(axes[rows, 1], (('peak_torque', 'peak |tau| [N m]'),
+                          ('torque_variation', 'torque variation [N m/s]')),
+          'N m  |  N m/s', 'peak torque and chattering', _sub(len(joints) + 1), False)
     return fig

@@ -43,18 +43,21 @@ def write_report(bag, out_dir, label: Optional[str] = None,
 
     Files: report.md, metrics.json, series.csv and Figs. 5-11 (PNG). ``label`` names the
     controller (default: inferred from the bag folder name); ``config`` is the params
-    file the bag was recorded with, used for the notes only. Raises BagError if the bag
-    cannot be read, OutputError if ``out_dir`` cannot be written.
+    file the bag was recorded with, used for the notes and for the arm of a URDF (its
+    tip positions). Raises BagError if the bag cannot be read, OutputError if
+    ``out_dir`` cannot be written.
     """
     out_dir = tables.prepare_out_dir(out_dir)
     label = label or infer_label(bag)
-    run = read_bag(bag, label=label)
-    notes = []
+    notes, arm = [], None
     if config:
         from twolink_ros.core.config import load_scenario
-        notes = paper.scenario_notes(load_scenario(config))
+        scenario = load_scenario(config)
+        arm = scenario.plant.urdf_arm  # the tip positions of an arm of a URDF
+        notes = paper.scenario_notes(scenario)
         notes.insert(0, f'Values from `{config}` (given with --config; not read from '
                         'the bag).')
+    run = read_bag(bag, arm=arm, label=label)
     evaluation = paper.evaluate(run.result, run.joints)
     data = metrics_dict(evaluation, label, run.joints)
     data['bag'] = {'path': str(run.path), 'storage': run.storage, 'steps': run.stamps,

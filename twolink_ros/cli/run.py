@@ -36,7 +36,6 @@ from twolink_ros.cli.progress import Progress
 from twolink_ros.core.config import load_scenario
 from twolink_ros.core.controllers import describe_laws, LAWS
 from twolink_ros.core.errors import ConfigError, TwolinkError
-from twolink_ros.core.plant import two_link_only
 from twolink_ros.names import report_folder
 from twolink_ros.procfs import state as _state
 from twolink_ros.ros import stop
@@ -252,7 +251,6 @@ def run_graph(config, duration=None, bag=None, controller=None, timeout=600.0,
     for bad input, before any process has started.
     """
     params = load_scenario(config)
-    two_link_only(params.plant, 'twolink run')
     body = _overrides(params, duration, controller, record)
     scenario = _checked_scenario(config, body)
     if scenario.duration == 0 and scenario.mode == 'lockstep':

@@ -46,15 +46,16 @@ def convergence_time(t, e, tolerance: float) -> float:
     return float(t[outside[-1] + 1])
 
 
-def compute_metrics(t, e1, tau, phi, phi_hat, amplitude=(0.5, 0.5), window=(0.0, None),
+def compute_metrics(t, e1, tau, phi, phi_hat, amplitude=0.5, window=(0.0, None),
                     tolerance: float = 0.005) -> RunMetrics:
     """
     Metrics over the time window [window[0], window[1]] (None = to the end).
 
-    ``amplitude`` [rad] turns max error into the paper's percentage; the convergence
-    tolerance is absolute [rad]. ``torque_variation`` is sum |tau_k+1 - tau_k| per
-    second (chattering). The phi_hat MSE is the mean over joints of (phi - phi_hat)^2 at
-    each instant; its min and max over the window are the paper's Fig. 9 figures.
+    ``amplitude`` [rad] (one per joint, or one for all) turns max error into the
+    paper's percentage; the convergence tolerance is absolute [rad].
+    ``torque_variation`` is sum |tau_k+1 - tau_k| per second (chattering). The phi_hat
+    MSE is the mean over joints of (phi - phi_hat)^2 at each instant; its min and max
+    over the window are the paper's Fig. 9 figures.
     """
     t = np.asarray(t)
     stop = t[-1] if window[1] is None else window[1]
@@ -63,6 +64,7 @@ def compute_metrics(t, e1, tau, phi, phi_hat, amplitude=(0.5, 0.5), window=(0.0,
     mse = np.mean((np.asarray(phi)[sel] - np.asarray(phi_hat)[sel]) ** 2, axis=1)
     span = max(t[-1] - t[0], 1e-12)
     joints = []
+    amplitude = np.broadcast_to(np.asarray(amplitude, dtype=float), (e1.shape[1],))
     for j in range(e1.shape[1]):
         tc = convergence_time(t, e1[:, j], tolerance)
         # tc is one of the window's stamps (never empty after it) or inf (NaN).

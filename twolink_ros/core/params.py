@@ -508,11 +508,25 @@ def disturbance_from_params(p: Dict[str, Any]) -> DisturbanceConfig:
 
 
 def gains_from_params(p: Dict[str, Any], kind: str):
-    """Build the validated gains of law ``kind``; raises ConfigError naming the bad gain."""
+    """
+    Build the validated gains of law ``kind``; raises ConfigError naming the bad gain.
+
+    A per-joint gain left at its default, one value for every joint, is given one per
+    joint of ``joints`` (an arm of 7 joints may pick a law without listing its gains).
+    """
     law = LAWS.get(kind)
-    if law is not None:
-        return law.gains(**{gain: p[f'{kind}.{gain}'] for gain, _ in law.params})
-    raise ConfigError(f'controller.type: unknown controller {kind!r}')
+    if law is None:
+        raise ConfigError(f'controller.type: unknown controller {kind!r}')
+    n = len(p.get('joints', DEFAULT_JOINTS))
+    defaults = {spec.name: spec.default for spec in CONTROLLER}
+    values = {}
+    for gain, _ in law.params:
+        value = p[f'{kind}.{gain}']
+        if (isinstance(value, list) and value == defaults[f'{kind}.{gain}']
+                and len(set(value)) == 1 and len(value) != n):
+            value = value[:1] * n
+        values[gain] = value
+    return law.gains(**values)
 
 
 def controller_from_params(p: Dict[str, Any]) -> ControllerConfig:

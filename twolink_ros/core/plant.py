@@ -91,6 +91,11 @@ class PlantSimulator:
                         jac[0, 1] * h_e[:, 0] + jac[1, 1] * h_e[:, 1]], axis=1)
         return self.friction.torque(v) + jth + tau_d
 
+    def state_lists(self) -> tuple:
+        """Return (q, dq) as lists of floats (what a message carries)."""
+        x = self.x.tolist()
+        return x[:2], x[2:]
+
     def tip_positions(self, q) -> np.ndarray:
         """Tip positions (N, 2) of the joint positions ``q`` (N, 2), one row per instant."""
         return self.model.tip_position(np.asarray(q).T).T.reshape(-1, 2)
@@ -248,13 +253,20 @@ class UrdfPlant:
         self.substeps = integer('substeps', substeps, minimum=1)
 
     def lumped_disturbance(self, q, v, tau_d, tip_force) -> np.ndarray:
-        """Return phi = F_v dq + F_s sgn(dq) + J^T h_e + tau_d, (n,); h_e the total force."""
-        return self.friction.torque(v) + self.model.jacobian(q).T @ tip_force + tau_d
+        """Return phi = F_v dq + F_s sgn(dq) + J^T h_e + tau_d, (n,), h_e with the contact."""
+        return self._phi(q, v, tau_d, self.tip_force + _tip_3d(tip_force))
+
+    def _phi(self, q, v, tau_d, h_e) -> np.ndarray:
+        return self.friction.torque(v) + self.model.jacobian(q).T @ h_e + tau_d
 
     def _lumped_disturbance_series(self, q, v, tau_d, tip_force) -> np.ndarray:
         """``lumped_disturbance`` row by row over a run: (N, n); tip forces (N, 2 or 3)."""
-        return np.array([self.lumped_disturbance(*row, self.tip_force + _tip_3d(tip))
-                         for *row, tip in zip(q, v, tau_d, tip_force)]).reshape(-1, self.q.size)
+        return np.array([self.lumped_disturbance(*row) for row in zip(q, v, tau_d, tip_force)]
+                        ).reshape(-1, self.q.size)
+
+    def state_lists(self) -> tuple:
+        """Return (q, dq) as lists of floats (what a message carries)."""
+        return self.q.tolist(), self.v.tolist()
 
     def tip_positions(self, q) -> np.ndarray:
         """Tip positions (N, 3) in the base frame of the joint positions ``q`` (N, n)."""
@@ -264,8 +276,7 @@ class UrdfPlant:
         """(dq, ddq) for x = (q, dq) and u = (tau, tau_d, h_e total), arrays."""
         q, v = x
         tau, tau_d, tip_force = u
-        return v, self.model.forward_dynamics(
-            q, v, tau - self.lumped_disturbance(q, v, tau_d, tip_force))
+        return v, self.model.forward_dynamics(q, v, tau - self._phi(q, v, tau_d, tip_force))
 
     def step(self, t: float, dt: float, tau, tau_d=None, tip_force=None) -> None:
         """Advance (q, dq) by ``dt`` seconds holding every input (zero-order hold)."""

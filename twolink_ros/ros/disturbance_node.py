@@ -45,7 +45,9 @@ class DisturbanceNode(ClockedSource):
             msg = self._tip_msg
             for stamp, tip in zip(stamps_ns, tips):
                 msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp, NS)
-                msg.wrench.force.x, msg.wrench.force.y = float(tip[0]), float(tip[1])
+                force = msg.wrench.force
+                force.x, force.y = float(tip[0]), float(tip[1])
+                force.z = float(tip[2]) if len(tip) > 2 else 0.0  # a planar arm's: (x, y)
                 self.pub_tip.publish(msg)
 
 

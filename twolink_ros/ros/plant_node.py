@@ -57,7 +57,7 @@ from twolink_ros.core.errors import ConfigError, InputError
 from twolink_ros.core.lockstep import CONFLICT, LATEST, ONCE, StampJoin
 from twolink_ros.core.loopstats import LoopStats
 from twolink_ros.core.params import node_joints, PLANT, plant_from_params
-from twolink_ros.core.plant import PlantSimulator, two_link_only
+from twolink_ros.core.plant import make_plant
 from twolink_ros.core.windows import SampleWindow
 from twolink_ros.decode import NS
 from twolink_ros.ros import conversions as conv
@@ -77,7 +77,7 @@ CLOCK_NUDGE = 0.05
 
 
 class PlantBase(Node):
-    """Thin shell over ``PlantSimulator``: parameters, topics, checked inputs, outputs."""
+    """Thin shell over the core plant (``make_plant``): parameters, topics, inputs, outputs."""
 
     executor_kind = 'events'  # node_main: the C++ EventsExecutor (no Python wait set)
     mode = None               # 'lockstep' or 'realtime': the subclass
@@ -89,8 +89,10 @@ class PlantBase(Node):
             raise ConfigError(f'plant.mode: {p["mode"]} given to the {self.mode} plant')
         self.joints = node_joints('plant', p)
         self.config = plant_from_params(p)
-        two_link_only(self.config, 'the plant node')
-        self.sim = PlantSimulator(self.config)
+        self.sim = make_plant(self.config)
+        # Inputs absent at a step: no load torque, no extra tip force (x, y) or (x, y, z).
+        self.no_load = np.zeros(len(self.joints))
+        self.no_tip = np.zeros(2 if self.config.urdf_arm is None else 3)
         self.period_ns = self.config.period_ns
         self.last_step = int(round(p['duration'] * self.config.rate)) or None
         self.done = False
@@ -124,7 +126,7 @@ class PlantBase(Node):
         self._truth_bytes = cdr.JointStateBytes(serialize_message(JointState(
             name=list(self.joints), effort=[0.0] * n)))
 
-        self.tau_applied = np.zeros(2)
+        self.tau_applied = self.no_load
         self.counters = {'rejected_inputs': 0, 'late_commands': 0, 'stale_commands': 0}
         self._wall_start = None      # (time.monotonic(), time.process_time()) at start
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
@@ -176,7 +178,7 @@ class PlantBase(Node):
     def on_tip(self, msg: WrenchStamped):
         """Take the extra tip force (x, y) by stamp."""
         try:
-            force = conv.read_tip_force(msg)
+            force = conv.read_tip_force(msg, axes=self.no_tip.size)
         except InputError as err:
             self._reject(err)
             return
@@ -188,8 +190,8 @@ class PlantBase(Node):
 
     # --- outgoing messages -------------------------------------------------------------
     def _publish_state(self, stamp_ns: int):
-        x = self.sim.x.tolist()
-        self.pub_state.publish(self._state_bytes.encode(stamp_ns, x[:2], x[2:],
+        q, v = self.sim.state_lists()
+        self.pub_state.publish(self._state_bytes.encode(stamp_ns, q, v,
                                                         self.tau_applied.tolist()))
 
     def _publish_truth(self, stamp_ns: int, phi: np.ndarray):
@@ -285,9 +287,9 @@ class LockstepPlant(PlantBase):
         inputs = join.take(stamp)
         tau_d, tip, tau = inputs['disturbance'], inputs['tip'], inputs['command']
         if tau_d is None:
-            tau_d = np.zeros(2)
+            tau_d = self.no_load
         if tip is None:
-            tip = np.zeros(2)
+            tip = self.no_tip
         if self._truth_k != self.k:
             # Ground truth of step k needs the disturbance of step k, as offline: it has
             # just arrived, and the state has not moved on yet.
@@ -317,8 +319,8 @@ class LockstepPlant(PlantBase):
         self._truth_k = None
         if not missing:  # the ground truth of step k, while the controller computes
             pending = self.join.pending
-            self._publish_truth(stamp, self._truth(pending['disturbance'].get(stamp, np.zeros(2)),
-                                                   pending['tip'].get(stamp, np.zeros(2))))
+            self._publish_truth(stamp, self._truth(pending['disturbance'].get(stamp, self.no_load),
+                                                   pending['tip'].get(stamp, self.no_tip)))
             self._truth_k = self.k
 
     def _publish_clock(self, stamp_ns: int):
@@ -472,14 +474,14 @@ class RealtimePlant(PlantBase):
     def _setup(self, p):
         # The arm needs no lockstep accuracy here: realtime_substeps, not substeps.
         self.config = replace(self.config, substeps=p['realtime_substeps'])
-        self.sim = PlantSimulator(self.config)
+        self.sim = make_plant(self.config)
         self.command_timeout_ns = int(p['command_timeout'] * NS)
         self.timeout_damping = (p['command_timeout_damping']
                                 if p['command_timeout_action'] == 'damping' else 0.0)
         self.command = None          # the latest command
         self.command_stamp_ns = None
         self.tau_d_window = None     # the newest disturbance window
-        self.latest_tip = np.zeros(2)
+        self.latest_tip = self.no_tip
         self.stats = LoopStats()
         self._window = LoopStats()   # the last diagnostics period only
         self.pub_diagnostics = self.create_publisher(
@@ -557,7 +559,7 @@ class RealtimePlant(PlantBase):
 
     def _realtime_tau_d(self, stamp_ns: int) -> np.ndarray:
         window = self.tau_d_window
-        return window.at(stamp_ns) if window is not None else np.zeros(2)
+        return window.at(stamp_ns) if window is not None else self.no_load
 
     def _realtime_truth(self, stamp_ns: int):
         """
