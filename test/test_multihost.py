@@ -38,8 +38,9 @@ from graph_support import offline, overrides, PAPER
 import numpy as np
 import pytest
 
+from real_arm_support import drain, log_tail, realtime_priority
 from support import BIN, ProcessGroup, ROOT
-from test_real_arm import drain, log_tail, REAL_ARM, realtime_priority
+from test_real_arm import REAL_ARM
 from twolink_ros import netbed
 from twolink_ros.analysis.bag_series import read_bag
 from twolink_ros.bag.gaps import bag_gaps

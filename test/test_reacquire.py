@@ -29,11 +29,12 @@ import pytest
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
+from real_arm_support import (ArmMonitor, close_loop, DEEP, joint_state_commands, log_tail,
+                              RATE, STANDIN)
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool, Float64MultiArray
 from support import ProcessGroup, spin_until
-from test_real_arm import (ArmMonitor, close_loop, COMMAND_TOPIC, DEEP, joint_state_commands,
-                           JOINTS, LIMIT, log_tail, RATE, REAL_ARM, SAFETY, STANDIN,
+from test_real_arm import (COMMAND_TOPIC, JOINTS, LIMIT, REAL_ARM, REFERENCE, SAFETY,
                            STATE_TOPIC)
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 from twolink_ros.core.controllers import Absmc, AbsmcGains
@@ -206,7 +207,7 @@ def loop(realtime_exclusive, tmp_path_factory):
     logs = {}
     reference = None
     try:
-        monitor = ArmMonitor(context)
+        monitor = ArmMonitor(context, JOINTS, REFERENCE)
         monitor.internals = []  # (stamp ns, e1 (2,)) of every step the controller computed
         monitor.create_subscription(
             JointState, CONTROLLER_STATE, lambda m: monitor.internals.append(

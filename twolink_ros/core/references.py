@@ -42,7 +42,7 @@ class SineReference:
 
     @property
     def n(self) -> int:
-        """Number of joints."""
+        """Return the number of joints."""
         return len(self.amplitude)
 
     def sample(self, t: float) -> ReferenceSample:
@@ -84,7 +84,7 @@ class QuinticReference:
 
     @property
     def n(self) -> int:
-        """Number of joints."""
+        """Return the number of joints."""
         return len(self.start)
 
     def sample(self, t: float) -> ReferenceSample:
