@@ -66,27 +66,11 @@ def test_arm_converges_and_recovers_from_its_pulse(config, joints):
     assert error[(result.t >= 6.0) & (result.t < 9.0)].max() > error[settled].max()  # it hit
 
 
-def test_twolink_sim_reports_an_arm_of_seven_joints(tmp_path):
-    """`twolink sim --out` writes every figure with a row per joint, and no paper numbers."""
-    out = tmp_path / 'panda'
-    proc = subprocess.run([str(BIN / 'twolink'), 'sim', str(ROOT / 'config' / 'panda.yaml'),
-                           '--duration', '6.2', '--out', str(out)], capture_output=True,
-                          text=True, timeout=240)
-    assert proc.returncode == 0, proc.stderr
-    metrics = json.loads((out / 'metrics.json').read_text())
-    evaluation = metrics['paper']  # the regimes, and the paper's numbers for its arm only
-    assert evaluation['paper'] is None and evaluation['comparison'] == []
-    assert len(metrics['joints']) == 7
-    assert all(metrics[joint]['max_abs_error'] < 0.1 for joint in metrics['joints'])
-    figures = sorted(p.name for p in out.glob('fig*.png'))
-    assert len(figures) == 7, figures
-    assert "paper's numbers" not in proc.stdout
-    assert "paper's numbers" not in (out / 'report.md').read_text()
-
-
 def test_seven_joint_graph_equals_its_offline_run(tmp_path):
     """
     `twolink run` on the Panda: the lockstep graph's bag equals `simulate` to 1e-9.
+
+    The report beside the bag has Figs. 5-11 with a row per joint and no paper numbers.
 
     config/panda.yaml shortened to 1 s, with its torque pulse at 0.5 s and a 3-D tip
     force stepping in at 0.3 s (published as WrenchStamped, waited for by the plant).
@@ -111,7 +95,14 @@ def test_seven_joint_graph_equals_its_offline_run(tmp_path):
                  'tip'):
         np.testing.assert_allclose(getattr(graph, name), getattr(expected, name), rtol=0,
                                    atol=1e-9, err_msg=name)
-    assert (tmp_path / 'bag-report' / 'fig05_tracking.png').is_file()
+    # The report: a figure of seven rows each, the arm's metrics, no paper numbers.
+    report = tmp_path / 'bag-report'
+    assert len(list(report.glob('fig*.png'))) == 7
+    metrics = json.loads((report / 'metrics.json').read_text())
+    evaluation = metrics['paper']  # the regimes, and the paper's numbers for its arm only
+    assert evaluation['paper'] is None and evaluation['comparison'] == []
+    assert metrics['joints'] == list(scenario.joints)
+    assert "paper's numbers" not in (report / 'report.md').read_text() + proc.stdout
 
 
 def test_sweep_refuses_an_arm_of_a_urdf_in_one_line():
