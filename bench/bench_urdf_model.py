@@ -9,18 +9,21 @@ tip Jacobian, and ``np.linalg.solve`` of B for one right-hand side. Each figure 
 best of ``--repeats`` timeit loops of ``--number`` calls at a fixed random state within
 the joint limits [us per call]. Then the whole control update on that model, ABSMC
 and computed torque, as offline callers (``Controller.update``) and the controller
-node (``Controller.step``, on floats) run it.
+node (``Controller.step``, on floats) run it. Last, the offline closed loop per arm
+(``simulate`` of config/paper.yaml, ur5.yaml, panda.yaml for ``--sim-duration`` s, best
+of ``--repeats``): steps/s and the real-time factor.
 
 Usage::
 
     .venv/bin/python bench/bench_urdf_model.py [--number 2000] [--repeats 7]
-        [--json bench/results/urdf_model.json]
+        [--sim-duration 5] [--json bench/results/urdf_model.json]
 """
 
 import argparse
 from dataclasses import replace
 from pathlib import Path
 import sys
+import time
 import timeit
 
 HERE = Path(__file__).resolve().parent
@@ -30,10 +33,12 @@ sys.path.insert(0, str(ROOT))
 
 from bench_pingpong import machine, write_json  # noqa: E402
 import numpy as np  # noqa: E402
+from twolink_ros.core.config import load_scenario  # noqa: E402
 from twolink_ros.core.controllers import (AbsmcGains, ComputedTorqueGains,  # noqa: E402
                                           ControllerConfig, make_controller)
 from twolink_ros.core.model import ArmParameters, TwoLinkModel  # noqa: E402
 from twolink_ros.core.references import ReferenceSample  # noqa: E402
+from twolink_ros.core.simulation import simulate  # noqa: E402
 from twolink_ros.core.urdf_model import UrdfModel  # noqa: E402
 
 ARMS = {  # name: (URDF, gravity in its base frame)
@@ -121,11 +126,34 @@ class _ClosedForm:
         return getattr(self.model, name)
 
 
+SCENARIOS = ('paper.yaml', 'ur5.yaml', 'panda.yaml')
+
+
+def simulate_speed(duration: float, repeats: int) -> dict:
+    """Best steps/s of ``simulate`` per arm config, and the real-time factor."""
+    out = {}
+    for name in SCENARIOS:
+        scenario = replace(load_scenario(ROOT / 'config' / name), duration=duration)
+        best = min(_timed(lambda: simulate(scenario)) for _ in range(repeats))
+        steps = scenario.steps + 1
+        out[name] = {'joints': len(scenario.joints), 'rk4_substeps': scenario.plant.substeps,
+                     'steps_per_s': steps / best, 'real_time_factor': duration / best}
+    return out
+
+
+def _timed(func) -> float:
+    start = time.perf_counter()
+    func()
+    return time.perf_counter() - start
+
+
 def main() -> int:
     """Command line."""
     p = argparse.ArgumentParser(description=__doc__.strip().split('\n')[0])
     p.add_argument('--number', type=int, default=2000)
     p.add_argument('--repeats', type=int, default=7)
+    p.add_argument('--sim-duration', type=float, default=5.0,
+                   help='sim time of each offline closed-loop run [s]')
     p.add_argument('--json', help='write the figures here')
     args = p.parse_args()
     rng = np.random.default_rng(3)
@@ -138,9 +166,16 @@ def main() -> int:
     print(f'{"joints":30s}' + ''.join(f'{m.n:22d}' for m in models.values()))
     for term in names:
         print(f'{term:30s}' + ''.join(f'{r[term]:22.2f}' for r in results.values()))
+    speed = simulate_speed(args.sim_duration, min(args.repeats, 3))
+    print(f'\nsimulate, {args.sim_duration:g} s sim, best of {min(args.repeats, 3)}:')
+    for name, row in speed.items():
+        print(f'  {name:12s} {row["joints"]} joints, {row["rk4_substeps"]:2d} RK4 substeps: '
+              f'{row["steps_per_s"]:7.0f} steps/s, real-time factor '
+              f'{row["real_time_factor"]:.2f}')
     if args.json:
         write_json(args.json, {'command': ' '.join(['.venv/bin/python', *sys.argv]),
-                               'machine': machine(), 'us_per_call': results})
+                               'machine': machine(), 'us_per_call': results,
+                               'simulate': speed})
     return 0
 
 
