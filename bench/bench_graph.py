@@ -6,7 +6,7 @@ Each repeat measures, back to back on the same machine state:
 
 1. the bare rclpy ping-pong round trip (bench_pingpong.py: JointState out,
    Float64MultiArray back, LOCKSTEP_QOS, two processes), the floor under one step;
-2. the graph of ``config/paper.yaml`` in lockstep at its 1 kHz control rate, started
+2. the graph of ``--config`` (config/paper.yaml) in lockstep at its 1 kHz rate, started
    as ``twolink run CONFIG --no-bag`` does (controller, disturbance, trajectory, plant,
    one process each, the same params files), for ``--duration`` s of sim time.
 
@@ -17,8 +17,8 @@ the spread over repeats because the 2-core machine is shared.
 
 Usage::
 
-    .venv/bin/python bench/bench_graph.py [--duration 5] [--repeats 5]
-        [--json bench/results/graph.json] [--profile DIR]
+    .venv/bin/python bench/bench_graph.py [--config config/paper.yaml] [--duration 5]
+        [--repeats 5] [--json bench/results/graph.json] [--profile DIR]
 
 ``--profile DIR`` runs every node under cProfile (one .prof per node and repeat in DIR)
 and prints the per-step cost of each node; profiling slows the graph, so its steps/s
@@ -267,25 +267,26 @@ def plant_core_cost(config: Path = PAPER, steps: int = 2000) -> dict:
     """
     Time the plant's core work per step in this process, without ROS [us].
 
-    ``PlantSimulator.step`` (RK4, ``substeps`` per period) and ``lumped_disturbance``
-    (the ground truth), as the plant node calls them in lockstep. Another engineer
+    The plant's ``step`` (RK4, ``substeps`` per period) and ``lumped_disturbance`` (the
+    ground truth), as the plant node calls them in lockstep. Another engineer
     speeds up the core; this is what one graph step spends in it.
     """
     import numpy as np
     from twolink_ros.core.config import load_scenario
-    from twolink_ros.core.plant import PlantSimulator
+    from twolink_ros.core.plant import make_plant
     scenario = load_scenario(config)
-    sim = PlantSimulator(scenario.plant)
+    sim = make_plant(scenario.plant)
     dt = scenario.plant.period_ns * 1e-9
-    tau, zero = np.array([0.1, -0.05]), np.zeros(2)
+    n = len(scenario.joints)
+    tau, zero, no_tip = np.resize([0.1, -0.05], n), np.zeros(n), np.zeros(2)
     for k in range(200):
-        sim.step(k * dt, dt, tau, zero, zero)
+        sim.step(k * dt, dt, tau, zero, no_tip)
     t0 = time.perf_counter()
     for k in range(steps):
-        sim.step(k * dt, dt, tau, zero, zero)
+        sim.step(k * dt, dt, tau, zero, no_tip)
     t1 = time.perf_counter()
     for k in range(steps):
-        sim.lumped_disturbance(sim.q, sim.v, zero, zero)
+        sim.lumped_disturbance(sim.q, sim.v, zero, no_tip)
     t2 = time.perf_counter()
     return {'step_us': (t1 - t0) * 1e6 / steps, 'truth_us': (t2 - t1) * 1e6 / steps,
             'substeps': scenario.plant.substeps}
@@ -382,6 +383,8 @@ def main() -> int:
     if len(sys.argv) > 5 and sys.argv[1] == '--wrap-node':
         return wrap_node(*sys.argv[2:6], sys.argv[6:])
     p = argparse.ArgumentParser(description=__doc__.split('\n')[0])
+    p.add_argument('--config', type=Path, default=PAPER,
+                   help='the scenario (an arm of a URDF: config/panda.yaml)')
     p.add_argument('--duration', type=float, default=5.0, help='sim time per run [s]')
     p.add_argument('--repeats', type=int, default=5)
     p.add_argument('--pingpong-count', type=int, default=5000)
@@ -415,11 +418,12 @@ def main() -> int:
             for v in order:
                 v.prepare(logs)
                 graphs[v.name] = run_graph(args.duration, env, logs / f'run{r}-{v.name}',
+                                           params=(args.config,),
                                            profile_dir=profile_dir and profile_dir / v.name,
                                            tag=f'-{r}', variant=v)
             after = pp.measure(args.pingpong_count)
             trip_us = 0.5 * (before['mean_us'] + after['mean_us'])
-            core = plant_core_cost()
+            core = plant_core_cost(args.config)
             print(f'repeat {r}: ping-pong {1e6 / trip_us:6.0f} trips/s ({trip_us:6.1f} us); '
                   f'plant core per step: RK4 ({core["substeps"]} substeps) '
                   f'{core["step_us"]:.1f} us, ground truth {core["truth_us"]:.1f} us',
