@@ -12,6 +12,7 @@ from dataclasses import replace
 import json
 import subprocess
 
+from graph_support import Collector, overrides, start_graph
 import numpy as np
 import pytest
 from support import BIN, ROOT
@@ -22,6 +23,7 @@ from twolink_ros.core.errors import ConfigError
 from twolink_ros.core.model import UrdfArm
 from twolink_ros.core.params import CONTROLLER, controller_from_params, with_defaults
 from twolink_ros.core.simulation import simulate
+from twolink_ros.ros import topics
 import yaml
 
 PAPER = ROOT / 'config' / 'paper.yaml'
@@ -124,3 +126,26 @@ def test_a_law_picked_without_its_gains_has_them_for_every_joint():
     typed = with_defaults(CONTROLLER, {**p, 'smc.lam': [4.0, 6.0]}, 'controller')
     with pytest.raises(ConfigError, match=r'^smc\.lam: expected 7 values like k, '):
         controller_from_params(typed)
+
+
+def test_realtime_plant_of_seven_joints_holds_under_gravity(tmp_path, processes, rclpy_context):
+    """
+    The plant node in real time simulates the Panda: JointState of its seven joints.
+
+    Alone (no controller: the command timeout applies zero torque), the arm falls from
+    its ready pose under gravity and friction; every state is finite and names the seven
+    joints. The real-time plant has no lockstep accuracy (realtime_substeps: 1).
+    """
+    panda = ROOT / 'config' / 'panda.yaml'
+    params = overrides(tmp_path, plant={'mode': 'realtime', 'use_sim_time': False,
+                                        'duration': 0.0, 'rate': 200.0})
+    scenario = load_scenario(panda)
+    collector = Collector(rclpy_context, scenario.joints, qos=topics.REALTIME_QOS)
+    start_graph(processes, [panda, params], nodes=('plant',))
+    assert collector.spin_until(lambda: len(collector.states) >= 200, 60.0), \
+        f'{len(collector.states)} states'
+    states = np.array([collector.states[s] for s in sorted(collector.states)])
+    assert states.shape[1] == 14 and np.isfinite(states).all()
+    ready = np.asarray(scenario.plant.initial_position)
+    np.testing.assert_allclose(states[0, :7], ready, atol=0.05)
+    assert np.abs(states[-1, :7] - ready).max() > 0.01  # gravity pulled it
