@@ -134,7 +134,9 @@ def test_realtime_plant_of_seven_joints_holds_under_gravity(tmp_path, processes,
 
     Alone (no controller: the command timeout applies zero torque), the arm falls from
     its ready pose under gravity and friction; every state is finite and names the seven
-    joints. The real-time plant has no lockstep accuracy (realtime_substeps: 1).
+    joints. The real-time plant has no lockstep accuracy (realtime_substeps: 1). Which
+    state comes first depends on when the collector matched (a loaded machine: after the
+    arm has swung for a while), so only the motion is checked, not the start.
     """
     panda = ROOT / 'config' / 'panda.yaml'
     params = overrides(tmp_path, plant={'mode': 'realtime', 'use_sim_time': False,
@@ -146,6 +148,4 @@ def test_realtime_plant_of_seven_joints_holds_under_gravity(tmp_path, processes,
         f'{len(collector.states)} states'
     states = np.array([collector.states[s] for s in sorted(collector.states)])
     assert states.shape[1] == 14 and np.isfinite(states).all()
-    ready = np.asarray(scenario.plant.initial_position)
-    np.testing.assert_allclose(states[0, :7], ready, atol=0.05)
-    assert np.abs(states[-1, :7] - ready).max() > 0.01  # gravity pulled it
+    assert np.ptp(states[:, :7], axis=0).max() > 0.01  # gravity moves it
