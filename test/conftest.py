@@ -2,9 +2,10 @@
 Test-session isolation for DDS: a private domain, localhost-only discovery.
 
 Set at import, before any rclpy.init, so in-process nodes and every child process
-started by the tests inherit it. The suite runs on two pytest-xdist workers
-(pytest.ini): the session draws an even base in 102-164 (or takes
-TWOLINK_TEST_DOMAIN_ID), the workers inherit it and take base and base + 1.
+started by the tests inherit it. The suite runs on pytest-xdist workers (pytest.ini:
+three; up to WORKER_DOMAINS): the session draws a base in 102-162 in steps of
+WORKER_DOMAINS (or takes TWOLINK_TEST_DOMAIN_ID), the workers inherit it and take
+base, base + 1, ...
 ``twolink run --isolated`` draws from 167-232 (``watch.ISOLATED_DOMAINS``), so a test's
 isolated run never lands on the other worker's domain.
 """
@@ -21,11 +22,14 @@ import pytest
 
 # Domain IDs above 101 keep Fast DDS ports clear of the ephemeral range on Linux;
 # a random pick per session keeps parallel sessions on one machine apart.
+WORKER_DOMAINS = 4  # domains a session reserves: its workers' at most
 if not os.environ.get('TWOLINK_TEST_DOMAIN_ID'):
-    os.environ['TWOLINK_TEST_DOMAIN_ID'] = str(102 + 2 * secrets.randbelow(32))
-_worker = os.environ.get('PYTEST_XDIST_WORKER', 'gw0')  # gw0, gw1, ...
-os.environ['ROS_DOMAIN_ID'] = str(int(os.environ['TWOLINK_TEST_DOMAIN_ID'])
-                                  + int(_worker[2:] or 0))
+    os.environ['TWOLINK_TEST_DOMAIN_ID'] = str(102 + WORKER_DOMAINS * secrets.randbelow(16))
+_worker = int(os.environ.get('PYTEST_XDIST_WORKER', 'gw0')[2:] or 0)  # gw0, gw1, ...
+if _worker >= WORKER_DOMAINS:
+    raise pytest.UsageError(f'at most {WORKER_DOMAINS} workers: each takes a domain of the '
+                            "session's own (test/conftest.py)")
+os.environ['ROS_DOMAIN_ID'] = str(int(os.environ['TWOLINK_TEST_DOMAIN_ID']) + _worker)
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 os.environ.setdefault('RMW_IMPLEMENTATION', 'rmw_fastrtps_cpp')
 os.environ.setdefault('MPLBACKEND', 'Agg')
