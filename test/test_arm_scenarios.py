@@ -72,7 +72,8 @@ def test_seven_joint_graph_equals_its_offline_run(tmp_path):
     """
     `twolink run` on the Panda: the lockstep graph's bag equals `simulate` to 1e-9.
 
-    The report beside the bag has Figs. 5-11 with a row per joint and no paper numbers.
+    The report beside the bag has Figs. 5-11 with a row per joint and no paper numbers;
+    `twolink play` replays the bag.
 
     config/panda.yaml shortened to 1 s, with its torque pulse at 0.5 s and a 3-D tip
     force stepping in at 0.3 s (published as WrenchStamped, waited for by the plant).
@@ -105,6 +106,11 @@ def test_seven_joint_graph_equals_its_offline_run(tmp_path):
     assert evaluation['paper'] is None and evaluation['comparison'] == []
     assert metrics['joints'] == list(scenario.joints)
     assert "paper's numbers" not in (report / 'report.md').read_text() + proc.stdout
+    # And the bag plays back, every state of seven joints.
+    play = subprocess.run([str(BIN / 'twolink'), 'play', str(bag), '--rate', '20'],
+                          capture_output=True, text=True, timeout=120)
+    assert play.returncode == 0 and '/joint_states: 1001' in play.stdout + play.stderr, \
+        play.stdout + play.stderr
 
 
 def test_sweep_refuses_an_arm_of_a_urdf_in_one_line():

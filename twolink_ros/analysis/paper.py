@@ -305,9 +305,11 @@ class Evaluation:
                 else:
                     out.append(f'{joint}: the pulse raises |e| to {after:.4g} rad, above the '
                                f'start-up transient ({before:.4g} rad).')
-        else:
+        elif self.paper_arm:
             out.append("The run has no external disturbance, so only the paper's "
                        '"without disturbance" figures are compared (over the whole run).')
+        else:
+            out.append('The run has no external disturbance.')
         return out + list(self.notes)
 
     def as_dict(self) -> dict:
