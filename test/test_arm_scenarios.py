@@ -155,3 +155,16 @@ def test_realtime_plant_of_seven_joints_holds_under_gravity(tmp_path, processes,
     states = np.array([collector.states[s] for s in sorted(collector.states)])
     assert states.shape[1] == 14 and np.isfinite(states).all()
     assert np.ptp(states[:, :7], axis=0).max() > 0.01  # gravity moves it
+
+
+def test_controller_model_of_a_urdf_arm_can_be_off_by_a_mass_scale():
+    """model.mass_scale makes the Panda's controller model heavier than the plant."""
+    raw = {'joints': [f'panda_joint{i}' for i in range(1, 8)], 'torque_limit': [50.0] * 7,
+           'model.urdf': str(ROOT / 'urdf' / 'panda.urdf'), 'model.mass_scale': 1.3}
+    config = controller_from_params(with_defaults(CONTROLLER, raw, 'controller'))
+    assert config.urdf_arm.mass_scale == 1.3
+    scenario = load_scenario(ROOT / 'config' / 'panda.yaml')
+    exact = simulate(replace(scenario, duration=0.5))
+    off = simulate(replace(scenario, duration=0.5, controller=replace(
+        scenario.controller, urdf_arm=replace(scenario.controller.urdf_arm, mass_scale=1.3))))
+    assert np.isfinite(off.tau).all() and np.abs(off.tau - exact.tau).max() > 0.1

@@ -403,3 +403,16 @@ def test_urdf_plant_holds_a_gravity_compensated_panda_still():
     close(plant.q, ready, 1e-9)
     with pytest.raises(ConfigError, match=r'initial_position: expected 7 values, got 2'):
         UrdfPlant(panda, initial_position=(0.0, 0.0))
+
+
+def test_mass_scale_scales_every_rigid_body_term():
+    """B, C dq and g are linear in the masses and inertias: x 1.5 each; kinematics stay."""
+    exact, heavier = load('panda'), load('panda', mass_scale=1.5)
+    rng = np.random.default_rng(5)
+    q, v = rng.uniform(-1.0, 1.0, 7), rng.normal(0.0, 1.0, 7)
+    close(heavier.inertia(q), 1.5 * exact.inertia(q))
+    close(heavier.coriolis_torque(q, v), 1.5 * exact.coriolis_torque(q, v))
+    close(heavier.gravity(q), 1.5 * exact.gravity(q))
+    close(heavier.tip_position(q), exact.tip_position(q))
+    with pytest.raises(ConfigError, match=r'^model\.mass_scale'):
+        load('panda', mass_scale=0.0)

@@ -38,10 +38,12 @@ class UrdfArm:
     joints: tuple
     tip_frame: str = ''
     gravity: tuple = URDF_GRAVITY
+    mass_scale: float = 1.0  # every link's mass and inertia times this (a model error)
 
     def __post_init__(self):
         object.__setattr__(self, 'joints', tuple(str(j) for j in self.joints))
         object.__setattr__(self, 'gravity', vector('model.gravity', self.gravity, size=3))
+        object.__setattr__(self, 'mass_scale', positive('model.mass_scale', self.mass_scale))
 
     def load(self):
         """Return the ``UrdfModel`` (loaded once per description and process)."""
@@ -52,7 +54,7 @@ class UrdfArm:
 def _load_urdf_arm(arm: UrdfArm):
     from twolink_ros.core.urdf_model import resolve_urdf, UrdfModel  # Pinocchio: 80 ms
     return UrdfModel(resolve_urdf(arm.urdf), joints=arm.joints, tip_frame=arm.tip_frame or None,
-                     gravity=arm.gravity)
+                     gravity=arm.gravity, mass_scale=arm.mass_scale)
 
 
 @dataclass(frozen=True)

@@ -239,7 +239,7 @@ CONTROLLER = COMMON + [
     *[_gain(f'{name}.{gain}', _listed(getattr(law.gains, gain)), description)
       for name, law in LAWS.items() for gain, description in law.params],
     ParamSpec('model.mass_scale', 1.0, 'controller model masses and inertias x this '
-              '(1 = exact model; the closed-form model only)', read_only=True, minimum=0.0,
+              '(1 = exact model; also of a model.urdf arm)', read_only=True, minimum=0.0,
               exclusive_minimum=True),
     *_urdf_specs('model'),
     ParamSpec('gravity_compensation', ControllerConfig.gravity_compensation,
@@ -423,7 +423,8 @@ def joints_from_params(p: Dict[str, Any], count: Optional[int] = 2) -> tuple:
     return joints
 
 
-def urdf_arm_from_params(p: Dict[str, Any], prefix: str, section: str):
+def urdf_arm_from_params(p: Dict[str, Any], prefix: str, section: str,
+                         mass_scale: float = 1.0):
     """
     Return the ``UrdfArm`` of ``<prefix>.urdf``, loaded once to check it, or None.
 
@@ -434,7 +435,7 @@ def urdf_arm_from_params(p: Dict[str, Any], prefix: str, section: str):
     if not p[f'{prefix}.urdf']:
         return None
     arm = UrdfArm(p[f'{prefix}.urdf'], joints_from_params(p, count=None),
-                  p[f'{prefix}.tip_frame'], p[f'{prefix}.gravity'])
+                  p[f'{prefix}.tip_frame'], p[f'{prefix}.gravity'], mass_scale)
     try:
         arm.load()
     except ConfigError as err:
@@ -536,10 +537,7 @@ def controller_from_params(p: Dict[str, Any]) -> ControllerConfig:
     defaults = ControllerConfig()
     sections = {name: getattr(defaults, name) for name in LAWS}
     sections[kind] = gains_from_params(p, kind)
-    urdf_arm = urdf_arm_from_params(p, 'model', 'controller')
-    if urdf_arm is not None and p['model.mass_scale'] != 1.0:
-        raise ConfigError('controller.model.mass_scale: scales the closed-form model only; '
-                          'with model.urdf, scale the masses in the URDF')
+    urdf_arm = urdf_arm_from_params(p, 'model', 'controller', p['model.mass_scale'])
     return ControllerConfig(kind=kind, model=model,
                             gravity_compensation=bool(p['gravity_compensation']),
                             torque_limit=p['torque_limit'], urdf_arm=urdf_arm, **sections)

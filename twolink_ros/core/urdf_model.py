@@ -20,7 +20,7 @@ import pinocchio as pin
 
 from twolink_ros.core.errors import ConfigError, InputError
 from twolink_ros.core.model import URDF_GRAVITY
-from twolink_ros.core.validate import vector
+from twolink_ros.core.validate import positive, vector
 
 
 class JointFriction(NamedTuple):
@@ -60,14 +60,23 @@ class UrdfModel:
     gravity : 3 floats
         Gravity in the base frame [m/s^2]; the paper arm's frame has it along base +x,
         (9.81, 0, 0) for urdf/twolink.urdf.
+    mass_scale : float
+        Every link's mass and inertia times this (1 = the URDF's), as the paper arm's
+        ``ArmParameters.with_mass_scale``: a controller's model that is off by a factor.
 
     """
 
-    def __init__(self, urdf, joints=None, tip_frame=None, gravity=URDF_GRAVITY):
+    def __init__(self, urdf, joints=None, tip_frame=None, gravity=URDF_GRAVITY,
+                 mass_scale: float = 1.0):
         self.urdf = Path(urdf)
         full = _load(self.urdf)
         self.model = _reduced(full, joints, self.urdf)
         self.model.gravity.linear = np.array(vector('model.gravity', gravity, size=3))
+        scale = positive('model.mass_scale', mass_scale)
+        for body in range(1, self.model.njoints):
+            link = self.model.inertias[body]
+            self.model.inertias[body] = pin.Inertia(link.mass * scale, link.lever,
+                                                    link.inertia * scale)
         self.data = self.model.createData()
         # The same arm without gravity: RNEA on it at a = 0 is C(q, v) v in one pass.
         self._no_gravity = self.model.copy()
