@@ -6,7 +6,7 @@ Each repeat measures, back to back on the same machine state:
 
 1. the bare rclpy ping-pong round trip (bench_pingpong.py: JointState out,
    Float64MultiArray back, LOCKSTEP_QOS, two processes), the floor under one step;
-2. the graph of ``--config`` (config/paper.yaml) in lockstep at its 1 kHz rate, started
+2. the graph of ``--config`` (config/paper.yaml) in lockstep at its control rate, started
    as ``twolink run CONFIG --no-bag`` does (controller, disturbance, trajectory, plant,
    one process each, the same params files), for ``--duration`` s of sim time.
 
@@ -256,7 +256,7 @@ def run_graph(duration: float, env: dict, folder: Path, params=(PAPER,), extra=N
     text = plant_log.read_text(errors='replace')
     if code != 0:
         raise RuntimeError(f'plant exit {code} ({folder}):\n' + text[-2000:])
-    out = {'exit': code, **steps_per_second(text), 'logs': str(folder)}
+    out = {'exit': code, **steps_per_second(text, rate), 'logs': str(folder)}
     steps = duration * rate
     if cpu0 and cpu1:
         out['cpu_us_per_step'] = {n: (cpu1[n] - cpu0[n]) * 1e6 / steps for n in cpu1}
@@ -292,12 +292,13 @@ def plant_core_cost(config: Path = PAPER, steps: int = 2000) -> dict:
             'substeps': scenario.plant.substeps}
 
 
-def steps_per_second(plant_log: str) -> dict:
+def steps_per_second(plant_log: str, rate: float = 1000.0) -> dict:
     """
     Throughput from the plant's wall-stamped log lines.
 
-    ``t = X s`` lines come once per second of sim time (``rate`` steps); the steady
-    figure spans the first to the last of them, ``overall`` spans start to completion.
+    ``t = X s`` lines come once per second of sim time (``rate`` steps, the scenario's
+    control rate [Hz]); the steady figure spans the first to the last of them,
+    ``overall`` spans start to completion.
     """
     marks, start, end, steps = [], None, None, None
     for line in plant_log.splitlines():
@@ -316,7 +317,7 @@ def steps_per_second(plant_log: str) -> dict:
     out = {}
     if len(marks) >= 2:
         (t0, s0), (t1, s1) = marks[0], marks[-1]
-        out['steps_per_s'] = (s1 - s0) * 1000.0 / (t1 - t0)
+        out['steps_per_s'] = (s1 - s0) * rate / (t1 - t0)
     if start is not None and end is not None and steps:
         out['overall_steps_per_s'] = steps / (end - start)
     return out
@@ -400,6 +401,8 @@ def main() -> int:
     args = p.parse_args()
     variants = [Variant.parse(v) for v in
                 (args.variant or ['as-is', ONE_POINT])]
+    from twolink_ros.core.config import load_scenario
+    rate = 1e9 / load_scenario(args.config).plant.period_ns  # steps per second of sim time
 
     env = bench_environment()
     profile_dir = Path(args.profile).resolve() if args.profile else None
@@ -418,7 +421,7 @@ def main() -> int:
             for v in order:
                 v.prepare(logs)
                 graphs[v.name] = run_graph(args.duration, env, logs / f'run{r}-{v.name}',
-                                           params=(args.config,),
+                                           params=(args.config,), rate=rate,
                                            profile_dir=profile_dir and profile_dir / v.name,
                                            tag=f'-{r}', variant=v)
             after = pp.measure(args.pingpong_count)
@@ -478,7 +481,7 @@ def main() -> int:
     if profile_dir:
         for name in names:
             print(f'\n## profile of {name}')
-            print(profile_report(profile_dir / name, int(args.duration * 1000)))
+            print(profile_report(profile_dir / name, int(args.duration * rate)))
     if args.json:
         write_json(args.json, {'summary': summary, 'runs': rows})
     return 0

@@ -115,8 +115,9 @@ def run_once(config: str, duration: float, folder: Path, env: dict, record: bool
             proc.wait(timeout=30)
     if proc.returncode != 0:
         raise RuntimeError(f'twolink run exit {proc.returncode}: see {folder}')
-    row = {**steps_per_second(log.read_text(errors='replace')), 'folder': str(folder)}
     steps = run_steps(config, duration)
+    row = {**steps_per_second(log.read_text(errors='replace'), steps / duration),
+           'folder': str(folder)}
     if cpu1:
         row['cpu_us_per_step'] = {n: (cpu1[n] - cpu0[n]) * 1e6 / steps for n in cpu1}
         row['cpu_us_per_step']['sum'] = sum(row['cpu_us_per_step'].values())
