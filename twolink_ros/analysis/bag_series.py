@@ -284,10 +284,9 @@ def read_bag(path, arm=None, label: str = 'unknown',
 def _tips(arm, joints, q) -> tuple:
     """Return (tip positions of ``q``, the arm's name) for ``SimResult``."""
     if isinstance(arm, UrdfArm):
-        model = arm.load()
-        return np.array([model.tip_position(row) for row in q]).reshape(-1, 3), arm.urdf
+        return arm.load().tip_positions(q), arm.urdf
     if len(joints) == 2:
-        return TwoLinkModel(arm or ArmParameters()).tip_position(q.T).T.reshape(-1, 2), 'paper'
+        return TwoLinkModel(arm or ArmParameters()).tip_positions(q), 'paper'
     return np.full((len(q), 3), np.nan), f'an arm of {len(joints)} joints, its URDF not given'
 
 

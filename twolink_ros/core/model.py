@@ -171,6 +171,10 @@ class TwoLinkModel:
         return np.array([p.l1 * np.cos(q[0]) + p.l2 * np.cos(q[0] + q[1]),
                          p.l1 * np.sin(q[0]) + p.l2 * np.sin(q[0] + q[1])])
 
+    def tip_positions(self, q) -> np.ndarray:
+        """Tip positions (N, 2) of joint positions ``q`` (N, 2), one row per instant."""
+        return self.tip_position(np.asarray(q).T).T.reshape(-1, 2)
+
     def inverse_dynamics(self, q, v, a) -> np.ndarray:
         """Rigid-body torque B a + C v + g, no friction or contact."""
         return self.inertia(q) @ a + self.coriolis_torque(q, v) + self.gravity(q)

@@ -96,10 +96,6 @@ class PlantSimulator:
         x = self.x.tolist()
         return x[:2], x[2:]
 
-    def tip_positions(self, q) -> np.ndarray:
-        """Tip positions (N, 2) of the joint positions ``q`` (N, 2), one row per instant."""
-        return self.model.tip_position(np.asarray(q).T).T.reshape(-1, 2)
-
     def dynamics(self, t: float, x: np.ndarray, u: np.ndarray, params=None) -> np.ndarray:
         """
         dx/dt for x = (q, dq), u = (tau, tau_d, h_e extra) of shape (6,), on arrays.
@@ -245,7 +241,8 @@ class UrdfPlant:
         self.friction = friction if friction is not None else Friction(
             tuple(model.friction.viscous), tuple(model.friction.coulomb))
         vector('friction.viscous', self.friction.viscous, size=n)
-        self.tip_force = _tip_3d(vector('tip_force', tip_force, size=len(tip_force)))
+        self.tip_force = _tip_3d(vector('tip_force', tip_force,
+                                        size=2 if len(tip_force) == 2 else 3))
         self.q = np.array(vector('initial_position', np.zeros(n) if initial_position is None
                                  else initial_position, size=n))
         self.v = np.array(vector('initial_velocity', np.zeros(n) if initial_velocity is None
@@ -267,10 +264,6 @@ class UrdfPlant:
     def state_lists(self) -> tuple:
         """Return (q, dq) as lists of floats (what a message carries)."""
         return self.q.tolist(), self.v.tolist()
-
-    def tip_positions(self, q) -> np.ndarray:
-        """Tip positions (N, 3) in the base frame of the joint positions ``q`` (N, n)."""
-        return np.array([self.model.tip_position(row) for row in q]).reshape(-1, 3)
 
     def dynamics(self, t: float, x, u, params=None) -> tuple:
         """(dq, ddq) for x = (q, dq) and u = (tau, tau_d, h_e total), arrays."""

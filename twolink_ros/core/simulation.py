@@ -99,8 +99,8 @@ def simulate(scenario: Scenario, controller: Optional[str] = None,
     rec = dict(zip(_STEP_FIELDS, store), tip_force=tip_forces)
     rec['phi'] = plant._lumped_disturbance_series(rec['q'], rec['v'], rec['tau_d'],
                                                   rec['tip_force'])
-    rec['tip'] = plant.tip_positions(rec['q'])
-    rec['tip_d'] = plant.tip_positions(rec['q_d'])
+    rec['tip'] = plant.model.tip_positions(rec['q'])
+    rec['tip_d'] = plant.model.tip_positions(rec['q_d'])
     arm = scenario.plant.urdf_arm
     return SimResult(t=t, controller=ctrl_cfg.kind, arm='paper' if arm is None else arm.urdf,
                      **rec)

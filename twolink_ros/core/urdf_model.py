@@ -151,6 +151,10 @@ class UrdfModel:
         pin.forwardKinematics(self.model, self.data, self._vec('q', q))
         return pin.updateFramePlacement(self.model, self.data, self._tip_id).translation.copy()
 
+    def tip_positions(self, q) -> np.ndarray:
+        """Tip positions (N, 3) in the base frame of joint positions ``q`` (N, n)."""
+        return np.array([self.tip_position(row) for row in q]).reshape(-1, 3)
+
     def kinetic_energy(self, q, v) -> float:
         """Kinetic energy 1/2 v^T B(q) v [J]."""
         return float(pin.computeKineticEnergy(self.model, self.data, self._vec('q', q),
