@@ -4,10 +4,11 @@
 # Gravity on, joint friction in the plant that the controller's model does not know, a
 # torque pulse at 6 s; 0.2 rad sines about the ready pose, inside every joint's limits.
 # The gains are the paper's per joint; k2 is chosen from its measured boundary (below).
+# No `joints`: the URDF's from its root to the tip frame, panda_joint1 ... panda_joint7,
+# every array below in that order (`twolink run` and the launch file give them to every
+# node; a plant or controller started alone takes them from its URDF).
 /**:
   ros__parameters:
-    joints: [panda_joint1, panda_joint2, panda_joint3, panda_joint4, panda_joint5,
-             panda_joint6, panda_joint7]
     mode: lockstep
     rate: 1000.0
     use_sim_time: true
@@ -20,13 +21,13 @@
     duration: 20.0
     initial_position: [0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785]  # the ready pose
     initial_velocity: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
-    tip_force: [0.0, 0.0, 0.0]  # [N] constant contact force at the flange, base frame
+    tip_force: [0.0, 0.0, 0.0]  # [N] constant contact force at the tip frame, base frame
     friction:               # [N m s/rad], [N m]: of the order identified for the Panda
       viscous: [0.05, 0.05, 0.05, 0.05, 0.05, 0.05, 0.05]
       coulomb: [0.2, 0.2, 0.2, 0.2, 0.1, 0.1, 0.1]
     arm:
       urdf: package://twolink_ros/urdf/panda.urdf
-      tip_frame: ''         # panda_link8, the flange
+      tip_frame: ''         # the last link: panda_hand_tcp, the hand's tool centre point
       gravity: [0.0, 0.0, -9.81]
 
 /**/trajectory:

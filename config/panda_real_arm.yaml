@@ -25,7 +25,7 @@
                               # rated 87 / 12 N m; the tracking here needs under 1 N m
     model:
       urdf: package://twolink_ros/urdf/panda.urdf  # or the path of your arm's URDF
-      tip_frame: ''           # the last link, panda_link8 (the flange)
+      tip_frame: ''           # the last link, panda_hand_tcp (the hand's tool centre point)
       gravity: [0.0, 0.0, -9.81]  # base frame of the URDF, z up
     absmc:
       lam: [5.0, 5.0, 5.0, 5.0, 5.0, 5.0, 5.0]   # the paper's gains, per joint: the law

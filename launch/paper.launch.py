@@ -101,7 +101,7 @@ def _fresh_bag():
 
 def _settings(context):
     """Resolve and check every argument against the params file (one-line errors)."""
-    from twolink_ros.core.config import read_params_files, scenario_from_params
+    from twolink_ros.core.config import graph_joints, read_params_files, scenario_from_params
     from twolink_ros.core.params import CONTROLLER_TYPES, MODES, SCHEMAS, STORAGES
 
     a = {name: LaunchConfiguration(name).perform(context) for name in ARGUMENTS}
@@ -123,6 +123,9 @@ def _settings(context):
     record = _flag('record', a['record'])
     common = {'mode': mode, 'use_sim_time': lockstep}
     overrides = {name: dict(common) for name in GRAPH}
+    # Joints a node leaves unset: the controller's (or its URDF's), as `twolink run` gives.
+    for name, joints in graph_joints(nodes).items():
+        overrides[name]['joints'] = joints
     if duration is not None or not lockstep:
         overrides['plant']['duration'] = duration or 0.0
     # In lockstep the plant starts once the controller (and the recorder) read joint_states.

@@ -168,3 +168,36 @@ def test_controller_model_of_a_urdf_arm_can_be_off_by_a_mass_scale():
     off = simulate(replace(scenario, duration=0.5, controller=replace(
         scenario.controller, urdf_arm=replace(scenario.controller.urdf_arm, mass_scale=1.3))))
     assert np.isfinite(off.tau).all() and np.abs(off.tau - exact.tau).max() > 0.1
+
+
+@pytest.mark.parametrize('name', ['controller', 'trajectory'])
+def test_a_node_started_alone_takes_and_shows_the_arms_joints(name):
+    """
+    config/panda.yaml names no joints: a node started on it alone uses the URDF's.
+
+    ``node_arguments`` (node_main's start) gives them as a ``-p`` rule: the node's
+    ``joints`` parameter (``ros2 param get``) names them, in rclpy, for the trajectory
+    node too, which has no URDF of its own.
+    """
+    import rclpy
+    from twolink_ros.core.config import node_arguments
+    from twolink_ros.ros.controller_node import ControllerNode
+    from twolink_ros.ros.trajectory_node import TrajectoryNode
+    argv = ['x', '--ros-args', '--params-file', str(ROOT / 'config' / 'panda.yaml'),
+            '-r', '__ns:=/test_urdf_joints']
+    context = rclpy.Context()
+    rclpy.init(args=node_arguments(argv, name), context=context)
+    try:
+        node = {'controller': ControllerNode, 'trajectory': TrajectoryNode}[name](
+            context=context)
+        try:
+            joints = [f'panda_joint{i}' for i in range(1, 8)]
+            assert list(node.joints) == joints
+            assert list(node.get_parameter('joints').value) == joints
+        finally:
+            node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=context)
+    # The paper's file names its joints: nothing is added.
+    paper = ['x', '--ros-args', '--params-file', str(PAPER)]
+    assert node_arguments(paper, name) == paper

@@ -5,7 +5,8 @@ from pathlib import Path
 import pytest
 
 from twolink_ros.core import params as schema
-from twolink_ros.core.config import load_scenario, read_params_file, scenario_from_params
+from twolink_ros.core.config import (graph_joints, load_scenario, read_params_file,
+                                     scenario_from_params)
 from twolink_ros.core.controllers import AbsmcGains, ControllerConfig
 from twolink_ros.core.disturbances import DisturbanceConfig
 from twolink_ros.core.errors import ConfigError
@@ -102,7 +103,8 @@ def test_unknown_key_named(tmp_path, text, field):
     (node('disturbance', 'tip:\n  noise:\n    seed: -3'), r'disturbance\.tip\.noise\.seed'),
     (node('disturbance', 'torque:\n  pulse:\n    width: 0.0005\n    amplitude: [0.5, 0.5]'),
      r'disturbance\.torque: a pulse or impulse width'),
-    (node('controller', 'joints: [joint1, joint3]'), 'joints'),
+    (node('controller', 'joints: [joint1, joint3]')
+     + node('trajectory', 'joints: [joint1, joint2]'), 'joints: every node must use the same'),
     (node('/**', 'joints: [joint1, joint1]'), 'joints'),
 ])
 def test_bad_value_named(tmp_path, text, field):
@@ -270,3 +272,45 @@ def test_each_trajectory_type_builds_from_defaults(kind, cls):
 def test_each_controller_type_builds_from_defaults(kind):
     """Each controller ``type`` with its default gains is valid."""
     assert scenario_from_params({'controller': {'type': kind}}).controller.kind == kind
+
+
+# --- the joint list, given or taken from the URDF ----------------------------------------
+
+CONFIG = PAPER.parent
+PANDA_JOINTS = [f'panda_joint{i}' for i in range(1, 8)]
+
+
+def test_an_arm_of_a_urdf_needs_no_joint_list():
+    """config/panda.yaml names no joints: every node takes the URDF's, root to tip."""
+    nodes = read_params_file(CONFIG / 'panda.yaml')
+    assert all('joints' not in values for values in nodes.values())
+    assert graph_joints(nodes) == dict.fromkeys(schema.SCHEMAS, PANDA_JOINTS)
+    assert list(load_scenario(CONFIG / 'panda.yaml').joints) == PANDA_JOINTS
+    # A node of the URDF alone takes them too; one without a URDF has the paper arm's.
+    assert list(schema.node_joints('controller', schema.with_defaults(
+        schema.CONTROLLER, nodes['controller'], 'controller'))) == PANDA_JOINTS
+    assert schema.node_joints('trajectory', schema.with_defaults(
+        schema.TRAJECTORY, {}, 'trajectory')) == ('joint1', 'joint2')
+
+
+def test_the_controllers_joints_are_every_nodes_that_names_none(tmp_path):
+    """Joints named in one node's section only are the graph's: no need to repeat them."""
+    text = PAPER.read_text().replace('joints: [joint1, joint2]', 'mode: lockstep') + node(
+        'controller', 'joints: [shoulder, elbow]')
+    nodes = read_params_file(write(tmp_path, text))
+    assert 'joints' not in nodes['plant'] and nodes['controller']['joints'] == [
+        'shoulder', 'elbow']
+    assert graph_joints(nodes) == dict.fromkeys(('plant', 'trajectory', 'disturbance'),
+                                                ['shoulder', 'elbow'])
+    assert load_scenario(write(tmp_path, text)).joints == ('shoulder', 'elbow')
+    # The paper's file lists them for every node: nothing to fill.
+    assert graph_joints(read_params_file(PAPER)) == {}
+
+
+def test_a_joint_list_that_breaks_the_urdfs_chain_is_named(tmp_path):
+    """Given joints are checked against the URDF: one line listing the URDF's joints."""
+    text = (CONFIG / 'panda.yaml').read_text() + node(
+        '/**', 'joints: [panda_joint1, panda_joint3, gripper]')
+    with pytest.raises(ConfigError,
+                       match=r'^plant\.joints: \[.gripper.\] not in .*panda_joint7'):
+        load_scenario(write(tmp_path, text))

@@ -346,12 +346,24 @@ def test_bad_joint_list(joints, cause):
     assert cause in raises_config_error('model.joints', TWOLINK, joints=joints)
 
 
-def test_branching_urdf_needs_a_joint_list(tmp_path):
-    """A tree is not a chain: model.joints error, and picking one branch loads."""
+def test_branching_urdf_models_one_chain(tmp_path):
+    """A tree is not a chain: both branches are a model.joints error; one branch loads."""
     path = tmp_path / 'branched.urdf'
     path.write_text(BRANCHED.format(jb_type='revolute'))
-    assert 'branches' in raises_config_error('model.joints', path)
+    assert 'branches' in raises_config_error('model.joints', path, joints=['ja', 'jb'])
     assert UrdfModel(path, joints=['jb']).joint_names == ['jb']
+    # No joint list: the chain from the root to the tip frame (default the last link).
+    assert UrdfModel(path).joint_names == ['jb']
+    assert UrdfModel(path, tip_frame='a').joint_names == ['ja']
+
+
+def test_joints_default_to_the_chain_of_the_tip_frame():
+    """Without a joint list the shipped arms model their joints root first, fixed ones out."""
+    panda = UrdfModel(URDF_DIR / 'panda.urdf')
+    assert panda.joint_names == [f'panda_joint{i}' for i in range(1, 8)]
+    assert UrdfModel(URDF_DIR / 'panda.urdf', tip_frame='panda_link3').joint_names == [
+        'panda_joint1', 'panda_joint2', 'panda_joint3']
+    assert UrdfModel(TWOLINK).joint_names == ['joint1', 'joint2']
 
 
 def test_continuous_joint_must_be_locked(tmp_path):

@@ -33,7 +33,7 @@ import time
 
 from twolink_ros import names
 from twolink_ros.cli.progress import Progress
-from twolink_ros.core.config import load_scenario
+from twolink_ros.core.config import graph_joints, load_scenario, read_params_files
 from twolink_ros.core.controllers import describe_laws, LAWS
 from twolink_ros.core.errors import ConfigError, TwolinkError
 from twolink_ros.names import report_folder
@@ -165,15 +165,18 @@ def _check_interrupt():
         raise Interrupted()
 
 
-def _overrides(scenario, duration, controller, record) -> dict:
+def _overrides(config, scenario, duration, controller, record) -> dict:
     # Node-specific entries of a params file beat `-p`, so overrides go in a second file.
-    plant = {'duration': duration if duration is not None else scenario.duration,
-             'wait_for_subscribers': 2 if record else 1}
+    body = {name: {'ros__parameters': {'joints': list(joints)}}  # a list each: no YAML alias
+            for name, joints in graph_joints(read_params_files(config)).items()}
+    plant = body.setdefault('plant', {'ros__parameters': {}})['ros__parameters']
+    plant.update({'duration': duration if duration is not None else scenario.duration,
+                  'wait_for_subscribers': 2 if record else 1})
     if scenario.mode == 'lockstep':
         plant['autostart'] = False  # started by us once the recorder has matched all
-    body = {'plant': {'ros__parameters': plant}}
     if controller:
-        body['controller'] = {'ros__parameters': {'type': controller}}
+        body.setdefault('controller', {'ros__parameters': {}})['ros__parameters'][
+            'type'] = controller
     return body
 
 
@@ -251,7 +254,7 @@ def run_graph(config, duration=None, bag=None, controller=None, timeout=600.0,
     for bad input, before any process has started.
     """
     params = load_scenario(config)
-    body = _overrides(params, duration, controller, record)
+    body = _overrides(config, params, duration, controller, record)
     scenario = _checked_scenario(config, body)
     if scenario.duration == 0 and scenario.mode == 'lockstep':
         print('duration 0: the run goes on until it is stopped (Ctrl-C)', file=sys.stderr)
@@ -332,7 +335,6 @@ def _default_signals():
 
 
 def _publishes_tip(config) -> bool:
-    from twolink_ros.core.config import read_params_files
     return bool(read_params_files(config).get('disturbance', {}).get('publish_tip', False))
 
 

@@ -14,6 +14,7 @@ there is no null. Sections name nodes as ROS matches them (``/**``, ``/**/plant`
 """
 
 from dataclasses import dataclass
+import json
 import math
 from pathlib import Path
 import re
@@ -387,6 +388,32 @@ class Scenario:
         return int(round(self.duration * self.plant.rate))
 
 
+def graph_joints(nodes: Dict[str, Dict[str, Any]]) -> Dict[str, List[str]]:
+    """
+    Return the joints for each node of the graph that leaves ``joints`` unset.
+
+    They are the controller's (given, or its model URDF's from the root to the tip frame),
+    else the plant's: one file for an arm of a URDF need not list its joints, nor every
+    node repeat them. Empty when neither names joints or a URDF (the paper arm's).
+    """
+    unset = [name for name in schema.SCHEMAS if nodes.get(name, {}).get('joints') is None]
+    for section in ('controller', 'plant'):
+        values = schema.with_defaults(schema.NODE_SCHEMAS[section], nodes.get(section, {}),
+                                      section)
+        if unset and (values['joints'] is not None
+                      or values[f'{schema.URDF_PREFIX[section]}.urdf']):
+            joints = list(schema.node_joints(section, values))
+            return {name: joints for name in unset}
+    return {}
+
+
+def with_graph_joints(nodes: Dict[str, Dict[str, Any]]) -> Dict[str, Dict[str, Any]]:
+    """Return ``nodes`` with ``graph_joints`` given to the nodes that leave them unset."""
+    filled = graph_joints(nodes)
+    return {name: {**values, **({'joints': filled[name]} if name in filled else {})}
+            for name, values in nodes.items()}
+
+
 def scenario_from_params(nodes: Dict[str, Dict[str, Any]]) -> Scenario:
     """
     Scenario from flat per-node parameters (unknown names are rejected).
@@ -399,8 +426,8 @@ def scenario_from_params(nodes: Dict[str, Dict[str, Any]]) -> Scenario:
         hint = schema.did_you_mean(name, schema.NODE_SCHEMAS)
         if hint:  # another node's section is left to it; a near miss is a typo
             raise ConfigError(f'{name}: unknown node section{hint}')
-    merged = {name: schema.validate_node(name, nodes.get(name, {}))
-              for name in schema.NODE_SCHEMAS}
+    nodes = with_graph_joints({name: nodes.get(name, {}) for name in schema.NODE_SCHEMAS})
+    merged = {name: schema.validate_node(name, nodes[name]) for name in schema.NODE_SCHEMAS}
     joints = {name: schema.node_joints(name, merged[name]) for name in schema.SCHEMAS}
     if len(set(joints.values())) != 1:
         raise ConfigError(f'joints: every node must use the same joints, got {joints}')
@@ -466,8 +493,14 @@ def check_node_arguments(argv: Sequence[str], node_name: str) -> Dict[str, Any]:
     __node:=x`` and ``-r __ns:=/ns`` are applied as rcl applies them, so the node's
     values are the ones it will declare. Every section of every file is checked as
     ``twolink sim`` checks it, then the node's own values as the node checks them.
-    Returns those values; raises ConfigError (one line) for the first problem.
+    Returns those values (with the graph's joints if its own leave them unset,
+    ``graph_joints``); raises ConfigError (one line) for the first problem.
     """
+    return _checked(argv, node_name)[0]
+
+
+def _checked(argv: Sequence[str], node_name: str) -> Tuple[Dict[str, Any], Optional[list]]:
+    # check_node_arguments, and the graph's joints it gave the node (None: none given).
     name, namespace = node_name, '/'
     pairs = ros_arguments(argv)
     for flag, arg in pairs:
@@ -502,11 +535,32 @@ def check_node_arguments(argv: Sequence[str], node_name: str) -> Dict[str, Any]:
     # A 7-joint arm's file (its /** joints) is no error for the two-link plant it does
     # not start.
     merged = merge_sections(*files)
+    graph = {other: node_values(merged, other, other, namespace)
+             for other in schema.NODE_SCHEMAS}
+    filled = graph_joints(graph)
+    graph = with_graph_joints(graph)
     for other in schema.NODE_SCHEMAS:
         if other != node_name:
-            schema.validate_node(other, node_values(merged, other, other, namespace),
-                                 any_joints=True)
+            schema.validate_node(other, graph[other], any_joints=True)
     if own is None:
-        return {}
-    merged = merge_sections(*rules)
-    return schema.validate_node(node_name, node_values(merged, node_name, name, namespace))
+        return {}, None
+    values = node_values(merge_sections(*rules), node_name, name, namespace)
+    given = filled.get(node_name) if values.get('joints') is None else None
+    if given is not None:
+        values['joints'] = given
+    return schema.validate_node(node_name, values), given
+
+
+def node_arguments(argv: Sequence[str], node_name: str) -> List[str]:
+    """
+    Check ``argv`` (``check_node_arguments``); return it, with ``-p joints:=...`` if needed.
+
+    A node whose files and rules leave ``joints`` unset is given the graph's
+    (``graph_joints``: the controller's, or its URDF's), as `twolink run` gives them: a
+    trajectory node started alone on a 7-joint arm's file names the arm's joints, and
+    `ros2 param get` shows the joints each node uses.
+    """
+    given = _checked(argv, node_name)[1]
+    if given is None:
+        return list(argv)
+    return [*argv, '--ros-args', '-p', 'joints:=' + json.dumps(list(given))]  # YAML flow

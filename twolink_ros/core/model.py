@@ -14,6 +14,7 @@ or (2, 2), SI units (rad, rad/s, N m, N).
 from dataclasses import dataclass, replace
 import functools
 import math
+from typing import Optional
 
 import numpy as np
 
@@ -31,17 +32,18 @@ class UrdfArm:
 
     A plain description (a config holds it; no Pinocchio until ``load``). ``urdf`` is a
     path or a ``package://`` URL (``urdf_model.resolve_urdf``); ``tip_frame`` '' is the
-    last link.
+    last link; ``joints`` None are the URDF's from the root to the tip frame.
     """
 
     urdf: str
-    joints: tuple
+    joints: Optional[tuple]
     tip_frame: str = ''
     gravity: tuple = URDF_GRAVITY
     mass_scale: float = 1.0  # every link's mass and inertia times this (a model error)
 
     def __post_init__(self):
-        object.__setattr__(self, 'joints', tuple(str(j) for j in self.joints))
+        if self.joints is not None:
+            object.__setattr__(self, 'joints', tuple(str(j) for j in self.joints))
         object.__setattr__(self, 'gravity', vector('model.gravity', self.gravity, size=3))
         object.__setattr__(self, 'mass_scale', positive('model.mass_scale', self.mass_scale))
 

@@ -11,7 +11,7 @@ and at start-up. Defaults come from the dataclasses, so they live in one place, 
 every bound is one the dataclasses enforce (test_validation checks both ways).
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 import difflib
 from typing import Any, Dict, List, Optional
 
@@ -147,8 +147,10 @@ def _gain(name: str, default, description: str) -> ParamSpec:
 
 
 COMMON = [
-    ParamSpec('joints', list(DEFAULT_JOINTS), 'joint names, in the order of every array',
-              read_only=True),
+    ParamSpec('joints', None, 'joint names, in the order of every array (unset: the '
+              "controller's, else the plant's, and theirs are those of their URDF from "
+              'its root to the tip frame; without a URDF joint1, joint2, the paper arm)',
+              read_only=True, kind='string_array'),
     ParamSpec('mode', 'lockstep', 'lockstep (plant owns sim time, waits for every input) '
               'or realtime (wall clock, zero-order hold)', read_only=True, choices=MODES),
     ParamSpec('rate', PlantConfig.rate, 'control and publish rate [Hz]', read_only=True,
@@ -401,15 +403,26 @@ def _arm(p: Dict[str, Any], section: str, prefix: str, scale: float = 1.0) -> Ar
         raise ConfigError(f'{section}.{prefix}.{err}') from None
 
 
+# The prefix of the parameters naming a node's URDF: the plant's true arm, the controller's
+# model of it.
+URDF_PREFIX = {'plant': 'arm', 'controller': 'model'}
+
+
 def node_joints(section: str, p: Dict[str, Any]) -> tuple:
     """
-    Return the joint names of node ``section`` (``joints_from_params``).
+    Return the joint names of node ``section``.
 
-    The plant of the paper's arm has two; a plant of a URDF's arm, the controller (its
-    model says how many), the trajectory and the disturbance any number.
+    Given (``joints_from_params``): two for the plant of the paper's arm, any number for
+    a plant of a URDF's arm, the controller, the trajectory and the disturbance. Unset:
+    those of the node's URDF from the root to its tip frame, or the paper arm's two.
     """
-    two = section == 'plant' and not p['arm.urdf']
-    return joints_from_params(p, 2 if two else None)
+    prefix = URDF_PREFIX.get(section)
+    urdf = bool(prefix and p.get(f'{prefix}.urdf'))
+    if p.get('joints') is None:
+        if urdf:
+            return tuple(urdf_arm_from_params(p, prefix, section).load().joint_names)
+        return DEFAULT_JOINTS
+    return joints_from_params(p, 2 if section == 'plant' and not urdf else None)
 
 
 def joints_from_params(p: Dict[str, Any], count: Optional[int] = 2) -> tuple:
@@ -423,26 +436,27 @@ def joints_from_params(p: Dict[str, Any], count: Optional[int] = 2) -> tuple:
     return joints
 
 
-def urdf_arm_from_params(p: Dict[str, Any], prefix: str, section: str,
-                         mass_scale: float = 1.0):
+def urdf_arm_from_params(p: Dict[str, Any], prefix: str, section: str):
     """
     Return the ``UrdfArm`` of ``<prefix>.urdf``, loaded once to check it, or None.
 
     None stands for the paper's arm in closed form. The URDF's model keeps the joints
-    named in ``joints``, in their order (which must be the chain's); every other joint
-    of the URDF is locked at 0.
+    named in ``joints``, in their order (which must be the chain's), or if unset those
+    from the root to the tip frame; every other joint of the URDF is locked at 0. The
+    controller's model has ``model.mass_scale``.
     """
     if not p[f'{prefix}.urdf']:
         return None
-    arm = UrdfArm(p[f'{prefix}.urdf'], joints_from_params(p, count=None),
-                  p[f'{prefix}.tip_frame'], p[f'{prefix}.gravity'], mass_scale)
+    joints = None if p.get('joints') is None else joints_from_params(p, count=None)
+    arm = UrdfArm(p[f'{prefix}.urdf'], joints, p[f'{prefix}.tip_frame'],
+                  p[f'{prefix}.gravity'], p.get(f'{prefix}.mass_scale', 1.0))
     try:
-        arm.load()
+        model = arm.load()
     except ConfigError as err:
         message = str(err).replace('model.joints:', 'joints:', 1).replace(
             'model.', f'{prefix}.', 1)
         raise ConfigError(f'{section}.{message}') from None
-    return arm
+    return arm if joints is not None else replace(arm, joints=tuple(model.joint_names))
 
 
 def plant_from_params(p: Dict[str, Any]) -> PlantConfig:
@@ -464,15 +478,16 @@ def plant_from_params(p: Dict[str, Any]) -> PlantConfig:
 def reference_from_params(p: Dict[str, Any]):
     """Build the reference object selected by ``type``, one value per joint of ``joints``."""
     kind = choice('trajectory.type', p['type'], TRAJECTORY_TYPES)
-    n = len(p['joints'])
+    n = len(node_joints('trajectory', p))
     if kind in ('sine', 'quintic'):
         fields = {'sine': ('amplitude', 'frequency', 'phase', 'offset'),
                   'quintic': ('start', 'goal')}[kind]
         for field in fields:
             given = len(p[f'{kind}.{field}'])
             if given != n:
+                unset = ', unset: joint1, joint2' if p.get('joints') is None else ''
                 raise ConfigError(f'trajectory.{kind}.{field}: expected {n} values (one per '
-                                  f'joint of joints), got {given}')
+                                  f'joint of joints{unset}), got {given}')
         if kind == 'sine':
             return SineReference(*(p[f'sine.{field}'] for field in fields))
         return QuinticReference(p['quintic.start'], p['quintic.goal'], p['quintic.t0'],
@@ -504,7 +519,8 @@ def _disturbance_set(p: Dict[str, Any], prefix: str) -> DisturbanceSet:
 def disturbance_from_params(p: Dict[str, Any]) -> DisturbanceConfig:
     """Build the DisturbanceConfig from a flat parameter dict: tau_d per joint of joints."""
     return DisturbanceConfig(
-        torque=_disturbance_set(p, 'torque').sized(len(p['joints']), 'disturbance.torque.'),
+        torque=_disturbance_set(p, 'torque').sized(len(node_joints('disturbance', p)),
+                                                   'disturbance.torque.'),
         tip=_disturbance_set(p, 'tip'))
 
 
@@ -518,7 +534,7 @@ def gains_from_params(p: Dict[str, Any], kind: str):
     law = LAWS.get(kind)
     if law is None:
         raise ConfigError(f'controller.type: unknown controller {kind!r}')
-    n = len(p.get('joints', DEFAULT_JOINTS))
+    n = len(node_joints('controller', p))
     defaults = {spec.name: spec.default for spec in CONTROLLER}
     values = {}
     for gain, _ in law.params:
@@ -537,7 +553,7 @@ def controller_from_params(p: Dict[str, Any]) -> ControllerConfig:
     defaults = ControllerConfig()
     sections = {name: getattr(defaults, name) for name in LAWS}
     sections[kind] = gains_from_params(p, kind)
-    urdf_arm = urdf_arm_from_params(p, 'model', 'controller', p['model.mass_scale'])
+    urdf_arm = urdf_arm_from_params(p, 'model', 'controller')
     return ControllerConfig(kind=kind, model=model,
                             gravity_compensation=bool(p['gravity_compensation']),
                             torque_limit=p['torque_limit'], urdf_arm=urdf_arm, **sections)
@@ -584,7 +600,8 @@ def validate_node(section: str, values: Dict[str, Any],
     """
     merged = with_defaults(NODE_SCHEMAS[section], values, section)
     if 'joints' in merged and any_joints:
-        joints_from_params(merged, None)
+        if merged['joints'] is not None:
+            joints_from_params(merged, None)
     elif 'joints' in merged:
         node_joints(section, merged)
     if section in NODE_CHECKS:

@@ -52,8 +52,9 @@ class UrdfModel:
     urdf : str or Path
         The URDF file.
     joints : list of str, optional
-        The joints to model, in chain order; default every joint of the URDF. Joints
-        left out are locked at 0 (``pin.buildReducedModel``).
+        The joints to model, in chain order; default the URDF's movable joints from the
+        root to ``tip_frame``, in that order. Joints left out are locked at 0
+        (``pin.buildReducedModel``).
     tip_frame : str, optional
         Link or frame that ``tip_position`` and ``jacobian`` are of; default the URDF's
         last link.
@@ -70,6 +71,8 @@ class UrdfModel:
                  mass_scale: float = 1.0):
         self.urdf = Path(urdf)
         full = _load(self.urdf)
+        if joints is None:
+            joints = chain_joints(full, _tip_frame(full, tip_frame, self.urdf))
         self.model = _reduced(full, joints, self.urdf)
         self.model.gravity.linear = np.array(vector('model.gravity', gravity, size=3))
         scale = positive('model.mass_scale', mass_scale)
@@ -205,24 +208,31 @@ def _load(path: Path):
         raise ConfigError(f'model.urdf: cannot parse {str(path)!r}: {cause}') from None
 
 
+def chain_joints(model, frame: str) -> list:
+    """Return the names of the joints from the root of ``model`` to ``frame``, root first."""
+    joint = model.frames[model.getFrameId(frame)].parentJoint
+    chain = []
+    while joint > 0:
+        chain.append(model.names[joint])
+        joint = model.parents[joint]
+    return chain[::-1]
+
+
 def _reduced(full, joints, path: Path):
     """Return ``full`` with every joint but ``joints`` locked at 0, checked to be serial."""
     names = list(full.names)[1:]
-    if joints is None:
-        keep = names
-    else:
-        if isinstance(joints, str):
-            raise ConfigError(f'model.joints: expected a list of joint names, got {joints!r}')
-        keep = [str(name) for name in joints]
-        unknown = [name for name in keep if name not in names]
-        if unknown:
-            raise ConfigError(f'model.joints: {unknown} not in {str(path)!r} '
-                              f'(its joints: {names})')
-        if len(set(keep)) != len(keep):
-            raise ConfigError(f'model.joints: a joint is named twice in {keep}')
-        if keep != [name for name in names if name in keep]:
-            raise ConfigError(f'model.joints: give the joints in chain order {names}, '
-                              f'got {keep}')
+    if isinstance(joints, str):
+        raise ConfigError(f'model.joints: expected a list of joint names, got {joints!r}')
+    keep = [str(name) for name in joints]
+    unknown = [name for name in keep if name not in names]
+    if unknown:
+        raise ConfigError(f'model.joints: {unknown} not in {str(path)!r} '
+                          f'(its joints: {names})')
+    if len(set(keep)) != len(keep):
+        raise ConfigError(f'model.joints: a joint is named twice in {keep}')
+    if keep != [name for name in names if name in keep]:
+        raise ConfigError(f'model.joints: give the joints in chain order {names}, '
+                          f'got {keep}')
     if not keep:
         raise ConfigError(f'model.joints: no joint to model in {str(path)!r}')
     locked = [full.getJointId(name) for name in names if name not in keep]

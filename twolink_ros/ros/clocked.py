@@ -72,8 +72,8 @@ class ClockedSource(Node):
     # These nodes wake once per window, so the Python wait set costs little here.
     executor_kind = 'single'
 
-    def __init__(self, name: str, schema):
-        super().__init__(name)
+    def __init__(self, name: str, schema, **node_options):
+        super().__init__(name, **node_options)
         self.params = declare(self, schema, name)
         self.joints = node_joints(name, self.params)
         self.mode = self.params['mode']

@@ -22,8 +22,8 @@ from twolink_ros.ros.node_main import run
 class DisturbanceNode(ClockedSource):
     """Thin shell over a core DisturbanceConfig."""
 
-    def __init__(self):
-        super().__init__('disturbance', DISTURBANCE)
+    def __init__(self, **node_options):
+        super().__init__('disturbance', DISTURBANCE, **node_options)  # options: rclpy Node's
         self.disturbance = disturbance_from_params(self.params)
         self.pub_torque = self.create_publisher(JointTrajectory, topics.DISTURBANCE_TORQUE,
                                                 self.qos)

@@ -28,7 +28,7 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
 
 from twolink_ros import names
-from twolink_ros.core.config import check_node_arguments
+from twolink_ros.core.config import node_arguments
 from twolink_ros.core.errors import ConfigError
 from twolink_ros.ros import stop
 
@@ -155,8 +155,9 @@ def run(node_factory, args=None, executor=None) -> int:
     try:
         # Params files and -p values checked as `twolink sim` checks them, before rcl
         # reads them (a traceback, or a misspelt section silently ignored).
-        check_node_arguments(sys.argv if args is None else args,
-                             node_factory.__module__.rsplit('.', 1)[-1].replace('_node', ''))
+        # And the graph's joints for a node whose files leave them unset.
+        args = node_arguments(sys.argv if args is None else args,
+                              node_factory.__module__.rsplit('.', 1)[-1].replace('_node', ''))
         # rclpy's handlers would shut the context down under a running callback.
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
         node = node_factory()

@@ -19,8 +19,8 @@ from twolink_ros.ros.node_main import run
 class TrajectoryNode(ClockedSource):
     """Thin shell over a core reference object."""
 
-    def __init__(self):
-        super().__init__('trajectory', TRAJECTORY)
+    def __init__(self, **node_options):
+        super().__init__('trajectory', TRAJECTORY, **node_options)  # options: rclpy Node's
         self.reference = reference_from_params(self.params)
         self.pub = self.create_publisher(JointTrajectory, topics.REFERENCE, self.qos)
         self._window = WindowMessage(self.joints)
