@@ -113,13 +113,32 @@ def test_seven_joint_graph_equals_its_offline_run(tmp_path):
         play.stdout + play.stderr
 
 
-def test_sweep_refuses_an_arm_of_a_urdf_in_one_line():
-    """The batched core is the paper arm's: one line naming the field, exit 2."""
-    proc = subprocess.run([str(BIN / 'twolink'), 'sweep', str(ROOT / 'config' / 'panda.yaml')],
-                          capture_output=True, text=True, timeout=60)
-    assert proc.returncode == 2
-    lines = proc.stderr.strip().splitlines()
-    assert len(lines) == 1 and 'plant.arm.urdf' in lines[0], proc.stderr
+def test_sweep_of_the_panda_writes_a_column_per_joint(tmp_path):
+    """
+    `twolink sweep config/panda.yaml`: lane by lane on two workers, every metric per joint.
+
+    A controller model at 0.8 and 1.25 x the arm's masses, with and without the pulse (at
+    0.3 s here): both track without the pulse; a 2 N m pulse on every joint throws every
+    model off by more than the 0.05 rad threshold.
+    """
+    raw = yaml.safe_load((ROOT / 'config' / 'panda.yaml').read_text())
+    raw['/**/disturbance']['ros__parameters']['torque']['pulse']['start'] = 0.3
+    config = tmp_path / 'panda_pulse.yaml'
+    config.write_text(yaml.safe_dump(raw))
+    out = tmp_path / 'sweep'
+    proc = subprocess.run([str(BIN / 'twolink'), 'sweep', str(config), '--mass-scale', '0.8',
+                           '1.25', '2', '--pulse', '0', '2', '2', '--duration', '0.8',
+                           '--settle', '0.3', '--workers', '2', '--out', str(out)],
+                          capture_output=True, text=True, timeout=240)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert 'worst of 7 joints' in proc.stdout and 'tracking ok at 2 of 4 points' in proc.stdout
+    report = json.loads((out / 'sweep.json').read_text())
+    assert report['joints'] == 7 and report['shape'] == [2, 2]
+    points = report['points']
+    assert {f'max_err_{j}' for j in range(1, 8)} <= set(points[0]) and 'max_err_8' not in \
+        points[0]
+    assert [p['ok'] for p in points] == [True, False, True, False]  # pulse 0, 2 N m
+    assert (out / 'sweep.png').stat().st_size > 0
 
 
 def test_a_law_picked_without_its_gains_has_them_for_every_joint():

@@ -18,7 +18,7 @@ from twolink_ros.core.disturbances import (DisturbanceConfig, Impulse, Noise, Pu
                                            Step)
 from twolink_ros.core.errors import ConfigError
 from twolink_ros.core.metrics import compute_metrics, convergence_time
-from twolink_ros.core.model import Friction
+from twolink_ros.core.model import Friction, UrdfArm
 from twolink_ros.core.references import SineReference
 from twolink_ros.core.simulation import simulate
 
@@ -254,11 +254,12 @@ def test_bad_lanes_raise_config_error_naming_the_field(paper, values, message):
 
 @pytest.mark.parametrize('field, value, message', [
     ('k2', [1.0, 2.0], r'^k2: expected 3 values, got shape \(2,\)$'),
-    ('pulse_amplitude', np.zeros(3), r'^pulse_amplitude: expected \(3, 2\) finite values, got '
-                                     r'shape \(3,\)$'),
-    ('pulse_amplitude', np.full((3, 2), np.inf), r'^pulse_amplitude: expected \(3, 2\) finite')])
+    ('pulse_amplitude', np.zeros(3), r'^pulse_amplitude: expected \(3, joints\) finite values, '
+                                     r'got shape \(3,\)$'),
+    ('pulse_amplitude', np.full((3, 2), np.inf),
+     r'^pulse_amplitude: expected \(3, joints\) finite')])
 def test_lanes_of_the_wrong_shape_name_the_field(paper, field, value, message):
-    """Lanes built directly: every field has B values (pulse amplitudes B x 2), finite."""
+    """Lanes built directly: every field has B values (pulse amplitudes B x joints), finite."""
     fields = {name: getattr(Lanes.like(paper, 3), name) for name in LANE_FIELDS}
     with pytest.raises(ConfigError, match=message):
         Lanes(**{**fields, field: value})
@@ -482,3 +483,64 @@ def test_sweep_command_takes_the_registered_stsmc(tmp_path, capsys):
     assert 'tracking ok at 2 of 2 points' in capsys.readouterr().out
     report = json.loads((tmp_path / 'sweep.json').read_text())
     assert report['controller'] == 'stsmc'
+
+
+# --- an arm of a URDF: its lanes one by one --------------------------------------------------
+
+TWOLINK_URDF = str(PAPER.parents[1] / 'urdf' / 'twolink.urdf')
+RESULT_FIELDS = ('max_abs_error', 'max_error_after_settle', 'rms_error_after_settle',
+                 'convergence_time', 'peak_torque', 'saturated_fraction', 'torque_variation',
+                 'phi_hat_final', 'finite')
+
+
+def through_urdf(scenario):
+    """Return ``scenario`` with plant and controller model from urdf/twolink.urdf."""
+    arm = UrdfArm(TWOLINK_URDF, scenario.joints, gravity=(9.81, 0.0, 0.0))
+    return replace(scenario, plant=replace(scenario.plant, urdf_arm=arm),
+                   controller=replace(scenario.controller, urdf_arm=arm))
+
+
+@pytest.mark.parametrize('kind', ['absmc', 'smc'])
+def test_lanes_of_a_urdf_arm_equal_the_batched_closed_form(short, lanes, kind):
+    """
+    Run urdf/twolink.urdf lane by lane: the batched closed form's results to 1e-9.
+
+    Pinocchio through ``simulation.closed_loop``: the metrics and the series; two
+    workers give the same.
+    """
+    urdf = through_urdf(short)
+    assert batch.lane_by_lane(urdf) and not batch.lane_by_lane(short)
+    closed = simulate_batch(short, lanes, controller=kind, record=True, settle=SETTLE)
+    lane_by_lane = simulate_batch(urdf, lanes, controller=kind, record=True, settle=SETTLE)
+    for name in RESULT_FIELDS:
+        assert_allclose(getattr(lane_by_lane, name), getattr(closed, name), rtol=0, atol=1e-9,
+                        err_msg=name)
+    for name in batch.SERIES:
+        assert lane_by_lane.series[name].shape == (901, 4, 2)
+        assert_allclose(lane_by_lane.series[name], closed.series[name], rtol=0, atol=1e-9,
+                        err_msg=name)
+    assert np.abs(closed.peak_torque).max() > 0 and closed.saturated_fraction.any()
+    two = simulate_batch(urdf, lanes, controller=kind, settle=SETTLE, workers=2)
+    for name in RESULT_FIELDS:
+        assert_array_equal(getattr(two, name), getattr(lane_by_lane, name), err_msg=name)
+
+
+def test_a_diverging_lane_of_a_urdf_arm_is_flagged_as_batched(paper):
+    """The state going non-finite ends that lane's run: the rest is NaN, as in the batch."""
+    sc = replace(paper, duration=1.0)
+    sc = replace(sc, controller=replace(sc.controller, torque_limit=(1e12, 1e12)))
+    lanes = Lanes.like(paper, 2, mass_scale=[1.0, 100.0])
+    closed = simulate_batch(sc, lanes, substeps=2, settle=0.5)
+    urdf = simulate_batch(through_urdf(sc), lanes, substeps=2, settle=0.5)
+    assert_array_equal(urdf.finite, [True, False])
+    assert_array_equal(urdf.tracking_ok(0.05), closed.tracking_ok(0.05))
+    assert np.all(np.isinf(urdf.convergence_time[1]))
+    assert_allclose(urdf.max_abs_error[0], closed.max_abs_error[0], rtol=0, atol=1e-9)
+
+
+def test_lanes_must_have_a_pulse_amplitude_per_joint_of_the_arm(paper):
+    """Lanes of two joints on a seven-joint arm: one line, before anything runs."""
+    panda = load_scenario(PAPER.parent / 'panda.yaml')
+    with pytest.raises(ConfigError, match=r'^pulse_amplitude: expected 7 values per lane'):
+        simulate_batch(panda, Lanes.like(paper, 2), duration=0.01)
+    assert Lanes.like(panda, 2, pulse_amplitude=0.3).pulse_amplitude.shape == (2, 7)

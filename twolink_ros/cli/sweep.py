@@ -3,13 +3,14 @@ Batched robustness sweep offline: where does the controller stop tracking.
 
 Every grid point is the config's scenario with one combination of controller-model
 mass scale (mass error), joint pulse amplitude, plant friction scale and ABSMC k2; all
-points run together (twolink_ros.core.batch). Each range is ``START STOP N`` (linspace).
+points run together (twolink_ros.core.batch), or for an arm of a URDF one after another
+on each worker. Each range is ``START STOP N`` (linspace).
 With no range given, the sweep is mass scale 0.5..2 (7) x pulse amplitude 0..2 N m (9).
 
 Per point: max |e1| and RMS e1 after the settle time (default 3 s; the paper converges
 by 2.8 s), peak |tau| over the run, the share of periods at the torque limit, the torque
 variation (chattering: a too small k2 shows as phi_hat and tau chattering while the error
-stays small), and "ok" when both joints' max |e1| after the settle time is at most
+stays small), and "ok" when every joint's max |e1| after the settle time is at most
 --threshold (default 0.05 rad = 10 % of the paper's 0.5 rad amplitude) and the state
 stayed finite. RK4 uses --substeps per control period (default 1: on the
 paper scenario it changes q by < 1e-5 rad against 10 substeps, see BENCHMARKS.md).
@@ -38,16 +39,15 @@ import numpy as np
 from twolink_ros.analysis.tables import jsonable
 from twolink_ros.cli.progress import interruptible, Progress
 from twolink_ros.core import budget
-from twolink_ros.core.batch import Lanes, simulate_batch, WorkerError
+from twolink_ros.core.batch import lane_by_lane, Lanes, simulate_batch, WorkerError
 from twolink_ros.core.config import load_scenario, require_finite_run
 from twolink_ros.core.controllers import describe_laws, LAWS
 from twolink_ros.core.errors import ConfigError
-from twolink_ros.core.plant import two_link_only
 
 # CLI axis -> (label for tables and plots, lane fields it sets).
 AXES = {
     'mass_scale': ('controller-model mass scale', ('mass_scale',)),
-    'pulse': ('pulse amplitude [N m] (both joints)', ('pulse_amplitude',)),
+    'pulse': ('pulse amplitude [N m] (every joint)', ('pulse_amplitude',)),
     'friction_scale': ('friction scale (F_v and F_s)', ('viscous_scale', 'coulomb_scale')),
     'k2': ('ABSMC k2', ('k2',)),
 }
@@ -56,6 +56,7 @@ DEFAULT_AXES = {'mass_scale': (0.5, 2.0, 7), 'pulse': (0.0, 2.0, 9)}
 # ANNOUNCE_S seconds.
 CALIBRATE_ABOVE = 2_000_000
 CALIBRATION = (1024, 20)  # lanes, steps
+LANE_COST = 100  # an arm of a URDF: a lane-step costs about as much as this many batched
 ANNOUNCE_S = 10.0
 
 
@@ -65,7 +66,7 @@ def add_arguments(p):
     rng = {'nargs': 3, 'metavar': ('START', 'STOP', 'N')}
     p.add_argument('--mass-scale', **rng,
                    help='controller-model mass and inertia scale (1 = exact model)')
-    p.add_argument('--pulse', **rng, help='joint pulse amplitude on both joints [N m] '
+    p.add_argument('--pulse', **rng, help='joint pulse amplitude on every joint [N m] '
                    '(start and width from the config)')
     p.add_argument('--friction-scale', **rng,
                    help='factor on the config friction F_v and F_s (needs friction)')
@@ -126,15 +127,14 @@ def build_grid(args, scenario):
     for i, name in enumerate(axes):
         for lane_field in AXES[name][1]:
             col = combos[:, i]
-            columns[lane_field] = (np.repeat(col[:, None], 2, 1)
-                                   if lane_field == 'pulse_amplitude' else col)
+            # a pulse amplitude is one value for every joint
+            columns[lane_field] = col[:, None] if lane_field == 'pulse_amplitude' else col
     return axes, shape, Lanes.like(scenario, size=combos.shape[0], **columns)
 
 
 def run(args) -> int:
     """Run the sweep, print the table (or JSON), write CSV/JSON/plot into --out."""
     scenario = load_scenario(args.config)
-    two_link_only(scenario.plant, 'twolink sweep (the batched core)')
     if args.duration is None:
         require_finite_run(scenario)  # plant.duration 0 (until stopped) is for the graph
     duration = scenario.duration if args.duration is None else args.duration
@@ -181,13 +181,15 @@ def _estimate_seconds(scenario, lanes, kind, substeps, duration, workers):
     Wall time of the sweep from a short timed batch of the same law (None if small).
 
     Per step, the cost of a chunk grows linearly with its lanes above a thousand
-    (vectorised), and the chunks run side by side on the workers.
+    (vectorised), and the chunks run side by side on the workers. The lanes of an arm of
+    a URDF run one after another: one lane's cost per step times the chunk's lanes.
     """
     steps = int(round(duration * scenario.plant.rate))
-    if len(lanes) * steps <= CALIBRATE_ABOVE:
+    one_by_one = lane_by_lane(scenario)
+    if len(lanes) * steps <= CALIBRATE_ABOVE / (LANE_COST if one_by_one else 1):
         return None
     chunk = math.ceil(len(lanes) / min(workers, len(lanes)))
-    m = min(chunk, CALIBRATION[0])
+    m = 1 if one_by_one else min(chunk, CALIBRATION[0])
 
     def per_step(size):
         start = time.perf_counter()
@@ -197,6 +199,8 @@ def _estimate_seconds(scenario, lanes, kind, substeps, duration, workers):
         return (time.perf_counter() - start) / (CALIBRATION[1] + 1)
 
     big = per_step(m)
+    if one_by_one:
+        return big * chunk * (steps + 1)
     if chunk > m:  # a fixed cost per step plus a cost per lane: two sizes give both
         small = per_step(m // 4)
         big += max(big - small, 0.0) / (m - m // 4) * (chunk - m)
@@ -220,7 +224,8 @@ def _sweep_and_report(args, scenario, axes, shape, lanes, kind, duration, worker
     report = {
         'config': str(args.config), 'controller': kind, 'duration': duration,
         'rate': scenario.plant.rate, 'substeps': args.substeps, 'settle': args.settle,
-        'threshold': args.threshold, 'axes': {n: v.tolist() for n, v in axes.items()},
+        'threshold': args.threshold, 'joints': len(scenario.joints),
+        'axes': {n: v.tolist() for n, v in axes.items()},
         'shape': list(shape), 'points': rows,
         'timing': {'seconds': seconds, 'workers': workers, 'env_steps': result.env_steps,
                    'env_steps_per_s': result.env_steps / seconds},
@@ -243,20 +248,17 @@ def _sweep_and_report(args, scenario, axes, shape, lanes, kind, duration, worker
 
 def _rows(axes, shape, result, threshold):
     ok = result.tracking_ok(threshold)
+    joints = range(result.max_error_after_settle.shape[1])
     rows = []
     for i in range(len(result.lanes)):
         idx = np.unravel_index(i, shape)
         row = {name: float(values[j]) for (name, values), j in zip(axes.items(), idx)}
-        for j in range(2):
-            row[f'max_err_{j + 1}'] = float(result.max_error_after_settle[i, j])
-        for j in range(2):
-            row[f'rms_err_{j + 1}'] = float(result.rms_error_after_settle[i, j])
-        for j in range(2):
-            row[f'peak_tau_{j + 1}'] = float(result.peak_torque[i, j])
-        for j in range(2):
-            row[f'saturated_{j + 1}'] = float(result.saturated_fraction[i, j])
-        for j in range(2):
-            row[f'torque_variation_{j + 1}'] = float(result.torque_variation[i, j])
+        for key, metric in (('max_err', result.max_error_after_settle),
+                            ('rms_err', result.rms_error_after_settle),
+                            ('peak_tau', result.peak_torque),
+                            ('saturated', result.saturated_fraction),
+                            ('torque_variation', result.torque_variation)):
+            row.update({f'{key}_{j + 1}': float(metric[i, j]) for j in joints})
         row['finite'] = bool(result.finite[i])
         row['ok'] = bool(ok[i])
         rows.append(row)
@@ -272,23 +274,30 @@ def _write_csv(path, rows):
 
 def _print_table(report):
     names = list(report['axes'])
+    joints = report['joints']
+    # Two joints: a column per joint; more: the worst joint's.
+    shown = (('joint 1, 2', [[1], [2]]) if joints == 2 else
+             (f'worst of {joints} joints', [list(range(1, joints + 1))]))
     print(f"{report['controller']} sweep of {report['config']}: {len(report['points'])} "
           f"points, {report['duration']:g} s at {report['rate']:g} Hz, RK4 substeps "
           f"{report['substeps']}")
-    print(f"errors [rad] after t >= {report['settle']:g} s (joint 1, 2); peak |tau| [N m] "
+    print(f"errors [rad] after t >= {report['settle']:g} s ({shown[0]}); peak |tau| [N m] "
           'over the run; sat = % of periods at the torque limit, tvar = sum |d tau| per s '
           '[N m/s] (chattering), both worst joint; '
-          f"ok = both max |e1| <= {report['threshold']:g} rad and finite")
-    header = [f'{n:>14s}' for n in names] + [
-        f'{h:>9s}' for h in ('max_e1', 'max_e2', 'rms_e1', 'rms_e2', 'tau1', 'tau2')] + [
+          f"ok = every max |e1| <= {report['threshold']:g} rad and finite")
+    columns = [(f'{label}{"" if joints != 2 else group[0]}', key, group)
+               for label, key in (('max_e', 'max_err'), ('rms_e', 'rms_err'),
+                                  ('tau', 'peak_tau'))
+               for group in shown[1]]
+    every = list(range(1, joints + 1))
+    header = [f'{n:>14s}' for n in names] + [f'{c[0]:>9s}' for c in columns] + [
         '  sat%', '    tvar', '  ok']
     print(' '.join(header))
     for row in report['points']:
         cells = [f'{row[n]:14.4g}' for n in names]
-        keys = ('max_err_1', 'max_err_2', 'rms_err_1', 'rms_err_2', 'peak_tau_1', 'peak_tau_2')
-        cells += [f'{row[k]:9.4g}' for k in keys]
-        cells.append(f"{100 * max(row['saturated_1'], row['saturated_2']):6.2f}")
-        cells.append(f"{max(row['torque_variation_1'], row['torque_variation_2']):8.3g}")
+        cells += [f'{max(row[f"{key}_{j}"] for j in group):9.4g}' for _, key, group in columns]
+        cells.append(f"{100 * max(row[f'saturated_{j}'] for j in every):6.2f}")
+        cells.append(f"{max(row[f'torque_variation_{j}'] for j in every):8.3g}")
         cells.append('  yes' if row['ok'] else '   no')
         print(' '.join(cells))
     n_ok = sum(r['ok'] for r in report['points'])
@@ -300,7 +309,8 @@ def _print_table(report):
 
 def _worst(report):
     """Worst-joint max error after settle as an array of the grid shape (inf: diverged)."""
-    err = np.array([max(r['max_err_1'], r['max_err_2']) if r['finite'] else np.inf
+    every = range(1, report['joints'] + 1)
+    err = np.array([max(r[f'max_err_{j}'] for j in every) if r['finite'] else np.inf
                     for r in report['points']], dtype=float)
     err[np.isnan(err)] = np.inf
     return err.reshape(report['shape'])

@@ -35,10 +35,10 @@ import numpy as np
 
 from twolink_ros.core.config import Scenario
 from twolink_ros.core.controllers import control_step, LAWS
-from twolink_ros.core.errors import ConfigError
+from twolink_ros.core.errors import ConfigError, InputError
 from twolink_ros.core.integrate import rk4
 from twolink_ros.core.model import Friction, inertia_groups, LaneOps, rigid_body_rows
-from twolink_ros.core.plant import arm_dynamics
+from twolink_ros.core.plant import arm_dynamics, make_plant
 
 LANE_FIELDS = ('mass_scale', 'pulse_amplitude', 'viscous_scale', 'coulomb_scale', 'k2')
 
@@ -61,7 +61,7 @@ class Lanes:
     Per-lane variations of a base scenario; B lanes.
 
     ``mass_scale`` (B,) controller-model mass and inertia factor (> 0);
-    ``pulse_amplitude`` (B, 2) joint pulse amplitude [N m];
+    ``pulse_amplitude`` (B, joints) joint pulse amplitude [N m];
     ``viscous_scale``, ``coulomb_scale`` (B,) plant friction factors (>= 0);
     ``k2`` (B,) ABSMC adaptation gain (> 0).
     """
@@ -77,8 +77,8 @@ class Lanes:
         object.__setattr__(self, 'mass_scale',
                            _lane_array('mass_scale', self.mass_scale, size, 0.0, True))
         amp = np.array(self.pulse_amplitude, dtype=float)
-        if amp.shape != (size, 2) or not np.all(np.isfinite(amp)):
-            raise ConfigError(f'pulse_amplitude: expected ({size}, 2) finite values, '
+        if amp.ndim != 2 or amp.shape[0] != size or not np.all(np.isfinite(amp)):
+            raise ConfigError(f'pulse_amplitude: expected ({size}, joints) finite values, '
                               f'got shape {amp.shape}')
         object.__setattr__(self, 'pulse_amplitude', amp)
         for name in ('viscous_scale', 'coulomb_scale'):
@@ -96,7 +96,7 @@ class Lanes:
         Make ``size`` lanes equal to ``scenario``, fields overridden by ``values``.
 
         Each value is a scalar or one value per lane, (B,); ``pulse_amplitude`` is a
-        scalar (both joints), (2,) (per joint) or (B, 2), broadcast to every lane.
+        scalar (every joint), (joints,) or (B, joints), broadcast to every lane.
         """
         unknown = set(values) - set(LANE_FIELDS)
         if unknown:
@@ -107,7 +107,7 @@ class Lanes:
         base.update(values)
         out = {}
         for name in LANE_FIELDS:
-            shape = (size, 2) if name == 'pulse_amplitude' else (size,)
+            shape = (size, len(scenario.joints)) if name == 'pulse_amplitude' else (size,)
             value = np.asarray(base[name], dtype=float)
             try:
                 out[name] = np.broadcast_to(value, shape).copy()
@@ -122,7 +122,7 @@ class Lanes:
 
         The first axis varies slowest.
 
-        ``pulse_amplitude`` values are scalars applied to both joints. Returns the lanes,
+        ``pulse_amplitude`` values are scalars applied to every joint. Returns the lanes,
         the axis names and the grid shape (lane i is ``np.unravel_index(i, shape)``).
         """
         names = tuple(axes)
@@ -133,8 +133,8 @@ class Lanes:
         shape = tuple(v.size for v in values)
         combos = np.array(list(itertools.product(*values)), dtype=float).reshape(-1, len(names))
         columns = {name: combos[:, i] for i, name in enumerate(names)}
-        if 'pulse_amplitude' in columns:
-            columns['pulse_amplitude'] = np.repeat(columns['pulse_amplitude'][:, None], 2, 1)
+        if 'pulse_amplitude' in columns:  # one value for every joint
+            columns['pulse_amplitude'] = columns['pulse_amplitude'][:, None]
         return cls.like(scenario, size=combos.shape[0], **columns), names, shape
 
     def scenario(self, base: Scenario, i: int) -> Scenario:
@@ -143,7 +143,10 @@ class Lanes:
         friction = Friction(tuple(self.viscous_scale[i] * np.asarray(fr.viscous)),
                             tuple(self.coulomb_scale[i] * np.asarray(fr.coulomb)))
         ctrl = base.controller
-        controller = replace(ctrl, model=ctrl.model.with_mass_scale(self.mass_scale[i]),
+        scale = float(self.mass_scale[i])
+        urdf = None if ctrl.urdf_arm is None else replace(
+            ctrl.urdf_arm, mass_scale=ctrl.urdf_arm.mass_scale * scale)
+        controller = replace(ctrl, model=ctrl.model.with_mass_scale(scale), urdf_arm=urdf,
                              absmc=replace(ctrl.absmc, k2=float(self.k2[i])))
         torque = base.disturbance.torque
         torque = replace(torque, pulse=replace(
@@ -293,6 +296,10 @@ def simulate_batch(scenario: Scenario, lanes: Lanes, controller: Optional[str] =
     substeps = scenario.plant.substeps if substeps is None else substeps
     if int(substeps) != substeps or substeps < 1:
         raise ConfigError(f'substeps: must be an integer >= 1, got {substeps}')
+    joints = len(scenario.joints)
+    if lanes.pulse_amplitude.shape[1] != joints:
+        raise ConfigError(f'pulse_amplitude: expected {joints} values per lane (one per joint '
+                          f'of the arm), got {lanes.pulse_amplitude.shape[1]}')
     pulse = scenario.disturbance.torque.pulse
     if np.any(lanes.pulse_amplitude) and pulse.width < 1.0 / scenario.plant.rate:
         raise ConfigError(f'disturbance.torque.pulse.width: {pulse.width} s is shorter than '
@@ -301,8 +308,8 @@ def simulate_batch(scenario: Scenario, lanes: Lanes, controller: Optional[str] =
         return _run_parallel(scenario, lanes, kind, int(substeps), settle, tolerance,
                              workers, progress)
     with np.errstate(all='ignore'):
-        return _Loop(scenario, lanes, kind, int(substeps), settle, tolerance,
-                     record).run(progress)
+        return _loop_of(scenario)(scenario, lanes, kind, int(substeps), settle, tolerance,
+                                  record).run(progress)
 
 
 def _can_fork() -> bool:
@@ -316,7 +323,18 @@ def _can_fork() -> bool:
 def _run_chunk(args, progress=None):
     scenario, lanes, kind, substeps, settle, tolerance = args
     with np.errstate(all='ignore'):
-        return _Loop(scenario, lanes, kind, substeps, settle, tolerance, False).run(progress)
+        return _loop_of(scenario)(scenario, lanes, kind, substeps, settle, tolerance,
+                                  False).run(progress)
+
+
+def lane_by_lane(scenario: Scenario) -> bool:
+    """Tell whether ``scenario``'s lanes run one by one (an arm of a URDF), not batched."""
+    return scenario.plant.urdf_arm is not None or scenario.controller.urdf_arm is not None
+
+
+def _loop_of(scenario: Scenario):
+    """Return the loop of ``scenario``'s lanes: batched for the paper arm, else one by one."""
+    return _LaneLoop if lane_by_lane(scenario) else _Loop
 
 
 def _worker(send, chunk, parent: int) -> None:
@@ -395,12 +413,24 @@ def _run_parallel(scenario, lanes, kind, substeps, settle, tolerance, workers, p
     finally:
         for _, receive in started:
             receive.close()
+    return _joined(parts, lanes)
+
+
+def _joined(parts, lanes: Lanes) -> BatchResult:
+    """Return the ``BatchResult`` of ``lanes`` from the results of its chunks, in order."""
+    first = parts[0]
     join = {name: np.concatenate([getattr(p, name) for p in parts]) for name in (
         'max_abs_error', 'max_error_after_settle', 'rms_error_after_settle',
         'convergence_time', 'peak_torque', 'saturated_fraction', 'torque_variation',
         'phi_hat_final', 'finite')}
-    return BatchResult(lanes=lanes, controller=kind, substeps=substeps, settle=settle,
-                       tolerance=tolerance, steps=parts[0].steps, **join)
+    out = BatchResult(lanes=lanes, controller=first.controller, substeps=first.substeps,
+                      settle=first.settle, tolerance=first.tolerance, steps=first.steps,
+                      **join)
+    if first.series:
+        out.series = {name: np.concatenate([p.series[name] for p in parts], axis=1)
+                      for name in SERIES}
+        out.series['t'] = first.series['t']
+    return out
 
 
 class WorkerError(RuntimeError):
@@ -493,19 +523,7 @@ class _Loop:
         law, gains, lims, groups = self.law, self.gains, self.lims, self.model_groups
         xc = rate = (np.zeros(B),) * (2 if law.stateful else 0)
         last_t = None
-        phi_hat = np.zeros((2, B))
-        absmax = np.zeros((2, B))
-        settle_max = np.zeros((2, B))
-        settle_sq = np.zeros((2, B))
-        settle_n = 0
-        peak = np.zeros((2, B))
-        sat_count = np.zeros((2, B))
-        variation = np.zeros((2, B))
-        prev_tau = None
-        last_out = np.full((2, B), -1, dtype=np.int64)
-        series = ({name: np.empty((n, 2, B)) for name in ('q', 'v', 'tau', 'phi_hat', 'e1')}
-                  if self.record else {})
-        tol = self.tolerance
+        metrics = _Metrics(2, B, n, self.settle, self.tolerance, self.record)
         for k in range(n):
             if k == shared.k1:
                 shared = _Shared(sc, k, min(k + SHARED_WINDOW, n))
@@ -521,27 +539,8 @@ class _Loop:
                 law, gains, lims, xc, rate, 0.0 if last_t is None else tk - last_t,
                 ((e1, e2), (v1 - vd[0], v2 - vd[1]), ad), terms, ops)
             last_t = tk
-            E1 = np.array((e1, e2))
-            tau = np.array((tau1, tau2))
-            phi_hat[0], phi_hat[1] = p1, p2
-            sat_count[0] += sat1
-            sat_count[1] += sat2
-            abs_e = np.abs(E1)
-            np.maximum(absmax, abs_e, out=absmax)
-            if tk >= self.settle:
-                np.maximum(settle_max, abs_e, out=settle_max)
-                settle_sq += E1 * E1
-                settle_n += 1
-            np.maximum(peak, np.abs(tau), out=peak)
-            if prev_tau is not None:
-                variation += np.abs(tau - prev_tau)
-            prev_tau = tau
-            last_out[abs_e >= tol] = k
-            last_out[np.isnan(abs_e)] = k
-            if self.record:
-                for name, value in (('q', (q1, q2)), ('v', (v1, v2)), ('tau', tau),
-                                    ('phi_hat', phi_hat), ('e1', E1)):
-                    series[name][k] = value
+            metrics.add(k, tk, (e1, e2), (tau1, tau2), (sat1, sat2), (p1, p2),
+                        (q1, q2), (v1, v2))
             if k + 1 < n:
                 td = shared.tau_d_others[j]
                 if shared.pulse_on[j]:
@@ -551,25 +550,125 @@ class _Loop:
                         self.substeps, self.plant_params)
             if progress is not None and k % 200 == 0:
                 progress(k, n)
+        return metrics.result(self, period_ns, np.all(np.isfinite(np.array(X)), axis=0))
+
+
+class _LaneLoop:
+    """
+    The lanes of an arm of a URDF, one after another, with ``_Loop``'s interface.
+
+    Each lane is the scenario ``Lanes.scenario`` makes, stepped by
+    ``simulation.closed_loop`` (the objects ``simulate`` and the nodes run: Pinocchio
+    evaluates one state at a time, so lane arrays would gain nothing); its metrics are
+    kept as the batched loop keeps them, so memory does not grow with the run.
+    """
+
+    def __init__(self, scenario: Scenario, lanes: Lanes, kind: str, substeps: int,
+                 settle: float, tolerance: float, record: bool):
+        self.scenario, self.lanes, self.kind = scenario, lanes, kind
+        self.substeps, self.settle, self.tolerance, self.record = (
+            substeps, settle, tolerance, record)
+
+    def run(self, progress) -> BatchResult:
+        """Step every lane through the scenario in turn; metrics (and series) per lane."""
+        from twolink_ros.core.simulation import closed_loop  # simulation imports config
+        sc, B = self.scenario, len(self.lanes)
+        n = sc.steps + 1
+        parts = []
+        for i in range(B):
+            lane = self.lanes.scenario(sc, i)
+            plant = make_plant(replace(lane.plant, substeps=self.substeps))
+            metrics = _Metrics(len(sc.joints), 1, n, self.settle, self.tolerance, self.record)
+            k = -1
+            try:
+                for k, tk, q, v, _, out, _, _ in closed_loop(
+                        lane, replace(lane.controller, kind=self.kind), plant):
+                    metrics.add(k, tk, out.e1[:, None], out.tau[:, None],
+                                out.saturated[:, None], out.phi_hat[:, None], q[:, None],
+                                v[:, None])
+                    if progress is not None and k % 200 == 0:
+                        progress((i * n + k) // B, n)
+            except InputError:  # the state diverged: the rest of the lane is NaN, as batched
+                nan = np.full((len(sc.joints), 1), np.nan)
+                for k in range(k + 1, n):
+                    metrics.add(k, _t(k, sc.plant.period_ns), nan, nan, nan > 0, nan, nan, nan)
+            finite = np.array([np.isfinite(plant.q).all() and np.isfinite(plant.v).all()])
+            parts.append(metrics.result(self, sc.plant.period_ns, finite))
+        return _joined(parts, self.lanes)
+
+
+class _Metrics:
+    """
+    The running metrics of a ``BatchResult`` over (joints, B) arrays, added step by step.
+
+    The batched loop adds every lane at once, the loop of an arm of a URDF one lane at a
+    time (B = 1); with ``record`` the series too.
+    """
+
+    def __init__(self, joints: int, lanes: int, n: int, settle: float, tolerance: float,
+                 record: bool):
+        shape = (joints, lanes)
+        self.n, self.settle, self.tolerance = n, settle, tolerance
+        self.phi_hat = np.zeros(shape)
+        self.absmax = np.zeros(shape)
+        self.settle_max = np.zeros(shape)
+        self.settle_sq = np.zeros(shape)
+        self.settle_n = 0
+        self.peak = np.zeros(shape)
+        self.sat_count = np.zeros(shape)
+        self.variation = np.zeros(shape)
+        self.prev_tau = None
+        self.last_out = np.full(shape, -1, dtype=np.int64)
+        self.series = ({name: np.empty((n, *shape)) for name in SERIES} if record else {})
+
+    def add(self, k, tk, e1, tau, saturated, phi_hat, q, v) -> None:
+        """Add step ``k`` at ``tk``: per joint a lane array (or a float) of each quantity."""
+        rows = self.phi_hat.shape[0]
+        E1 = np.array(e1)
+        tau = np.array(tau)
+        self.phi_hat[:] = np.reshape(phi_hat, (rows, -1))  # a law without one: a 0 per joint
+        self.sat_count += np.reshape(saturated, (rows, -1))
+        abs_e = np.abs(E1)
+        np.maximum(self.absmax, abs_e, out=self.absmax)
+        if tk >= self.settle:
+            np.maximum(self.settle_max, abs_e, out=self.settle_max)
+            self.settle_sq += E1 * E1
+            self.settle_n += 1
+        np.maximum(self.peak, np.abs(tau), out=self.peak)
+        if self.prev_tau is not None:
+            self.variation += np.abs(tau - self.prev_tau)
+        self.prev_tau = tau
+        self.last_out[abs_e >= self.tolerance] = k
+        self.last_out[np.isnan(abs_e)] = k
+        if self.series:
+            for name, value in zip(SERIES, (q, v, tau, self.phi_hat, E1)):
+                self.series[name][k] = value
+
+    def result(self, loop, period_ns: int, finite: np.ndarray) -> 'BatchResult':
+        """Return the ``BatchResult`` of ``loop`` (its lanes, law, substeps) so far."""
+        n, last_out = self.n, self.last_out
         conv = np.where(last_out < 0, _t(0, period_ns),
                         np.where(last_out + 1 >= n, np.inf,
                                  _t(np.minimum(last_out + 1, n - 1), period_ns)))
-        if settle_n:
-            rms = np.sqrt(settle_sq / settle_n)
+        if self.settle_n:
+            rms = np.sqrt(self.settle_sq / self.settle_n)
+            settle_max = self.settle_max
         else:
-            settle_max[:] = np.nan
-            rms = np.full((2, B), np.nan)
+            settle_max = rms = np.full(self.absmax.shape, np.nan)
         out = BatchResult(
-            lanes=self.lanes, controller=self.kind, substeps=self.substeps,
-            settle=self.settle, tolerance=tol, max_abs_error=absmax.T.copy(),
+            lanes=loop.lanes, controller=loop.kind, substeps=loop.substeps,
+            settle=self.settle, tolerance=self.tolerance, max_abs_error=self.absmax.T.copy(),
             max_error_after_settle=settle_max.T.copy(), rms_error_after_settle=rms.T.copy(),
-            convergence_time=conv.T.copy(), peak_torque=peak.T.copy(),
-            saturated_fraction=(sat_count / n).T.copy(),
-            torque_variation=(variation / max(_t(n - 1, period_ns), 1e-12)).T.copy(),
-            phi_hat_final=phi_hat.T.copy(),
-            finite=np.all(np.isfinite(np.array(X)), axis=0), steps=sc.steps)
-        if self.record:
+            convergence_time=conv.T.copy(), peak_torque=self.peak.T.copy(),
+            saturated_fraction=(self.sat_count / n).T.copy(),
+            torque_variation=(self.variation / max(_t(n - 1, period_ns), 1e-12)).T.copy(),
+            phi_hat_final=self.phi_hat.T.copy(), finite=finite, steps=n - 1)
+        if self.series:
             out.series = {name: value.transpose(0, 2, 1).copy()
-                          for name, value in series.items()}
+                          for name, value in self.series.items()}
             out.series['t'] = _t(np.arange(n), period_ns)
         return out
+
+
+# The series a recording batch keeps, (n, B, joints) each.
+SERIES = ('q', 'v', 'tau', 'phi_hat', 'e1')

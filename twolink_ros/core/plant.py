@@ -13,7 +13,6 @@ from typing import Optional
 
 import numpy as np
 
-from twolink_ros.core.errors import ConfigError
 from twolink_ros.core.integrate import rk4
 from twolink_ros.core.model import (ArmParameters, FloatOps, Friction, rigid_body_terms,
                                     TwoLinkModel, UrdfArm)
@@ -199,13 +198,6 @@ def arm_dynamics(t, x, u, params) -> tuple:
     r2 = ((tau2 - phi2) - cv2) - g2
     det = b11 * b22 - b12 * b12
     return v1, v2, (b22 * r1 - b12 * r2) / det, (b11 * r2 - b12 * r1) / det
-
-
-def two_link_only(config: PlantConfig, what: str) -> None:
-    """Raise ConfigError for an arm of a URDF: ``what`` simulates the paper's arm only."""
-    if config.urdf_arm is not None:
-        raise ConfigError(f"plant.arm.urdf: {what} simulates the paper's two-link arm only "
-                          f'so far; `twolink sim` runs {config.urdf_arm.urdf}')
 
 
 def make_plant(config: PlantConfig):

@@ -8,7 +8,7 @@ The node graph in lockstep performs exactly these operations in this order.
 """
 
 from dataclasses import dataclass, replace
-from typing import Callable, Optional
+from typing import Callable, Iterator, Optional
 
 import numpy as np
 
@@ -66,9 +66,7 @@ def simulate(scenario: Scenario, controller: Optional[str] = None,
     """
     ctrl_cfg = scenario.controller if controller is None else replace(
         scenario.controller, kind=controller)
-    ctrl = make_controller(ctrl_cfg)
     plant = make_plant(scenario.plant)
-    period_ns = scenario.plant.period_ns
     n = scenario.steps + 1
     # One float array per series from the start (budget.SIM_BYTES_PER_STEP); the per-step
     # arrays wait in a short list and are copied in per chunk (cheaper than row writes).
@@ -76,13 +74,7 @@ def simulate(scenario: Scenario, controller: Optional[str] = None,
     tip_forces = np.empty((n, scenario.disturbance.tip.size))
     chunk, tips = [], []
     t = np.zeros(n)
-    sample_ref, sample_dist = scenario.reference.sample, scenario.disturbance.sample
-    for k in range(n):
-        tk = stamp_ns(k, period_ns) * 1e-9
-        q, v = plant.q, plant.v
-        ref = sample_ref(tk)
-        tau_d, tip_force = sample_dist(tk)
-        out = ctrl.update(tk, q, v, ref)
+    for k, tk, q, v, ref, out, tau_d, tip_force in closed_loop(scenario, ctrl_cfg, plant):
         t[k] = tk
         chunk.append((q, v, ref.q, ref.v, ref.a, out.tau, tau_d, out.phi_hat,
                       out.e1, out.e2, out.s))
@@ -91,9 +83,6 @@ def simulate(scenario: Scenario, controller: Optional[str] = None,
             tip_forces[k + 1 - len(tips):k + 1] = tips
             tips.clear()
             _flush(store, k + 1 - len(chunk), chunk)
-        if k + 1 < n:
-            dt = (stamp_ns(k + 1, period_ns) - stamp_ns(k, period_ns)) * 1e-9
-            plant.step(tk, dt, out.tau, tau_d, tip_force)
         if progress is not None and k % 1000 == 0:
             progress(k, n)
     rec = dict(zip(_STEP_FIELDS, store), tip_force=tip_forces)
@@ -104,6 +93,29 @@ def simulate(scenario: Scenario, controller: Optional[str] = None,
     arm = scenario.plant.urdf_arm
     return SimResult(t=t, controller=ctrl_cfg.kind, arm='paper' if arm is None else arm.urdf,
                      **rec)
+
+
+def closed_loop(scenario: Scenario, ctrl_cfg, plant) -> Iterator[tuple]:
+    """
+    Step the closed loop of ``scenario`` with ``plant`` and a controller of ``ctrl_cfg``.
+
+    Yields ``(k, t_k, q, v, ref, out, tau_d, tip_force)`` per step, before the plant
+    integrates to t_{k+1}: ``simulate`` keeps the series, a sweep lane only its metrics.
+    """
+    ctrl = make_controller(ctrl_cfg)
+    period_ns = scenario.plant.period_ns
+    n = scenario.steps + 1
+    sample_ref, sample_dist = scenario.reference.sample, scenario.disturbance.sample
+    for k in range(n):
+        tk = stamp_ns(k, period_ns) * 1e-9
+        q, v = plant.q, plant.v
+        ref = sample_ref(tk)
+        tau_d, tip_force = sample_dist(tk)
+        out = ctrl.update(tk, q, v, ref)
+        yield k, tk, q, v, ref, out, tau_d, tip_force
+        if k + 1 < n:
+            dt = (stamp_ns(k + 1, period_ns) - stamp_ns(k, period_ns)) * 1e-9
+            plant.step(tk, dt, out.tau, tau_d, tip_force)
 
 
 # Series of one value per joint recorded at each step; with tip_force (one per tip
