@@ -66,7 +66,7 @@ ARGUMENTS = {
     'namespace': ('', 'namespace of every node and relative topic (empty: none)'),
     'use_sim_time': ('', "empty: true in lockstep (the plant's /clock), false in realtime; "
                          'a value given must agree with the mode'),
-    'rviz': ('false', 'also start robot_state_publisher (the installed URDF) and rviz2 with '
+    'rviz': ('false', "also start robot_state_publisher (the plant's URDF) and rviz2 with "
                       'share/twolink_ros/rviz/twolink.rviz, if they are installed'),
 }
 
@@ -103,6 +103,7 @@ def _settings(context):
     """Resolve and check every argument against the params file (one-line errors)."""
     from twolink_ros.core.config import graph_joints, read_params_files, scenario_from_params
     from twolink_ros.core.params import CONTROLLER_TYPES, MODES, SCHEMAS, STORAGES
+    from twolink_ros.core.urdf_model import resolve_urdf
 
     a = {name: LaunchConfiguration(name).perform(context) for name in ARGUMENTS}
     params_file = os.path.abspath(os.path.expanduser(a['params_file']))
@@ -135,13 +136,19 @@ def _settings(context):
         overrides['controller']['type'] = a['controller']
     # The package's validator, on the file and the overrides together: one line naming
     # the field, before any node starts.
-    scenario_from_params({name: {**nodes[name], **overrides[name]} for name in SCHEMAS})
+    scenario = scenario_from_params({name: {**nodes[name], **overrides[name]}
+                                     for name in SCHEMAS})
     bag = os.path.abspath(os.path.expanduser(a['bag'])) if a['bag'] else _fresh_bag()
+    # What rviz draws: the plant's arm (its URDF), else the paper arm's urdf/twolink.urdf.
+    arm = scenario.plant.urdf_arm
+    urdf = (str(resolve_urdf(arm.urdf)) if arm is not None
+            else os.path.join(get_package_share_directory(PACKAGE), 'urdf', 'twolink.urdf'))
     return {'params_file': params_file, 'mode': mode, 'lockstep': lockstep, 'common': common,
             'overrides': overrides, 'record': record, 'bag': bag,
             'report': record and _flag('report', a['report']),
             'overwrite': _flag('overwrite', a['overwrite']), 'storage': a['storage'],
-            'namespace': a['namespace'].strip(), 'rviz': _flag('rviz', a['rviz'])}
+            'namespace': a['namespace'].strip(), 'rviz': _flag('rviz', a['rviz']),
+            'urdf': urdf}
 
 
 def _graph(context, share):
@@ -220,7 +227,7 @@ def _viewers(share, s):
     if missing:
         return [LogInfo(msg='twolink: rviz:=true needs ' + ' and '.join(missing) + ': sudo '
                             'apt install ' + ' '.join(VIEWERS[p] for p in missing))]
-    with open(os.path.join(share, 'urdf', 'twolink.urdf')) as f:
+    with open(s['urdf']) as f:
         urdf = f.read()
     sim_time = {'use_sim_time': s['lockstep']}
     return [Node(package='robot_state_publisher', executable='robot_state_publisher',

@@ -72,8 +72,9 @@ def test_seven_joint_graph_equals_its_offline_run(tmp_path):
     """
     `twolink run` on the Panda: the lockstep graph's bag equals `simulate` to 1e-9.
 
-    The report beside the bag has Figs. 5-11 with a row per joint and no paper numbers;
-    `twolink play` replays the bag.
+    The bag holds the arm's URDF (/robot_description), so it is read without its params
+    file too. The report beside the bag has Figs. 5-11 with a row per joint and no paper
+    numbers; `twolink play` replays the bag.
 
     config/panda.yaml shortened to 1 s, with its torque pulse at 0.5 s and a 3-D tip
     force stepping in at 0.3 s (published as WrenchStamped, waited for by the plant).
@@ -98,6 +99,10 @@ def test_seven_joint_graph_equals_its_offline_run(tmp_path):
                  'tip'):
         np.testing.assert_allclose(getattr(graph, name), getattr(expected, name), rtol=0,
                                    atol=1e-9, err_msg=name)
+    # Without its params file the bag is read with the arm of its /robot_description.
+    described = read_bag(bag, label='absmc').result
+    np.testing.assert_allclose(described.tip, expected.tip, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(described.tip_force, expected.tip_force, rtol=0, atol=1e-12)
     # The report: a figure of seven rows each, the arm's metrics, no paper numbers.
     report = tmp_path / 'bag-report'
     assert len(list(report.glob('fig*.png'))) == 7

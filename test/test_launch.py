@@ -22,6 +22,7 @@ import time
 
 import pytest
 from support import ROOT
+from twolink_ros import names
 from twolink_ros.names import report_folder
 
 LAUNCH_FILE = ROOT / 'launch' / 'paper.launch.py'
@@ -250,7 +251,8 @@ def test_ctrl_c_to_the_process_group_stops_every_node_cleanly(mode, workspace, t
     # realtime runs until Ctrl-C; lockstep is interrupted in the middle of its 20 s.
     launch = launches(workspace, tmp_path, f'mode:={mode}')
     started = 'lockstep start' if mode == 'lockstep' else 'realtime start'
-    assert launch.wait_for(started, 'recording 9 topics', timeout=60), launch.output[-4000:]
+    recording = f'recording {len(names.TYPES)} topics'
+    assert launch.wait_for(started, recording, timeout=60), launch.output[-4000:]
     time.sleep(2.0)
     assert launch.proc.poll() is None, launch.output[-4000:]
     launch.interrupt()
@@ -314,18 +316,22 @@ def _viewer_prefix(root: Path) -> Path:
     return root
 
 
-def test_rviz_starts_robot_state_publisher_and_rviz2_when_installed(workspace, tmp_path,
-                                                                    launches, monkeypatch):
+@pytest.mark.parametrize('config, urdf', [(None, 'twolink.urdf'),
+                                          ('panda.yaml', 'panda.urdf')])
+def test_rviz_starts_robot_state_publisher_and_rviz2_when_installed(
+        workspace, tmp_path, launches, monkeypatch, config, urdf):
+    """rviz:=true draws the plant's arm; the Panda's file names no joints: the launch's."""
     out = tmp_path / 'viewers'
     out.mkdir()
     monkeypatch.setenv('TWOLINK_VIEWER_OUT', str(out))
+    share = workspace[1] / 'install' / 'twolink_ros' / 'share' / 'twolink_ros'
+    params = [f'params_file:={share / "config" / config}'] if config else []
     launch = launches(workspace, tmp_path, 'rviz:=true', 'duration:=0.2', 'record:=false',
-                      prefix=_viewer_prefix(tmp_path / 'prefix'))
+                      *params, prefix=_viewer_prefix(tmp_path / 'prefix'))
     assert launch.wait() == 0, launch.output[-6000:]
     assert 'rviz:=true needs' not in launch.output
     rsp = json.loads((out / 'robot_state_publisher.json').read_text())
-    share = workspace[1] / 'install' / 'twolink_ros' / 'share' / 'twolink_ros'
-    assert rsp['params']['robot_description'] == (share / 'urdf' / 'twolink.urdf').read_text()
+    assert rsp['params']['robot_description'] == (share / 'urdf' / urdf).read_text()
     assert rsp['params']['use_sim_time'] is True  # lockstep: the plant's /clock
     rviz = json.loads((out / 'rviz2.json').read_text())
     config = Path(rviz['argv'][rviz['argv'].index('-d') + 1])

@@ -131,8 +131,10 @@ def test_bad_qos_override_is_one_line_exit_2(processes, tmp_path, policy, value)
 
 # Every topic of the paper graph (the tip wrench is off in config/paper.yaml), with its
 # type: given to echo, it needs no discovery of the type first.
+# Not published by the paper graph: the tip wrench (none in the config) and the robot
+# description (the paper arm is the closed form, not a URDF).
 ECHO_TOPICS = {'/' + name.lstrip('/'): kind for name, kind in names.TYPES.items()
-               if name != names.DISTURBANCE_TIP}
+               if name not in (names.DISTURBANCE_TIP, names.ROBOT_DESCRIPTION)}
 
 
 def cli_setup():

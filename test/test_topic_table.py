@@ -40,8 +40,10 @@ def test_every_publisher_offers_the_table_qos(processes, rclpy_context, tmp_path
     node = Node('topic_table_probe', context=rclpy_context)
     executor = SingleThreadedExecutor(context=rclpy_context)
     executor.add_node(node)
-    # No tip wrench in the paper config; no /clock in real time (wall clock).
-    skip = {names.DISTURBANCE_TIP} | ({names.CLOCK} if mode == 'realtime' else set())
+    # No tip wrench in the paper config, nor a URDF (the paper arm is the closed form); no
+    # /clock in real time (wall clock).
+    skip = {names.DISTURBANCE_TIP, names.ROBOT_DESCRIPTION} | (
+        {names.CLOCK} if mode == 'realtime' else set())
     expected = [n for n in names.TOPICS if n not in skip]
     try:
         def graph_publishers(name):

@@ -24,14 +24,18 @@ CONTROLLER_STATE = 'controller/state'
 LUMPED_DISTURBANCE_PRIVATE = '~/lumped_disturbance'
 LUMPED_DISTURBANCE = 'plant/lumped_disturbance'
 
+# The URDF of a simulated arm of a URDF, as robot_state_publisher publishes a robot's: a
+# bag that holds it is read with that arm (tip positions) without its params file.
+ROBOT_DESCRIPTION = 'robot_description'
 JOINT_STATE_TYPE = 'sensor_msgs/msg/JointState'
 TRAJECTORY_TYPE = 'trajectory_msgs/msg/JointTrajectory'
 
 # QoS classes; the profiles are in twolink_ros.ros.topics (they need rclpy).
 # CONTROL: the loop (lockstep: every step, reliable, transient-local; real time: newest);
 # MONITOR: state for plots and bags (lockstep: as CONTROL; real time: keep up, volatile);
-# STATUS: diagnostics (keep up, volatile, in both modes).
-CONTROL, MONITOR, STATUS = 'control', 'monitor', 'status'
+# STATUS: diagnostics (keep up, volatile, in both modes);
+# DESCRIPTION: published once and kept for late readers (reliable, transient-local, depth 1).
+CONTROL, MONITOR, STATUS, DESCRIPTION = 'control', 'monitor', 'status', 'description'
 
 
 @dataclass(frozen=True)
@@ -53,6 +57,7 @@ TOPICS = {
     CONTROLLER_STATE: Topic(JOINT_STATE_TYPE, MONITOR),
     LUMPED_DISTURBANCE: Topic(JOINT_STATE_TYPE, MONITOR),
     DIAGNOSTICS: Topic('diagnostic_msgs/msg/DiagnosticArray', STATUS),
+    ROBOT_DESCRIPTION: Topic('std_msgs/msg/String', DESCRIPTION),
 }
 TYPES = {name: topic.msgtype for name, topic in TOPICS.items()}
 

@@ -35,12 +35,17 @@ A bag whose metadata.yaml is missing or whose MCAP file is cut short (no summary
 partial last chunk) is read record by record up to the damage
 (``bag.reader.RecoveringReader``, over the salvage reader ``twolink bag reindex`` uses).
 
-The arm's parameters are not in the bag: tip positions use ``TwoLinkModel(arm)`` with
-``arm`` defaulting to ``ArmParameters()`` (the paper's Table 1, as config/paper.yaml).
+The paper arm's parameters are not in the bag: tip positions use ``TwoLinkModel(arm)``
+with ``arm`` defaulting to ``ArmParameters()`` (the paper's Table 1, as config/paper.yaml).
+An arm of a URDF is read from the bag's /robot_description (the plant node offers it, as
+robot_state_publisher does for a real robot), its tip the URDF's last link.
 """
 
 from dataclasses import dataclass, field
+import hashlib
+import os
 from pathlib import Path
+import tempfile
 from typing import Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
@@ -53,7 +58,7 @@ from twolink_ros.decode import (from_time, read_joint_state, read_tip_force,
                                 read_trajectory, seconds)
 from twolink_ros.names import (CONTROLLER_STATE, DISTURBANCE_TIP, DISTURBANCE_TORQUE,
                                JOINT_STATE_TYPE, JOINT_STATES, LUMPED_DISTURBANCE,
-                               REFERENCE, STATE_FIELDS, TYPES)
+                               REFERENCE, ROBOT_DESCRIPTION, STATE_FIELDS, TYPES)
 
 REQUIRED = (JOINT_STATES, REFERENCE, CONTROLLER_STATE)
 # Needed at every kept step when present in the bag; filled in when absent.
@@ -238,6 +243,8 @@ def read_bag(path, arm=None, label: str = 'unknown',
     joints = tuple(joints) if joints else _first_joint_names(raw, ns, store)
     if not joints:
         raise BagError(f'{raw.path}: no joint names in the bag; pass joints=')
+    if arm is None:
+        arm = described_arm(raw, f'{ns}/{ROBOT_DESCRIPTION}', store, joints)
     tip_axes = 3 if isinstance(arm, UrdfArm) else 2
     state_names = [f'{j}/{f}' for f in STATE_FIELDS for j in joints]
     kinds = {names[k]: k for k in (*REQUIRED, *OPTIONAL, DISTURBANCE_TIP)}
@@ -279,6 +286,34 @@ def read_bag(path, arm=None, label: str = 'unknown',
         run.gaps = int(np.count_nonzero(steps > np.min(steps)))
     run.applied_torque_error = _applied_torque_error(kept, series)
     return run
+
+
+def described_arm(raw, topic: str, store, joints) -> Optional[UrdfArm]:
+    """
+    Return the ``UrdfArm`` of the bag's first ``topic`` message (a URDF), or None.
+
+    None when the bag has none, or its URDF does not model ``joints`` as a chain. The
+    text is kept in a file named by its hash in the temporary folder (Pinocchio reads a
+    file; the same description is written once).
+    """
+    for _, msgtype, data in raw.messages([topic]):
+        try:
+            text = store.deserialize_cdr(data, msgtype).data
+        except Exception:  # noqa: B902 -- a corrupt message: no arm from it
+            return None
+        path = Path(tempfile.gettempdir()) / (
+            f'twolink-robot-description-{hashlib.sha256(text.encode()).hexdigest()[:16]}.urdf')
+        if not path.is_file():
+            partial = path.with_name(f'{path.name}.{os.getpid()}')
+            partial.write_text(text)
+            partial.replace(path)  # whole or absent, for a reader beside this one
+        arm = UrdfArm(str(path), joints)
+        try:
+            arm.load()
+        except ConfigError:
+            return None
+        return arm
+    return None
 
 
 def _tips(arm, joints, q) -> tuple:

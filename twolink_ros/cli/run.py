@@ -242,6 +242,8 @@ def _expected_publishers(scenario, publish_tip: bool) -> dict:
         expected[names.CLOCK] = 1
     if publish_tip:
         expected[names.DISTURBANCE_TIP] = 1
+    if scenario.plant.urdf_arm is not None:  # the plant offers the arm's URDF
+        expected[names.ROBOT_DESCRIPTION] = 1
     return {t if t.startswith('/') else '/' + t: n for t, n in expected.items()}
 
 

@@ -47,7 +47,7 @@ from rclpy.node import Node
 from rclpy.serialization import serialize_message
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
+from std_msgs.msg import Float64MultiArray, String
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
@@ -118,6 +118,15 @@ class PlantBase(Node):
         self.sub_joint_command = (self.create_subscription(
             JointState, p['joint_commands_topic'], self.on_command_joint_state, qos)
             if p['joint_commands_topic'] else None)
+        # An arm of a URDF: its description for readers at any time (a bag, rviz), as
+        # robot_state_publisher offers a robot's.
+        self.pub_description = None
+        if self.config.urdf_arm is not None:
+            self.pub_description = self.create_publisher(
+                String, topics.ROBOT_DESCRIPTION, topics.qos_of(topics.ROBOT_DESCRIPTION,
+                                                                self.mode))
+            self.pub_description.publish(String(data=self.config.urdf_arm.load().urdf
+                                                .read_text()))
         # Outgoing messages, serialised once and rewritten each step.
         n = len(self.joints)
         self._state_bytes = cdr.JointStateBytes(serialize_message(JointState(

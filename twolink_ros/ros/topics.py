@@ -14,8 +14,9 @@ from rclpy.qos_overriding_options import QoSOverridingOptions
 
 from twolink_ros.names import (  # noqa: F401  (re-exported for the nodes)
     CLOCK, COMMANDS, COMMANDS_PRIVATE, CONTROL, CONTROLLER_STATE, CONTROLLER_STATE_PRIVATE,
-    DIAGNOSTICS, DISTURBANCE_TIP, DISTURBANCE_TORQUE, JOINT_STATES, LUMPED_DISTURBANCE,
-    LUMPED_DISTURBANCE_PRIVATE, MONITOR, REFERENCE, STATUS, TOPICS)
+    DESCRIPTION, DIAGNOSTICS, DISTURBANCE_TIP, DISTURBANCE_TORQUE, JOINT_STATES,
+    LUMPED_DISTURBANCE, LUMPED_DISTURBANCE_PRIVATE, MONITOR, REFERENCE, ROBOT_DESCRIPTION,
+    STATUS, TOPICS)
 
 # Lockstep exchange: nothing may be lost, order kept; transient-local with a deep
 # history so that a reader that matches late, or takes more slowly than the graph runs
@@ -47,6 +48,13 @@ MONITOR_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
                          durability=DurabilityPolicy.VOLATILE)
 
 
+# A robot's description, as robot_state_publisher offers /robot_description: a reader that
+# joins at any time receives the one message.
+DESCRIPTION_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                             reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
 def monitor_qos(mode: str) -> QoSProfile:
     """Return the QoS of the monitoring topics (lockstep: as control, a bag needs every step)."""
     return LOCKSTEP_QOS if mode == 'lockstep' else MONITOR_QOS
@@ -62,6 +70,8 @@ def qos_of(name: str, mode: str) -> QoSProfile:
     kind = TOPICS[name].qos
     if kind == CONTROL:
         return control_qos(mode)
+    if kind == DESCRIPTION:
+        return DESCRIPTION_QOS
     return monitor_qos(mode) if kind == MONITOR else MONITOR_QOS
 
 
