@@ -17,7 +17,9 @@ plant to t_{k+1} holding tau_k and the disturbance. Only the elementwise primiti
 differ (``model.ArrayOps`` instead of ``FloatOps``): every state component is a lane
 array (B,), so one Python step serves B scenarios.
 
-Only running metrics are kept unless ``record=True`` (memory n x B x 2 per series).
+Only running metrics are kept unless ``record=True`` (memory n x B x joints per series).
+An arm of a URDF runs its lanes one after another (``_LaneLoop``: the objects of
+``simulate``, one state at a time, as Pinocchio evaluates them), with the same metrics.
 The reference is shared by all lanes; so are the non-pulse parts of the disturbance.
 """
 
@@ -163,7 +165,7 @@ class Lanes:
 @dataclass
 class BatchResult:
     """
-    Metrics per lane, each (B, 2) (joint last) unless noted; errors in rad, torque N m.
+    Metrics per lane, each (B, joints) unless noted; errors in rad, torque N m.
 
     ``max_abs_error``: max |e1| over the run; ``max_error_after_settle`` and
     ``rms_error_after_settle``: over t >= ``settle``; ``convergence_time`` [s]: first
@@ -174,7 +176,7 @@ class BatchResult:
     (chattering), as ``metrics.compute_metrics``;
     ``phi_hat_final``: last estimate; ``finite`` (B,): the state stayed finite.
     With ``record``: ``t`` (n,) and ``q``, ``v``, ``tau``, ``phi_hat``, ``e1`` of shape
-    (n, B, 2).
+    (n, B, joints).
     """
 
     lanes: Lanes
@@ -198,7 +200,7 @@ class BatchResult:
         """
         Flag the lanes that track, (B,) bool.
 
-        True where the state stayed finite and both joints' max |e1| after ``settle``
+        True where the state stayed finite and every joint's max |e1| after ``settle``
         is at most ``threshold`` [rad].
         """
         err = np.where(np.isfinite(self.max_error_after_settle),
@@ -275,7 +277,7 @@ def simulate_batch(scenario: Scenario, lanes: Lanes, controller: Optional[str] =
     duration : float, optional
         Run length [s] (default: the scenario's).
     record : bool
-        Keep the full series (memory n x B x 2 x 8 bytes per series).
+        Keep the full series (memory n x B x joints x 8 bytes per series).
     workers : int
         Processes to split the lanes over (fork; where fork is unavailable, and with
         ``record``, everything runs in this process).
