@@ -143,12 +143,13 @@ def _settings(context):
     arm = scenario.plant.urdf_arm
     urdf = (str(resolve_urdf(arm.urdf)) if arm is not None
             else os.path.join(get_package_share_directory(PACKAGE), 'urdf', 'twolink.urdf'))
+    root = arm.load().root_frame if arm is not None else 'base_link'  # rviz's fixed frame
     return {'params_file': params_file, 'mode': mode, 'lockstep': lockstep, 'common': common,
             'overrides': overrides, 'record': record, 'bag': bag,
             'report': record and _flag('report', a['report']),
             'overwrite': _flag('overwrite', a['overwrite']), 'storage': a['storage'],
             'namespace': a['namespace'].strip(), 'rviz': _flag('rviz', a['rviz']),
-            'urdf': urdf}
+            'urdf': urdf, 'root': root}
 
 
 def _graph(context, share):
@@ -234,7 +235,8 @@ def _viewers(share, s):
                  name='robot_state_publisher', namespace='', output='screen',
                  parameters=[{'robot_description': urdf, **sim_time}]),
             Node(package='rviz2', executable='rviz2', name='rviz2', namespace='', output='screen',
-                 arguments=['-d', os.path.join(share, 'rviz', 'twolink.rviz')],
+                 arguments=['-d', os.path.join(share, 'rviz', 'twolink.rviz'),
+                            '-f', s['root']],
                  # The config names /robot_description; in a namespace it is /NS/...
                  remappings=[('/robot_description', 'robot_description')],
                  parameters=[sim_time])]

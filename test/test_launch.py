@@ -316,10 +316,10 @@ def _viewer_prefix(root: Path) -> Path:
     return root
 
 
-@pytest.mark.parametrize('config, urdf', [(None, 'twolink.urdf'),
-                                          ('panda.yaml', 'panda.urdf')])
+@pytest.mark.parametrize('config, urdf, root', [(None, 'twolink.urdf', 'base_link'),
+                                                ('panda.yaml', 'panda.urdf', 'panda_link0')])
 def test_rviz_starts_robot_state_publisher_and_rviz2_when_installed(
-        workspace, tmp_path, launches, monkeypatch, config, urdf):
+        workspace, tmp_path, launches, monkeypatch, config, urdf, root):
     """rviz:=true draws the plant's arm; the Panda's file names no joints: the launch's."""
     out = tmp_path / 'viewers'
     out.mkdir()
@@ -334,8 +334,9 @@ def test_rviz_starts_robot_state_publisher_and_rviz2_when_installed(
     assert rsp['params']['robot_description'] == (share / 'urdf' / urdf).read_text()
     assert rsp['params']['use_sim_time'] is True  # lockstep: the plant's /clock
     rviz = json.loads((out / 'rviz2.json').read_text())
-    config = Path(rviz['argv'][rviz['argv'].index('-d') + 1])
-    assert config == share / 'rviz' / 'twolink.rviz' and config.is_file()
+    rviz_config = Path(rviz['argv'][rviz['argv'].index('-d') + 1])
+    assert rviz_config == share / 'rviz' / 'twolink.rviz' and rviz_config.is_file()
+    assert rviz['argv'][rviz['argv'].index('-f') + 1] == root  # the fixed frame: its base
     assert rviz['params']['use_sim_time'] is True
     assert '/robot_description:=robot_description' in rviz['argv']  # follows a namespace
 

@@ -364,6 +364,7 @@ def test_joints_default_to_the_chain_of_the_tip_frame():
     assert UrdfModel(URDF_DIR / 'panda.urdf', tip_frame='panda_link3').joint_names == [
         'panda_joint1', 'panda_joint2', 'panda_joint3']
     assert UrdfModel(TWOLINK).joint_names == ['joint1', 'joint2']
+    assert (panda.root_frame, panda.tip_frame) == ('panda_link0', 'panda_hand_tcp')
 
 
 def test_continuous_joint_must_be_locked(tmp_path):

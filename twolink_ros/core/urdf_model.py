@@ -89,6 +89,9 @@ class UrdfModel:
         self.joint_names = list(self.model.names)[1:]
         self.n = self.model.nv
         self.tip_frame = _tip_frame(self.model, tip_frame, self.urdf)
+        # The URDF's root link: the frame the arm is fixed to (rviz's fixed frame).
+        self.root_frame = next(f.name for f in self.model.frames
+                               if f.type == pin.FrameType.BODY)
         self._tip_id = self.model.getFrameId(self.tip_frame)
         self._zero = np.zeros(self.n)
         self._below_diagonal = np.tril(np.ones((self.n, self.n), dtype=bool), -1)
