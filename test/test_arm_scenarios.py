@@ -74,7 +74,8 @@ def test_seven_joint_graph_equals_its_offline_run(tmp_path):
 
     The bag holds the arm's URDF (/robot_description), so it is read without its params
     file too. The report beside the bag has Figs. 5-11 with a row per joint and no paper
-    numbers; `twolink play` replays the bag.
+    numbers. (`twolink play` replays the bytes of any bag, whatever its joints:
+    test_player.)
 
     config/panda.yaml shortened to 1 s, with its torque pulse at 0.5 s and a 3-D tip
     force stepping in at 0.3 s (published as WrenchStamped, waited for by the plant).
@@ -111,11 +112,6 @@ def test_seven_joint_graph_equals_its_offline_run(tmp_path):
     assert evaluation['paper'] is None and evaluation['comparison'] == []
     assert metrics['joints'] == list(scenario.joints)
     assert "paper's numbers" not in (report / 'report.md').read_text() + proc.stdout
-    # And the bag plays back, every state of seven joints.
-    play = subprocess.run([str(BIN / 'twolink'), 'play', str(bag), '--rate', '20'],
-                          capture_output=True, text=True, timeout=120)
-    assert play.returncode == 0 and '/joint_states: 1001' in play.stdout + play.stderr, \
-        play.stdout + play.stderr
 
 
 def test_sweep_of_the_panda_writes_a_column_per_joint(tmp_path):

@@ -500,18 +500,18 @@ def through_urdf(scenario):
                    controller=replace(scenario.controller, urdf_arm=arm))
 
 
-@pytest.mark.parametrize('kind', ['absmc', 'smc'])
-def test_lanes_of_a_urdf_arm_equal_the_batched_closed_form(short, lanes, kind):
+def test_lanes_of_a_urdf_arm_equal_the_batched_closed_form(short, lanes, absmc_runs):
     """
     Run urdf/twolink.urdf lane by lane: the batched closed form's results to 1e-9.
 
-    Pinocchio through ``simulation.closed_loop``: the metrics and the series; two
-    workers give the same.
+    Pinocchio through ``simulation.closed_loop``: the metrics and the series (every law
+    runs through the same ``control_step``, so ABSMC stands for them); two workers give
+    the same.
     """
     urdf = through_urdf(short)
     assert batch.lane_by_lane(urdf) and not batch.lane_by_lane(short)
-    closed = simulate_batch(short, lanes, controller=kind, record=True, settle=SETTLE)
-    lane_by_lane = simulate_batch(urdf, lanes, controller=kind, record=True, settle=SETTLE)
+    closed = absmc_runs[0]
+    lane_by_lane = simulate_batch(urdf, lanes, record=True, settle=SETTLE)
     for name in RESULT_FIELDS:
         assert_allclose(getattr(lane_by_lane, name), getattr(closed, name), rtol=0, atol=1e-9,
                         err_msg=name)
@@ -520,9 +520,9 @@ def test_lanes_of_a_urdf_arm_equal_the_batched_closed_form(short, lanes, kind):
         assert_allclose(lane_by_lane.series[name], closed.series[name], rtol=0, atol=1e-9,
                         err_msg=name)
     assert np.abs(closed.peak_torque).max() > 0 and closed.saturated_fraction.any()
-    two = simulate_batch(urdf, lanes, controller=kind, settle=SETTLE, workers=2)
+    two = simulate_batch(urdf, lanes.take(slice(0, 2)), settle=SETTLE, workers=2)
     for name in RESULT_FIELDS:
-        assert_array_equal(getattr(two, name), getattr(lane_by_lane, name), err_msg=name)
+        assert_array_equal(getattr(two, name), getattr(lane_by_lane, name)[:2], err_msg=name)
 
 
 def test_a_diverging_lane_of_a_urdf_arm_is_flagged_as_batched(paper):

@@ -54,23 +54,21 @@ def test_busy_domain_refused_and_isolated_runs_equal_their_offline(tmp_path, run
         assert not (tmp_path / 'b-logs').exists()
     first.send_signal(signal.SIGINT)
     first.communicate(timeout=STOP_TIMEOUT)
-    # Two isolated runs at once, with different gains: each equals its own offline run,
-    # and each report sits beside its own bag.
+    # Two isolated runs at once, with different gains: each equals its own offline run.
+    # (Where `twolink run` writes the report is test_report's; drawing one here would
+    # only cost seconds.)
     configs = {name: _config_with_k2(tmp_path, name, k2)
                for name, k2 in (('k2-10', 10.0), ('k2-40', 40.0))}
     pair = {}
     for name, config in configs.items():
-        # One report is enough to show where it goes (each takes seconds to draw).
-        report = [] if name == 'k2-10' else ['--no-report']
         pair[name] = twolink(['run', str(config), '--duration', str(duration), '--bag',
                               str(tmp_path / f'iso-{name}'), '--isolated',
-                              '--timeout', '240', *report])
+                              '--timeout', '240', '--no-report'])
         runs.append(pair[name])
     for name, proc in pair.items():
         out, err = proc.communicate(timeout=300)
         assert proc.returncode == 0, out + err
         assert 'isolated: ROS_DOMAIN_ID=' in err
-    assert (tmp_path / 'iso-k2-10-report' / 'report.md').is_file()
     finals = []
     for name, config in configs.items():
         run = read_bag(tmp_path / f'iso-{name}')
