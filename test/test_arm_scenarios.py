@@ -101,9 +101,12 @@ def test_seven_joint_graph_equals_its_offline_run(tmp_path):
         np.testing.assert_allclose(getattr(graph, name), getattr(expected, name), rtol=0,
                                    atol=1e-9, err_msg=name)
     # Without its params file the bag is read with the arm of its /robot_description.
-    described = read_bag(bag, label='absmc').result
+    described_run = read_bag(bag, label='absmc')
+    described = described_run.result
     np.testing.assert_allclose(described.tip, expected.tip, rtol=0, atol=1e-9)
     np.testing.assert_allclose(described.tip_force, expected.tip_force, rtol=0, atol=1e-12)
+    assert described_run.summary()[-1] == ("Tip positions: frame panda_hand_tcp of the URDF "
+                                           "of the bag's /robot_description.")
     # The report: a figure of seven rows each, the arm's metrics, no paper numbers.
     report = tmp_path / 'bag-report'
     assert len(list(report.glob('fig*.png'))) == 7
@@ -111,7 +114,9 @@ def test_seven_joint_graph_equals_its_offline_run(tmp_path):
     evaluation = metrics['paper']  # the regimes, and the paper's numbers for its arm only
     assert evaluation['paper'] is None and evaluation['comparison'] == []
     assert metrics['joints'] == list(scenario.joints)
-    assert "paper's numbers" not in (report / 'report.md').read_text() + proc.stdout
+    text = (report / 'report.md').read_text()
+    assert "paper's numbers" not in text + proc.stdout
+    assert 'Tip positions: frame panda_hand_tcp of the URDF of ' in text  # of --config
 
 
 def test_sweep_of_the_panda_writes_a_column_per_joint(tmp_path):

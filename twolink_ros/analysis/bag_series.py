@@ -109,6 +109,7 @@ class BagRun:
     applied_torque_error: float = float('nan')
     recovered: bool = False
     recovery_note: str = ''
+    tips: str = ''  # how the tip positions were computed (``_tips_note``)
 
     def summary(self) -> List[str]:
         """Plain lines on how the bag was read, for reports."""
@@ -141,8 +142,7 @@ class BagRun:
                          f'difference {self.applied_torque_error:.3g} N m.')
         if self.recovered:
             lines.append(f'Recovered: {self.recovery_note}')
-        lines.append('Tip positions computed with the Table 1 arm (ArmParameters()); the '
-                     'arm parameters are not recorded in the bag.')
+        lines.append(self.tips)
         return lines
 
 
@@ -243,6 +243,7 @@ def read_bag(path, arm=None, label: str = 'unknown',
     joints = tuple(joints) if joints else _first_joint_names(raw, ns, store)
     if not joints:
         raise BagError(f'{raw.path}: no joint names in the bag; pass joints=')
+    given = arm
     if arm is None:
         arm = described_arm(raw, f'{ns}/{ROBOT_DESCRIPTION}', store, joints)
     tip_axes = 3 if isinstance(arm, UrdfArm) else 2
@@ -280,7 +281,8 @@ def read_bag(path, arm=None, label: str = 'unknown',
                  absent=absent,
                  rejected={names[k]: s.rejected for k, s in series.items()},
                  duplicates={names[k]: s.duplicates for k, s in series.items()},
-                 recovered=raw.recovered, recovery_note=raw.note.strip())
+                 recovered=raw.recovered, recovery_note=raw.note.strip(),
+                 tips=_tips_note(given, arm, joints, f'{ns}/{ROBOT_DESCRIPTION}'))
     steps = np.diff(np.asarray(kept, dtype=np.int64))
     if steps.size:
         run.gaps = int(np.count_nonzero(steps > np.min(steps)))
@@ -314,6 +316,19 @@ def described_arm(raw, topic: str, store, joints) -> Optional[UrdfArm]:
             return None
         return arm
     return None
+
+
+def _tips_note(given, arm, joints, topic: str) -> str:
+    """Say how the tip positions of ``read_bag`` were computed (a line of the summary)."""
+    if isinstance(arm, UrdfArm):
+        where = arm.urdf if given is arm else f"the bag's {topic}"
+        return f'Tip positions: frame {arm.load().tip_frame} of the URDF of {where}.'
+    if len(joints) == 2:
+        which = 'the Table 1 arm (ArmParameters())' if arm is None else 'the arm given'
+        return (f'Tip positions computed with {which}; the arm parameters are not recorded '
+                'in the bag.')
+    return (f'No tip positions: an arm of {len(joints)} joints whose URDF is neither given '
+            f'(--config) nor in the bag ({topic}).')
 
 
 def _tips(arm, joints, q) -> tuple:
