@@ -105,7 +105,7 @@ def test_seven_joint_graph_equals_its_offline_run(tmp_path):
     described = described_run.result
     np.testing.assert_allclose(described.tip, expected.tip, rtol=0, atol=1e-9)
     np.testing.assert_allclose(described.tip_force, expected.tip_force, rtol=0, atol=1e-12)
-    assert described_run.summary()[-1] == ("Tip positions: frame panda_hand_tcp of the URDF "
+    assert described_run.summary()[-1] == ('Tip positions: frame panda_hand_tcp of the URDF '
                                            "of the bag's /robot_description.")
     # The report: a figure of seven rows each, the arm's metrics, no paper numbers.
     report = tmp_path / 'bag-report'
