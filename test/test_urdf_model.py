@@ -14,7 +14,7 @@ import pytest
 
 from twolink_ros.core.controllers import URDF_EFFORT_LIMITS
 from twolink_ros.core.errors import ConfigError, InputError
-from twolink_ros.core.model import ArmParameters, Friction, TwoLinkModel
+from twolink_ros.core.model import ArmParameters, Friction, TwoLinkModel, UrdfArm
 from twolink_ros.core.plant import PlantConfig, PlantSimulator, UrdfPlant
 from twolink_ros.core.urdf_model import UrdfModel
 
@@ -429,3 +429,13 @@ def test_mass_scale_scales_every_rigid_body_term():
     close(heavier.tip_position(q), exact.tip_position(q))
     with pytest.raises(ConfigError, match=r'^model\.mass_scale'):
         load('panda', mass_scale=0.0)
+
+
+@pytest.mark.parametrize('tip', [1.0, (1.0, 2.0, 3.0, 4.0), ()])
+def test_plant_config_of_a_urdf_arm_names_a_tip_force_of_other_axes(tip):
+    """(x, y, z) or (x, y) only: one line naming tip_force, not a TypeError."""
+    arm = UrdfArm(str(TWOLINK), ('joint1', 'joint2'))
+    with pytest.raises(ConfigError, match=r'^tip_force: expected \(x, y, z\) or \(x, y\)'):
+        PlantConfig(urdf_arm=arm, tip_force=tip)
+    assert PlantConfig(urdf_arm=arm, tip_force=(1.0, 2.0, 3.0)).tip_force == (1.0, 2.0, 3.0)
+    assert PlantConfig(urdf_arm=arm, tip_force=(1.0, 2.0)).tip_force == (1.0, 2.0)

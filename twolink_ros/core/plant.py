@@ -13,6 +13,7 @@ from typing import Optional
 
 import numpy as np
 
+from twolink_ros.core.errors import ConfigError
 from twolink_ros.core.integrate import rk4
 from twolink_ros.core.model import (ArmParameters, FloatOps, Friction, rigid_body_terms,
                                     TwoLinkModel, UrdfArm)
@@ -42,8 +43,12 @@ class PlantConfig:
         n = 2 if self.urdf_arm is None else len(self.urdf_arm.joints)
         vector('friction.viscous', self.friction.viscous, size=n)
         tip = self.tip_force
-        object.__setattr__(self, 'tip_force', vector(
-            'tip_force', tip, size=2 if self.urdf_arm is None or len(tip) == 2 else 3))
+        # An arm of a URDF takes (x, y, z) or the planar (x, y), the paper arm (x, y).
+        axes = 3 if self.urdf_arm is not None and np.size(tip) == 3 else 2
+        if self.urdf_arm is not None and np.size(tip) not in (2, 3):
+            raise ConfigError(f'tip_force: expected (x, y, z) or (x, y) [N] in the base '
+                              f'frame, got {tip!r}')
+        object.__setattr__(self, 'tip_force', vector('tip_force', tip, size=axes))
         object.__setattr__(self, 'initial_position',
                            vector('initial_position', self.initial_position, size=n))
         object.__setattr__(self, 'initial_velocity',
