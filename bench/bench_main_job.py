@@ -25,6 +25,7 @@ profiled runs are slower, so their steps/s are not the benchmark's figure.
 import argparse
 import os
 from pathlib import Path
+import signal
 import statistics
 import subprocess
 import sys
@@ -113,6 +114,8 @@ def run_once(config: str, duration: float, folder: Path, env: dict, record: bool
                 except subprocess.TimeoutExpired:
                     proc.kill()  # its nodes die with it (their parent-death signal)
             proc.wait(timeout=30)
+    if proc.returncode in (128 + signal.SIGINT, 128 + signal.SIGTERM):
+        raise KeyboardInterrupt  # Ctrl-C to the group reached the run first: stop here
     if proc.returncode != 0:
         raise RuntimeError(f'twolink run exit {proc.returncode}: see {folder}')
     steps = run_steps(config, duration)
@@ -199,4 +202,8 @@ def main() -> int:
 
 
 if __name__ == '__main__':
-    sys.exit(main())
+    try:
+        sys.exit(main())
+    except KeyboardInterrupt:  # the run in flight was stopped by run_once's clean-up
+        print('\nbench_main_job: interrupted; the run in flight was stopped', file=sys.stderr)
+        sys.exit(130)
