@@ -378,3 +378,37 @@ def fuzz_and_check(fuzzer, proc, log):
           f'{len(recent)} steps for {valid_sent} valid states')
     assert 0.3 * counts['fuzz'] <= rejected <= fuzzer.sent
     assert values['last rejected input']
+
+
+def test_reference_bytes_that_are_no_message_are_rejected_and_counted(
+        processes, rclpy_context):
+    """Bytes a typed subscription would drop inside rclpy, unseen: counted as rejected."""
+    proc = processes.start(['controller', '--ros-args', '--params-file', str(REAL_ARM),
+                            *FUZZ_TOPICS])
+    log = []
+    threading.Thread(target=lambda: log.extend(proc.stdout), daemon=True).start()
+    fuzzer = Fuzzer(rclpy_context)
+    fuzzer.start()
+    rng = np.random.default_rng(3)
+
+    def rejected():
+        fuzzer.publish(valid_reference())
+        fuzzer.publish(valid_state(rng))
+        time.sleep(0.05)
+        if not fuzzer.diagnostics:
+            return None
+        values = {kv.key: kv.value for kv in fuzzer.diagnostics[-1][1].values}
+        return int(values['rejected_inputs'])
+
+    try:
+        wait_for(lambda: rejected() is not None, START_TIMEOUT)
+        before = rejected()
+        garbage = serialize_message(valid_reference())[:9] + b'\xff' * 40
+        for _ in range(5):
+            fuzzer.pub_ref.publish(garbage)
+            time.sleep(GAP)
+        wait_for(lambda: rejected() >= before + 5, 10.0)
+        assert rejected() == before + 5, report(fuzzer, log)
+        assert proc.poll() is None, ''.join(log[-20:])
+    finally:
+        fuzzer.stop()

@@ -18,6 +18,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from support import spin_until
+from trajectory_msgs.msg import JointTrajectory
 from twolink_ros.ros import conversions as conv
 from twolink_ros.ros import topics
 
@@ -72,6 +73,8 @@ class Driver(Node):
         # joint_state_topic_hardware_interface publishes with rclcpp::QoS(1): reliable,
         # volatile, depth 1.
         self.pub = self.create_publisher(JointState, TOPIC, 1)
+        self.pub_disturbance = self.create_publisher(JointTrajectory, topics.DISTURBANCE_TORQUE,
+                                                     topics.REALTIME_QOS)
         self.efforts = []     # applied torque as the plant reports it (joint_states effort)
         self.rejected = []    # the plant's rejected_inputs counter from /diagnostics
         self.create_subscription(JointState, topics.JOINT_STATES, self._on_state,
@@ -123,18 +126,25 @@ def test_realtime_plant_takes_joint_state_efforts_by_name(tmp_path, processes,
         assert _spin_sending(driver, executor, names, effort, 10.0,
                              until=lambda: driver.efforts[-1] == [0.5, -0.25]), \
             (driver.efforts[-3:], processes.stop(plant))
-        # Malformed: a joint missing, a non-finite effort, efforts not one per name.
+        # Malformed: a joint missing, a non-finite effort, efforts not one per name; and
+        # bytes that are no message at all, on the command and on the disturbance (a typed
+        # subscription would drop those inside rclpy, uncounted).
         bad = [(('joint1',), (0.1,)), (('joint1', 'joint2'), (math.nan, 0.0)),
                (('joint1', 'joint2'), (0.1,))]
+        garbage = b'\x00\x01\x00\x00' + b'\xff' * 24
         before = len(driver.rejected)
         for names_bad, effort_bad in bad:
             driver.send(names_bad, effort_bad)
             spin_until(executor, lambda: False, 0.01)
+        for pub in (driver.pub, driver.pub_disturbance):
+            pub.publish(garbage)
+            spin_until(executor, lambda: False, 0.01)
+        expected = len(bad) + 2
         assert _spin_sending(driver, executor, names, effort, 10.0,
                              until=lambda: len(driver.rejected) > before
-                             and driver.rejected[-1] >= len(bad)), \
+                             and driver.rejected[-1] >= expected), \
             (driver.rejected, processes.stop(plant))
-        assert driver.rejected[-1] == len(bad)
+        assert driver.rejected[-1] == expected
         # Bad messages never reached the arm: the applied torque stayed the good one.
         assert driver.efforts[-1] == [0.5, -0.25]
     finally:

@@ -124,7 +124,7 @@ class ControllerNode(Node):
             self._encode_command = lambda stamp, values: command.encode(stamp, (), (), values)
         self._state_bytes = cdr.JointStateBytes(serialize_message(conv.controller_state(
             0, self.joints, **dict.fromkeys(STATE_FIELDS, zeros))))
-        self._subscribe(JointTrajectory, topics.REFERENCE, self.on_reference)
+        self._subscribe(JointTrajectory, topics.REFERENCE, self.on_reference, raw=True)
 
         # lockstep: joint states and reference points joined by stamp (core.lockstep);
         # the states of the last RECENT_STATES computed stamps are kept.
@@ -253,12 +253,13 @@ class ControllerNode(Node):
                                     tuple(msg.position), tuple(msg.velocity),
                                     tuple(msg.effort))
 
-    def on_reference(self, msg: JointTrajectory):
+    def on_reference(self, msg):
         """Check and cache every point by stamp (lockstep) or the window (realtime)."""
         if self.done or self.foreign:
             return
         realtime = self.mode == 'realtime'
         try:
+            msg = conv.message(msg, JointTrajectory, 'reference')  # raw: malformed counted
             stamps, ref = conv.read_trajectory(msg, self.joints)
             for field, x in ref.items():
                 check_magnitude(f'reference.{field}', x)

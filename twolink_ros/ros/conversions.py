@@ -31,6 +31,16 @@ def deserialize(data: bytes, msg_type, what: str):
         raise InputError(f'{what}: malformed message ({err})') from None
 
 
+def message(data, msg_type, what: str):
+    """
+    Return ``data`` as a ``msg_type``: deserialised if it is the bytes of a raw subscription.
+
+    Typed subscriptions drop bytes that do not deserialise inside rclpy, unseen; raw ones
+    hand them over, so that the node rejects and counts them (InputError naming ``what``).
+    """
+    return deserialize(data, msg_type, what) if isinstance(data, bytes) else data
+
+
 def to_time(stamp_ns: int) -> Time:
     """builtin_interfaces/Time from integer nanoseconds."""
     sec, nanosec = split_ns(stamp_ns)

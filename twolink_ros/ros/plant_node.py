@@ -109,14 +109,15 @@ class PlantBase(Node):
         # message objects cost more per step than the arm's dynamics.
         self.sub_command = self.create_subscription(Float64MultiArray, topics.COMMANDS,
                                                     self.on_command, qos, raw=True)
+        # Every input raw (conv.message): malformed bytes are rejected and counted.
         self.sub_disturbance = self.create_subscription(
-            JointTrajectory, topics.DISTURBANCE_TORQUE, self.on_disturbance, qos)
+            JointTrajectory, topics.DISTURBANCE_TORQUE, self.on_disturbance, qos, raw=True)
         self.sub_tip = self.create_subscription(WrenchStamped, topics.DISTURBANCE_TIP,
-                                                self.on_tip, qos)
+                                                self.on_tip, qos, raw=True)
         # The command also as JointState efforts (ros2_control's topic-based hardware
         # interfaces), converted into the Float64MultiArray path (docs/ROS2_CONTROL.md).
         self.sub_joint_command = (self.create_subscription(
-            JointState, p['joint_commands_topic'], self.on_command_joint_state, qos)
+            JointState, p['joint_commands_topic'], self.on_command_joint_state, qos, raw=True)
             if p['joint_commands_topic'] else None)
         # An arm of a URDF: its description for readers at any time (a bag, rviz), as
         # robot_state_publisher offers a robot's.
@@ -163,10 +164,11 @@ class PlantBase(Node):
             return
         self._command_in(tau, arrived)
 
-    def on_command_joint_state(self, msg: JointState):
+    def on_command_joint_state(self, msg):
         """Take a JointState effort command by joint name; then as ``on_command``."""
         arrived = time.monotonic_ns()
         try:
+            msg = conv.message(msg, JointState, 'joint command')
             tau = conv.read_joint_state(msg, self.joints, ('effort',),
                                         self.sub_joint_command.topic_name)['effort']
         except InputError as err:
@@ -174,9 +176,10 @@ class PlantBase(Node):
             return
         self._command_in(tau, arrived)
 
-    def on_disturbance(self, msg: JointTrajectory):
+    def on_disturbance(self, msg):
         """Take the joint disturbance torque by stamp (each point of the window)."""
         try:
+            msg = conv.message(msg, JointTrajectory, 'disturbance')
             stamps, values = conv.read_trajectory(msg, self.joints, ('effort',),
                                                   'disturbance')
         except InputError as err:
@@ -184,9 +187,10 @@ class PlantBase(Node):
             return
         self._disturbance_in(stamps, values['effort'])
 
-    def on_tip(self, msg: WrenchStamped):
+    def on_tip(self, msg):
         """Take the extra tip force (x, y) by stamp."""
         try:
+            msg = conv.message(msg, WrenchStamped, 'tip wrench')
             force = conv.read_tip_force(msg, axes=self.no_tip.size)
         except InputError as err:
             self._reject(err)
