@@ -382,7 +382,13 @@ def fuzz_and_check(fuzzer, proc, log):
 
 def test_reference_bytes_that_are_no_message_are_rejected_and_counted(
         processes, rclpy_context):
-    """Bytes a typed subscription would drop inside rclpy, unseen: counted as rejected."""
+    """
+    Bytes a typed subscription would drop inside rclpy, unseen: counted as rejected.
+
+    One at a time, each counted before the next is sent: the real-time reference input
+    keeps only the newest sample (depth 1), so a second message sent before the first is
+    taken would replace it.
+    """
     proc = processes.start(['controller', '--ros-args', '--params-file', str(REAL_ARM),
                             *FUZZ_TOPICS])
     log = []
@@ -392,23 +398,25 @@ def test_reference_bytes_that_are_no_message_are_rejected_and_counted(
     rng = np.random.default_rng(3)
 
     def rejected():
-        fuzzer.publish(valid_reference())
-        fuzzer.publish(valid_state(rng))
-        time.sleep(0.05)
         if not fuzzer.diagnostics:
             return None
         values = {kv.key: kv.value for kv in fuzzer.diagnostics[-1][1].values}
         return int(values['rejected_inputs'])
 
+    def answered():
+        fuzzer.publish(valid_reference())
+        fuzzer.publish(valid_state(rng))
+        time.sleep(0.05)
+        return rejected() is not None
+
     try:
-        wait_for(lambda: rejected() is not None, START_TIMEOUT)
-        before = rejected()
+        assert wait_for(answered, START_TIMEOUT), report(fuzzer, log)
         garbage = serialize_message(valid_reference())[:9] + b'\xff' * 40
-        for _ in range(5):
+        for _ in range(3):
+            before = rejected()
             fuzzer.pub_ref.publish(garbage)
-            time.sleep(GAP)
-        wait_for(lambda: rejected() >= before + 5, 10.0)
-        assert rejected() == before + 5, report(fuzzer, log)
+            assert wait_for(lambda: rejected() > before, 10.0), report(fuzzer, log)
+            assert rejected() == before + 1, report(fuzzer, log)
         assert proc.poll() is None, ''.join(log[-20:])
     finally:
         fuzzer.stop()

@@ -126,27 +126,29 @@ def test_realtime_plant_takes_joint_state_efforts_by_name(tmp_path, processes,
         assert _spin_sending(driver, executor, names, effort, 10.0,
                              until=lambda: driver.efforts[-1] == [0.5, -0.25]), \
             (driver.efforts[-3:], processes.stop(plant))
-        # Malformed: a joint missing, a non-finite effort, efforts not one per name; and
-        # bytes that are no message at all, on the command and on the disturbance (a typed
-        # subscription would drop those inside rclpy, uncounted).
+        # Malformed: a joint missing, a non-finite effort, efforts not one per name.
         bad = [(('joint1',), (0.1,)), (('joint1', 'joint2'), (math.nan, 0.0)),
                (('joint1', 'joint2'), (0.1,))]
-        garbage = b'\x00\x01\x00\x00' + b'\xff' * 24
         before = len(driver.rejected)
         for names_bad, effort_bad in bad:
             driver.send(names_bad, effort_bad)
             spin_until(executor, lambda: False, 0.01)
-        for pub in (driver.pub, driver.pub_disturbance):
-            pub.publish(garbage)
-            spin_until(executor, lambda: False, 0.01)
-        expected = len(bad) + 2
         assert _spin_sending(driver, executor, names, effort, 10.0,
                              until=lambda: len(driver.rejected) > before
-                             and driver.rejected[-1] >= expected), \
+                             and driver.rejected[-1] >= len(bad)), \
             (driver.rejected, processes.stop(plant))
-        assert driver.rejected[-1] == expected
+        assert driver.rejected[-1] == len(bad)
         # Bad messages never reached the arm: the applied torque stayed the good one.
         assert driver.efforts[-1] == [0.5, -0.25]
+        # Bytes that are no message at all, on the command and on the disturbance (a
+        # typed subscription would drop them inside rclpy, uncounted): one at a time,
+        # each counted before the next (an input keeps only its newest sample).
+        garbage = b'\x00\x01\x00\x00' + b'\xff' * 24
+        for count, pub in enumerate((driver.pub, driver.pub_disturbance), len(bad) + 1):
+            pub.publish(garbage)
+            assert spin_until(executor, lambda: driver.rejected[-1] >= count, 10.0), \
+                (driver.rejected, processes.stop(plant))
+            assert driver.rejected[-1] == count
     finally:
         executor.remove_node(driver)
         log = processes.stop(plant)
