@@ -73,9 +73,10 @@ def test_seven_joint_graph_equals_its_offline_run(tmp_path):
     `twolink run` on the Panda: the lockstep graph's bag equals `simulate` to 1e-9.
 
     The bag holds the arm's URDF (/robot_description), so it is read without its params
-    file too. The report beside the bag has Figs. 5-11 with a row per joint and no paper
-    numbers. (`twolink play` replays the bytes of any bag, whatever its joints:
-    test_player.)
+    file too, and `twolink report BAG` gives the arm's metrics and no paper numbers
+    (figures left out here: seven of seven rows take 12 s to draw; test_plots draws a
+    seven-joint figure). (`twolink play` replays the bytes of any bag, whatever its
+    joints: test_player.)
 
     config/panda.yaml shortened to 1 s, with its torque pulse at 0.5 s and a 3-D tip
     force stepping in at 0.3 s (published as WrenchStamped, waited for by the plant).
@@ -88,8 +89,8 @@ def test_seven_joint_graph_equals_its_offline_run(tmp_path):
     config = tmp_path / 'panda_short.yaml'
     config.write_text(yaml.safe_dump(raw))
     bag = tmp_path / 'bag'
-    proc = subprocess.run([str(BIN / 'twolink'), 'run', str(config), '--bag', str(bag)],
-                          capture_output=True, text=True, timeout=240)
+    proc = subprocess.run([str(BIN / 'twolink'), 'run', str(config), '--bag', str(bag),
+                           '--no-report'], capture_output=True, text=True, timeout=240)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     scenario = load_scenario(config)
     expected = simulate(scenario)
@@ -107,16 +108,19 @@ def test_seven_joint_graph_equals_its_offline_run(tmp_path):
     np.testing.assert_allclose(described.tip_force, expected.tip_force, rtol=0, atol=1e-12)
     assert described_run.summary()[-1] == ('Tip positions: frame panda_hand_tcp of the URDF '
                                            "of the bag's /robot_description.")
-    # The report: a figure of seven rows each, the arm's metrics, no paper numbers.
+    # The report of the bag alone: the arm's metrics, no paper numbers, no figures.
     report = tmp_path / 'bag-report'
-    assert len(list(report.glob('fig*.png'))) == 7
+    out = subprocess.run([str(BIN / 'twolink'), 'report', str(bag), '--no-figures'],
+                         capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stdout + out.stderr
+    assert not list(report.glob('*.png'))
     metrics = json.loads((report / 'metrics.json').read_text())
     evaluation = metrics['paper']  # the regimes, and the paper's numbers for its arm only
     assert evaluation['paper'] is None and evaluation['comparison'] == []
     assert metrics['joints'] == list(scenario.joints)
     text = (report / 'report.md').read_text()
-    assert "paper's numbers" not in text + proc.stdout
-    assert 'Tip positions: frame panda_hand_tcp of the URDF of ' in text  # of --config
+    assert "paper's numbers" not in text + out.stdout
+    assert "frame panda_hand_tcp of the URDF of the bag's /robot_description" in text
 
 
 def test_sweep_of_the_panda_writes_a_column_per_joint(tmp_path):

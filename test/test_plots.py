@@ -35,9 +35,46 @@ def _axes_with_data(fig):
     return [ax for ax in fig.axes if ax.lines or ax.patches]
 
 
+@pytest.fixture(scope='module')
+def panda():
+    """Return 0.3 s of config/panda.yaml (7 joints) with its pulse at 0.1 s."""
+    scenario = load_scenario(PAPER.parent / 'panda.yaml')
+    torque = scenario.disturbance.torque
+    disturbance = dataclasses.replace(scenario.disturbance, torque=dataclasses.replace(
+        torque, pulse=dataclasses.replace(torque.pulse, start=0.1, width=0.05)))
+    return simulate(dataclasses.replace(scenario, duration=0.3, disturbance=disturbance))
+
+
 @pytest.mark.parametrize('name', list(plots.FIGURES))
 def test_every_figure_has_units_legends_and_a_title(result, name):
-    fig = plots.FIGURES[name](result, JOINTS)
+    _check_labelled(plots.FIGURES[name](result, JOINTS), name)
+
+
+# Panels with data per figure of an arm of n joints (a row per joint; Figs. 10-11 two
+# columns; Fig. 9 the MSE above the joints; Fig. 8 the tip's path and its error).
+PANELS = {'fig05_tracking': 7, 'fig06_torque': 7, 'fig07_errors': 7, 'fig08_task_space': 2,
+          'fig09_phi_hat_mse': 8, 'fig10_disturbance_tracking': 14,
+          'fig11_disturbance_errors': 14}
+
+
+@pytest.mark.parametrize('name', list(plots.FIGURES))
+def test_every_figure_of_a_seven_joint_arm_has_its_panels(panda, name):
+    """The Panda's figures (built, not drawn): a row per joint, labelled as the paper's."""
+    joints = [f'panda_joint{i}' for i in range(1, 8)]
+    fig = plots.FIGURES[name](panda, joints)
+    _check_labelled(fig, name)
+    assert len(_axes_with_data(fig)) == PANELS[name]
+
+
+def test_a_seven_joint_figure_is_drawn(panda, tmp_path):
+    """One seven-row figure saved as PNG (drawing all seven takes 12 s)."""
+    joints = [f'panda_joint{i}' for i in range(1, 8)]
+    path = plots.save(plots.fig05_tracking(panda, joints), tmp_path / 'fig05.png')
+    assert path.stat().st_size > 0
+
+
+def _check_labelled(fig, name):
+    """Assert a title, units on every axis label, the time axis labelled, a legend."""
     assert fig is not None
     assert fig.get_suptitle().startswith('Fig. ')
     axes = _axes_with_data(fig)

@@ -204,7 +204,7 @@ def fig08_task_space(result: SimResult, joints: Sequence[str]) -> Figure:
         ax.set_xlabel('y [m]')
         ax.set_ylabel('x (along gravity, down) [m]')
     else:
-        ax.set_xlabel('x [m] (base frame, seen from above)')
+        ax.set_xlabel('x of the base frame, seen from above [m]')
         ax.set_ylabel('y [m]')
     ax.set_title('(a) tip path', loc='left', fontsize=10)
     ax.legend(loc='lower center', fontsize=8, ncol=2)

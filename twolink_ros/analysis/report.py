@@ -37,14 +37,15 @@ class Report:
 
 
 def write_report(bag, out_dir, label: Optional[str] = None,
-                 config: Optional[str] = None) -> Report:
+                 config: Optional[str] = None, figures: bool = True) -> Report:
     """
     Read ``bag`` and write its report to ``out_dir`` (created if needed).
 
     Files: report.md, metrics.json, series.csv and Figs. 5-11 (PNG). ``label`` names the
     controller (default: inferred from the bag folder name); ``config`` is the params
     file the bag was recorded with, used for the notes and for the arm of a URDF (its
-    tip positions). Raises BagError if the bag cannot be read, OutputError if
+    tip positions). ``figures`` False leaves the PNGs out (seconds: drawing is most of
+    a report's time). Raises BagError if the bag cannot be read, OutputError if
     ``out_dir`` cannot be written.
     """
     out_dir = tables.prepare_out_dir(out_dir)
@@ -67,7 +68,7 @@ def write_report(bag, out_dir, label: Optional[str] = None,
                    'recovered': run.recovered, 'recovery_note': run.recovery_note}
     files = write_outputs(run.result, evaluation, out_dir, run.joints, data,
                           title=f'twolink report: {run.path.name} ({label})',
-                          source_lines=run.summary(), config_notes=notes)
+                          source_lines=run.summary(), config_notes=notes, figures=figures)
     return Report(run, evaluation, out_dir, files)
 
 
@@ -115,15 +116,15 @@ def metrics_dict(evaluation: paper.Evaluation, controller: str, joints) -> dict:
 
 
 def write_outputs(result, evaluation, out_dir, joints, data: dict, title: str,
-                  source_lines=(), config_notes=()) -> List[Path]:
+                  source_lines=(), config_notes=(), figures: bool = True) -> List[Path]:
     """
-    Write series.csv, Figs. 5-11, metrics.json and report.md to ``out_dir``.
+    Write series.csv, Figs. 5-11 (unless not ``figures``), metrics.json and report.md.
 
     Returns the paths written; OutputError if a file cannot be written.
     """
     out_dir = Path(out_dir)
     files = [tables.write_csv(result, out_dir / 'series.csv', joints)]
-    figures = plots.write_figures(result, out_dir, joints, evaluation)
+    figures = plots.write_figures(result, out_dir, joints, evaluation) if figures else []
     metrics_path = out_dir / 'metrics.json'
     report_path = out_dir / 'report.md'
     listed = files + figures + [metrics_path, report_path]

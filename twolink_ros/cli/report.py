@@ -24,13 +24,17 @@ def add_arguments(p):
                    help='params file the bag was recorded with (for the notes only)')
     p.add_argument('--label', default=None,
                    help='controller name for the report (default: from the bag folder name)')
+    p.add_argument('--no-figures', action='store_true',
+                   help='leave Figs. 5-11 out: metrics, report.md and series.csv only (drawing '
+                        'is most of the time)')
     p.add_argument('--json', action='store_true', help='print the metrics JSON to stdout')
 
 
 def run(args) -> int:
     """Read the bag, write the report, print where the files are."""
     out = args.out if args.out else report_folder(args.bag)
-    report = write_report(args.bag, out, label=args.label, config=args.config)
+    report = write_report(args.bag, out, label=args.label, config=args.config,
+                          figures=not args.no_figures)
     if args.json:
         print(report.metrics_path.read_text(), end='')
         return 0
