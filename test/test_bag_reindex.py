@@ -190,10 +190,9 @@ def test_sigkill_loses_at_most_the_flush_interval(storage, tmp_path, processes,
         stored = [d for _, _, _, d in raw_messages(bag, [topic])]
         assert pub.decoded(topic, stored) == pub.sent[topic][:n], topic  # a prefix
         # Everything published more than FLUSH + BATCH + SCHEDULING before the kill
-        # is in the bag (the recorder's default mode: lockstep).
+        # is in the bag.
         unsaved = killed_at - sent_at[n - 1] if n else float('inf')
-        assert unsaved <= FLUSH + BATCH['lockstep'] + SCHEDULING, (topic, n, len(sent_at),
-                                                                   unsaved)
+        assert unsaved <= FLUSH + BATCH + SCHEDULING, (topic, n, len(sent_at), unsaved)
     assert f'played {sum(got.values())} messages' in play(bag, processes)
 
 

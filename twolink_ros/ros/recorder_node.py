@@ -13,17 +13,16 @@ ROS parameters:
     unflushed: the MCAP chunk being filled is closed and written (sqlite3: committed)
     at the first message this long after the last flush, and by a timer when messages
     pause. A SIGKILL (any death of the process; not a power cut: no fsync) loses at most
-    the messages received in the last flush_interval + ``BATCH`` of the mode (measured:
+    the messages received in the last flush_interval + ``BATCH`` (measured:
     bench_recorder.py part (c), BENCHMARKS.md);
     ``twolink bag reindex BAG`` then rebuilds summary and metadata.yaml. 0 flushes
     after every message.
 
 Every message is written as the serialized CDR bytes it arrived as, stamped with its
 receive time on the node clock (sim time with ``use_sim_time``); takes are batched, so
-that is the time it was taken, at most ``BATCH`` late (20 ms in lockstep, 5 ms in real
-time). Subscriptions are reliable and KEEP_ALL, so nothing is dropped on this side;
-transient-local where the publishers are, so samples published just before the match
-still arrive.
+that is the time it was taken, at most ``BATCH`` (5 ms) late. Subscriptions are
+reliable and KEEP_ALL, so nothing is dropped on this side; transient-local where the
+publishers are, so samples published just before the match still arrive.
 
 Readiness: once every requested topic has a subscription the node logs
 ``recording N topics into PATH``; from then on its subscriptions (node name
@@ -79,11 +78,7 @@ STATUS_PERIOD = 1.0  # [s] the recorder's status is repeated this often (late li
 STATUS_NAME = RECORDER_STATUS
 # Exit code of a recording that could not be written (disk full): a node failed.
 WRITE_FAILED = 1
-# [s] shortest time between two batches of takes, per mode: each executor wake costs
-# more CPU than the messages it takes, and in lockstep that CPU is the graph's (20 ms
-# against 5: the recorder's CPU per step -35 %, the main job +9 %, BENCHMARKS.md); in
-# real time the receive times (the bag's stamps) are kept within 5 ms.
-BATCH = {'lockstep': 0.02, 'realtime': 0.005}
+BATCH = 0.005  # [s] shortest time between two batches of takes
 BURST = 1000  # messages taken per topic and batch at most
 
 
@@ -335,7 +330,7 @@ class RecorderNode(Node):
         # after the last batch, then take what every subscription holds, bounded
         # (BURST per topic) so that a flood cannot hold off shutdown. Receive times
         # are then take times, at most BATCH late.
-        pause = self._last_batch + BATCH[self.mode] - time.monotonic()
+        pause = self._last_batch + BATCH - time.monotonic()
         if pause > 0:
             time.sleep(pause)
         for streams in self.streams.values():
