@@ -407,9 +407,10 @@ def graph_joints(nodes: Dict[str, Dict[str, Any]]) -> Dict[str, List[str]]:
     return {}
 
 
-def with_graph_joints(nodes: Dict[str, Dict[str, Any]]) -> Dict[str, Dict[str, Any]]:
-    """Return ``nodes`` with ``graph_joints`` given to the nodes that leave them unset."""
-    filled = graph_joints(nodes)
+def with_graph_joints(nodes: Dict[str, Dict[str, Any]],
+                      filled: Optional[Dict[str, List[str]]] = None) -> Dict[str, Dict[str, Any]]:
+    """Return ``nodes`` with ``filled`` (default ``graph_joints``) given to the nodes."""
+    filled = graph_joints(nodes) if filled is None else filled
     return {name: {**values, **({'joints': filled[name]} if name in filled else {})}
             for name, values in nodes.items()}
 
@@ -538,7 +539,7 @@ def _checked(argv: Sequence[str], node_name: str) -> Tuple[Dict[str, Any], Optio
     graph = {other: node_values(merged, other, other, namespace)
              for other in schema.NODE_SCHEMAS}
     filled = graph_joints(graph)
-    graph = with_graph_joints(graph)
+    graph = with_graph_joints(graph, filled)
     for other in schema.NODE_SCHEMAS:
         if other != node_name:
             schema.validate_node(other, graph[other], any_joints=True)
