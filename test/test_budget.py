@@ -79,13 +79,18 @@ def test_available_memory_is_the_smallest_source(tmp_path):
     assert budget.available_memory(tmp_path / 'none', tmp_path / 'none') == (None, '')
 
 
-def test_limit_flag_wins_over_environment_over_default():
+def test_limit_flag_wins_over_environment_over_default(monkeypatch):
     env = {budget.ENV: '300M'}
     assert budget.memory_limit('1G', env) == budget.Limit(1 << 30, '--max-memory')
     assert budget.memory_limit(None, env) == budget.Limit(300 << 20, budget.ENV)
+    # The machine's own figure: MemAvailable moves between two reads while other tests run.
     free, _ = budget.available_memory()
     default = budget.memory_limit(None, {})
-    assert default.size == int(budget.FRACTION * free) and 'half of' in default.source
+    assert 0.9 * budget.FRACTION * free < default.size < 1.1 * budget.FRACTION * free
+    assert 'half of' in default.source
+    monkeypatch.setattr(budget, 'available_memory', lambda: (3 << 30, 'MemAvailable'))
+    assert budget.memory_limit(None, {}) == budget.Limit(int(budget.FRACTION * (3 << 30)),
+                                                         'half of MemAvailable 3 GB')
 
 
 def test_check_memory_says_estimate_limit_and_how_to_shrink():
