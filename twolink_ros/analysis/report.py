@@ -12,7 +12,7 @@ import json
 from pathlib import Path
 from typing import List, Optional
 
-from twolink_ros.analysis import paper, plots, tables
+from twolink_ros.analysis import paper, tables
 from twolink_ros.analysis.bag_series import BagRun, read_bag
 
 
@@ -124,13 +124,17 @@ def write_outputs(result, evaluation, out_dir, joints, data: dict, title: str,
     """
     out_dir = Path(out_dir)
     files = [tables.write_csv(result, out_dir / 'series.csv', joints)]
-    figures = plots.write_figures(result, out_dir, joints, evaluation) if figures else []
+    drawn = []
+    if figures:
+        # Here, not at the top: matplotlib is most of the import time of `twolink sim`.
+        from twolink_ros.analysis import plots
+        drawn = plots.write_figures(result, out_dir, joints, evaluation)
     metrics_path = out_dir / 'metrics.json'
     report_path = out_dir / 'report.md'
-    listed = files + figures + [metrics_path, report_path]
+    listed = files + drawn + [metrics_path, report_path]
     data = dict(data, outputs=[str(f) for f in listed])
     tables.write_text(metrics_path, json.dumps(tables.jsonable(data), indent=2,
                                                allow_nan=False) + '\n')
     tables.write_text(report_path, tables.report_markdown(
-        title, evaluation, source_lines, config_notes, figures, listed))
+        title, evaluation, source_lines, config_notes, drawn, listed))
     return listed

@@ -18,11 +18,20 @@ COMMANDS = {
 }
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """Parser with every subcommand whose module is present."""
+def build_parser(chosen=None) -> argparse.ArgumentParser:
+    """
+    Parser with every subcommand whose module is present.
+
+    Only the module of ``chosen`` (every one's if None) is imported and adds its options:
+    the others are named with their help line, so ``twolink bag info`` does not pay for
+    the imports of ``twolink report`` (matplotlib).
+    """
     parser = argparse.ArgumentParser(prog='twolink', description=__doc__)
     sub = parser.add_subparsers(dest='command', required=True)
     for name, (module, help_text) in COMMANDS.items():
+        if chosen is not None and name != chosen:
+            sub.add_parser(name, help=help_text)
+            continue
         try:
             mod = importlib.import_module(module)
         except ModuleNotFoundError as err:
@@ -35,9 +44,16 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def chosen_command(argv) -> str:
+    """Return the subcommand ``argv`` names (its first word), or '' for none."""
+    words = [a for a in argv if not a.startswith('-')]
+    return words[0] if words and words[0] in COMMANDS else ''
+
+
 def main(argv=None) -> int:
     """Parse, dispatch; bad input gives a one-line error and exit code 2."""
-    args = build_parser().parse_args(argv)
+    argv = sys.argv[1:] if argv is None else [str(a) for a in argv]
+    args = build_parser(chosen_command(argv)).parse_args(argv)
     try:
         return int(args.handler(args) or 0)
     except TwolinkError as err:
