@@ -5,7 +5,9 @@ Check the memory figures of twolink_ros/core/budget.py against real runs.
 Each command runs as a child process; its peak memory is the largest sum of VmRSS over
 the process and its children, sampled every 10 ms from /proc. Two sizes of the same
 command give the cost per step (``twolink sim``) or per grid point (``twolink sweep``)
-as the slope, which drops the interpreter and the imports. Also reported: steps/s of
+as the slope, which drops the interpreter and the imports; a recorded ``twolink run``
+of the paper arm and of the Panda (2 and 8 s) gives the bag's bytes per step and the
+peak of ``twolink report`` of that bag per step. Also reported: steps/s of
 ``twolink sim`` and lane-steps/s of the sweep (from their summary lines and JSON), and
 series.csv's bytes per row. Each slope is compared with the constant the budget uses;
 "ok" means the constant is at least the measured figure (the estimate errs high).
@@ -72,12 +74,44 @@ def slope(small, large, size_small, size_large):
     return (large - small) / (size_large - size_small)
 
 
+def folder_bytes(path: Path) -> int:
+    """Sum of the sizes of the files under ``path``."""
+    return sum(f.stat().st_size for f in path.rglob('*') if f.is_file())
+
+
+def recorded_run(config: Path, joints: int, durations, tmp: Path, results: dict):
+    """
+    Bag bytes and report peak bytes per step of ``twolink run CONFIG`` (two durations).
+
+    Returns the table rows; the measured figures go into ``results``.
+    """
+    rate = 1000.0  # both configs
+    bags, reports = [], []
+    for d in durations:
+        bag = tmp / f'{config.stem}{d:g}'
+        peak(['run', config, '--duration', d, '--bag', bag, '--no-report', '--isolated'])
+        bags.append(folder_bytes(bag))
+        reports.append(peak(['report', bag, '--no-figures', '--out', tmp / f'{bag.name}-r'])[0])
+    steps = [d * rate for d in durations]
+    per_step = slope(*bags, *steps)
+    const = budget.bag_bytes(0, joints)
+    report = slope(*reports, *steps)
+    report_const = budget.report_bytes(0, joints)
+    name = f'{config.name}: bag bytes/step ({joints} joints)'
+    report_name = f'{config.name}: report bytes/step'
+    results[name] = {'measured': per_step, 'budget': const, 'bag_bytes': bags}
+    results[report_name] = {'measured': report, 'budget': report_const, 'peak_bytes': reports}
+    return [(name, per_step, const), (report_name, report, report_const)]
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split('\n')[1])
     ap.add_argument('--sim', nargs=2, type=float, default=(10.0, 40.0), metavar='S',
                     help='two sim durations [s] (default 10 40)')
     ap.add_argument('--points', nargs=2, type=int, default=(10000, 100000), metavar='N',
                     help='two sweep grid sizes (default 10000 100000)')
+    ap.add_argument('--run', nargs=2, type=float, default=(2.0, 8.0), metavar='S',
+                    help='two recorded `twolink run` durations [s] per arm (default 2 8)')
     ap.add_argument('--out', default=str(ROOT / 'bench' / 'results' / 'budget.json'))
     a = ap.parse_args()
     rate = 1000.0  # config/paper.yaml
@@ -115,6 +149,8 @@ def main():
             rows.append((name, per_lane, budget.SWEEP_BYTES_PER_LANE))
             results[name] = {'measured': per_lane, 'budget': budget.SWEEP_BYTES_PER_LANE,
                              'peak_bytes': [r[0] for r in runs]}
+        for config, joints in (('paper.yaml', 2), ('panda.yaml', 7)):
+            rows += recorded_run(ROOT / 'config' / config, joints, a.run, Path(tmp), results)
         # Throughput of a sweep that runs long enough to be measured (paper grid, 20 s).
         _, _, out, _ = peak(['sweep', PAPER, '--quiet', '--json', '--duration', '20'])
         timing = json.loads(out)['timing']

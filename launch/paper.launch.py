@@ -101,6 +101,7 @@ def _fresh_bag():
 
 def _settings(context):
     """Resolve and check every argument against the params file (one-line errors)."""
+    from twolink_ros.core import budget
     from twolink_ros.core.config import graph_joints, read_params_files, scenario_from_params
     from twolink_ros.core.params import CONTROLLER_TYPES, MODES, SCHEMAS, STORAGES
     from twolink_ros.core.urdf_model import resolve_urdf
@@ -139,6 +140,12 @@ def _settings(context):
     scenario = scenario_from_params({name: {**nodes[name], **overrides[name]}
                                      for name in SCHEMAS})
     bag = os.path.abspath(os.path.expanduser(a['bag'])) if a['bag'] else _fresh_bag()
+    report = record and lockstep and _flag('report', a['report'])
+    if record:  # as `twolink run`: the bag on its disk, the report in memory
+        budget.check_recorded_run(bag, scenario.duration, scenario.plant.rate,
+                                  len(scenario.joints), report, budget.memory_limit(),
+                                  budget.RunFlags('duration:=', 'report:=false', 'bag:=',
+                                                  f'${budget.ENV}'))
     # What rviz draws: the plant's arm (its URDF), else the paper arm's urdf/twolink.urdf.
     arm = scenario.plant.urdf_arm
     urdf = (str(resolve_urdf(arm.urdf)) if arm is not None

@@ -9,6 +9,7 @@ sweep alone and to its whole process group (as a terminal sends Ctrl-C), and SIG
 the worker processes are found in /proc and must all be gone afterwards.
 """
 
+import dataclasses
 import os
 from pathlib import Path
 import resource
@@ -322,3 +323,49 @@ def _alive(pids, timeout):
         if not alive or time.monotonic() > deadline:
             return alive
         time.sleep(0.05)
+
+
+# -- a recorded run: the bag on its disk, the report in memory ----------------------------
+
+def test_run_whose_bag_would_not_fit_is_refused_before_any_process(tmp_path):
+    bag = tmp_path / 'bag'
+    rc, _, err = twolink('run', PAPER, '--duration', '1e12', '--bag', bag)
+    line = one_line_error(rc, err, 'the bag of 1e+12 s at 1000 Hz', 'free in', '--bag')
+    fits = float(line.split('--duration ')[1].split(' s')[0])
+    free = shutil.disk_usage(tmp_path).free
+    assert fits * 1000 * budget.bag_bytes(0, 2) == pytest.approx(free, rel=0.01)
+    assert not list(tmp_path.iterdir())  # no bag, no log folder: nothing started
+
+
+def test_run_whose_report_would_not_fit_is_refused_with_its_fix(tmp_path):
+    rc, _, err = twolink('run', PAPER, '--duration', '100', '--bag', tmp_path / 'bag',
+                         '--max-memory', '50M')
+    line = one_line_error(rc, err, 'the report of 100 s', '50 MB (--max-memory)',
+                          '--no-report')
+    fits = float(line.split('--duration ')[1].split(' s')[0])
+    assert fits * 1000 * budget.report_bytes(0, 2) == pytest.approx(50 << 20, rel=0.01)
+    rc, _, err = twolink('run', PAPER, '--duration', '100', '--bag', tmp_path / 'bag',
+                         env={budget.ENV: '50M'})
+    one_line_error(rc, err, 'the report of 100 s', budget.ENV)
+    assert not list(tmp_path.iterdir())
+
+
+def test_report_of_a_bag_above_the_limit_is_refused_before_reading(tmp_path):
+    from bag_support import write_result_bag
+    from twolink_ros.core.config import load_scenario
+    from twolink_ros.core.simulation import simulate
+    scenario = dataclasses.replace(load_scenario(PAPER), duration=1.0)
+    bag = write_result_bag(simulate(scenario), tmp_path / 'bag')
+    rc, _, err = twolink('report', bag, '--no-figures', '--max-memory', '1M')
+    one_line_error(rc, err, f'the report of {bag} (1001 joint states of 2 joints)',
+                   '1 MB (--max-memory)')
+    assert not (tmp_path / 'bag-report').exists()
+    rc, out, err = twolink('report', bag, '--no-figures', '--max-memory', '500M')
+    assert rc == 0, err
+
+
+def test_run_timeout_by_default_follows_the_duration():
+    from twolink_ros.cli import run
+    assert run.default_timeout(0) is None  # until stopped, as the run says when it starts
+    assert run.default_timeout(20) == run.DEFAULT_TIMEOUT
+    assert run.default_timeout(3600) == 3600 * run.TIMEOUT_PER_SIM_SECOND

@@ -341,9 +341,17 @@ def test_rviz_starts_robot_state_publisher_and_rviz2_when_installed(
     assert '/robot_description:=robot_description' in rviz['argv']  # follows a namespace
 
 
-def test_bad_argument_is_one_line_before_any_node_starts(workspace, tmp_path, launches):
-    launch = launches(workspace, tmp_path, 'controller:=bogus')
+@pytest.mark.parametrize('args, words', [
+    (('controller:=bogus',), ('controller:=bogus',)),
+    # As `twolink run`: a bag larger than the disk, a report larger than the memory.
+    (('duration:=1e12',), ('the bag of 1e+12 s', 'bag:=', 'duration:=')),
+    (('duration:=100',), ('the report of 100 s', '100 MB (TWOLINK_MAX_MEMORY)',
+                          'report:=false'))])
+def test_bad_argument_is_one_line_before_any_node_starts(args, words, workspace, tmp_path,
+                                                         launches, monkeypatch):
+    monkeypatch.setenv('TWOLINK_MAX_MEMORY', '100M')  # the launch's environment
+    launch = launches(workspace, tmp_path, *args)
     assert launch.wait() == 1
     errors = [line for line in launch.output.splitlines() if 'ERROR' in line]
-    assert len(errors) == 1 and 'controller:=bogus' in errors[0], launch.output
+    assert len(errors) == 1 and all(w in errors[0] for w in words), launch.output
     assert 'process started' not in launch.output

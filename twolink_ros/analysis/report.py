@@ -14,6 +14,10 @@ from typing import List, Optional
 
 from twolink_ros.analysis import paper, tables
 from twolink_ros.analysis.bag_series import BagRun, read_bag
+from twolink_ros.bag.reader import bag_info, messages
+from twolink_ros.core import budget
+from twolink_ros.core.errors import ConfigError
+from twolink_ros.names import JOINT_STATES
 
 
 @dataclass(frozen=True)
@@ -37,7 +41,8 @@ class Report:
 
 
 def write_report(bag, out_dir, label: Optional[str] = None,
-                 config: Optional[str] = None, figures: bool = True) -> Report:
+                 config: Optional[str] = None, figures: bool = True,
+                 max_memory: Optional[str] = None) -> Report:
     """
     Read ``bag`` and write its report to ``out_dir`` (created if needed).
 
@@ -46,8 +51,10 @@ def write_report(bag, out_dir, label: Optional[str] = None,
     file the bag was recorded with, used for the notes and for the arm of a URDF (its
     tip positions). ``figures`` False leaves the PNGs out (seconds: drawing is most of
     a report's time). Raises BagError if the bag cannot be read, OutputError if
-    ``out_dir`` cannot be written.
+    ``out_dir`` cannot be written, BudgetError before reading a bag whose report would
+    not fit in memory (``max_memory``: as --max-memory).
     """
+    check_memory(bag, budget.memory_limit(max_memory))
     out_dir = tables.prepare_out_dir(out_dir)
     label = label or infer_label(bag)
     notes, arm = [], None
@@ -70,6 +77,22 @@ def write_report(bag, out_dir, label: Optional[str] = None,
                           title=f'twolink report: {run.path.name} ({label})',
                           source_lines=run.summary(), config_notes=notes, figures=figures)
     return Report(run, evaluation, out_dir, files)
+
+
+def check_memory(bag, limit) -> None:
+    """Refuse (BudgetError) a bag whose report would not fit: it reads every step."""
+    try:
+        topics = bag_info(bag).topics
+    except ConfigError:
+        return  # no metadata (cut short): read as far as it goes, its size not known first
+    states = [t for name, t in topics.items() if name.endswith('/' + JOINT_STATES) and t.count]
+    if limit is None or not states:
+        return  # no joint states: read_bag names what is missing
+    state = max(states, key=lambda t: t.count)
+    joints = len(next(messages(bag, [state.name]))[2].name)
+    budget.check_memory(budget.report_bytes(state.count, max(joints, 1)), limit,
+                        f'the report of {bag} ({state.count} joint states of {joints} '
+                        'joints)', 'it reads every step of the bag')
 
 
 def infer_label(bag) -> str:

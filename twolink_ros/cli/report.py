@@ -11,6 +11,7 @@ The report itself is assembled in ``twolink_ros.analysis.report``.
 
 from twolink_ros.analysis import tables
 from twolink_ros.analysis.report import write_report
+from twolink_ros.core import budget
 from twolink_ros.names import report_folder
 
 
@@ -28,13 +29,14 @@ def add_arguments(p):
                    help='leave Figs. 5-11 out: metrics, report.md and series.csv only (drawing '
                         'is most of the time)')
     p.add_argument('--json', action='store_true', help='print the metrics JSON to stdout')
+    budget.max_memory_argument(p, 'a bag')
 
 
 def run(args) -> int:
     """Read the bag, write the report, print where the files are."""
     out = args.out if args.out else report_folder(args.bag)
     report = write_report(args.bag, out, label=args.label, config=args.config,
-                          figures=not args.no_figures)
+                          figures=not args.no_figures, max_memory=args.max_memory)
     if args.json:
         print(report.metrics_path.read_text(), end='')
         return 0

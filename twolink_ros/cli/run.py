@@ -30,9 +30,11 @@ import subprocess
 import sys
 import tempfile
 import time
+from typing import Optional
 
 from twolink_ros import names
 from twolink_ros.cli.progress import Progress
+from twolink_ros.core import budget
 from twolink_ros.core.config import graph_joints, load_scenario, read_params_files
 from twolink_ros.core.controllers import describe_laws, LAWS
 from twolink_ros.core.errors import ConfigError, TwolinkError
@@ -49,6 +51,10 @@ CONTROLLERS = tuple(LAWS)  # the controller registry
 STOP_WAITS = (10.0, 5.0, 5.0)  # [s] after SIGINT, SIGTERM, SIGKILL
 READY_TIMEOUT = 60.0  # [s] start-up of the nodes and DDS matching, on a loaded machine
 POLL = 0.1  # [s]
+# [s] --timeout by default: this, or this many wall seconds per second of the run (a
+# lockstep run takes about one here), whichever is longer.
+DEFAULT_TIMEOUT = 600.0
+TIMEOUT_PER_SIM_SECOND = 20.0
 
 
 def add_arguments(p):
@@ -65,8 +71,11 @@ def add_arguments(p):
     p.add_argument('--compare', action='store_true',
                    help='run the scenario once per controller (ABSMC and every baseline), '
                         'record each, and write one comparison page')
-    p.add_argument('--timeout', type=float, default=600.0,
-                   help='give up after this many wall seconds [s]')
+    p.add_argument('--timeout', type=float,
+                   help='give up after this many wall seconds [s] (default: '
+                        f'{DEFAULT_TIMEOUT:g} s or {TIMEOUT_PER_SIM_SECOND:g} x the duration, '
+                        'whichever is longer; none for duration 0, which runs until stopped)')
+    budget.max_memory_argument(p, 'a recorded run')
     domain = p.add_mutually_exclusive_group()
     domain.add_argument('--domain-id', type=int, metavar='N',
                         help="ROS_DOMAIN_ID of the run (default: the environment's, or 0)")
@@ -247,22 +256,39 @@ def _expected_publishers(scenario, publish_tip: bool) -> dict:
     return {t if t.startswith('/') else '/' + t: n for t, n in expected.items()}
 
 
-def run_graph(config, duration=None, bag=None, controller=None, timeout=600.0,
-              record=True, out_dir=None, domain_id=None, isolated=False):
+def default_timeout(duration: float) -> Optional[float]:
+    """Return the wall seconds a run of ``duration`` [s] may take (None: no limit)."""
+    # Lockstep runs about as fast as real time here; realtime takes the duration itself.
+    if duration == 0:
+        return None  # until stopped, as promised when it starts
+    return max(DEFAULT_TIMEOUT, TIMEOUT_PER_SIM_SECOND * duration)
+
+
+def run_graph(config, duration=None, bag=None, controller=None, timeout=None,
+              record=True, out_dir=None, domain_id=None, isolated=False, report=True,
+              max_memory=None):
     """
     Run the graph for ``config``; return (exit code, bag path or None, log folder, report).
 
     ``report`` is the folder the report belongs in (beside the bag). Raises ConfigError
-    for bad input, before any process has started.
+    for bad input, before any process has started, and BudgetError for a bag that would
+    not fit on its disk or (``report`` True) a report that would not fit in memory
+    (``max_memory``: as --max-memory). ``timeout`` None: ``default_timeout``.
     """
     params = load_scenario(config)
     body = _overrides(config, params, duration, controller, record)
     scenario = _checked_scenario(config, body)
     if scenario.duration == 0 and scenario.mode == 'lockstep':
         print('duration 0: the run goes on until it is stopped (Ctrl-C)', file=sys.stderr)
-    if timeout is None or not timeout > 0:
+    if timeout is None:
+        timeout = default_timeout(scenario.duration)
+    elif not timeout > 0:
         raise ConfigError(f'--timeout {timeout}: must be > 0')
     bag_path, log_dir, report_dir = _layout(bag, out_dir, record)
+    if record:
+        budget.check_recorded_run(bag_path, scenario.duration, scenario.plant.rate,
+                                  len(scenario.joints), report,
+                                  budget.memory_limit(max_memory))
     watch = _domain(domain_id, isolated)
     try:
         if isolated:
@@ -445,7 +471,7 @@ def _supervise(graph, watch, scenario, expected, timeout) -> int:
                 who = ', '.join(graph.stopped()) or 'no process is stopped; see plant.log'
                 print(f'\nno progress for {now - last_change:.0f} s at t = '
                       f'{last_ns * 1e-9:.3f} s ({who})', file=sys.stderr)
-            if now - start > timeout:
+            if timeout is not None and now - start > timeout:
                 print(f'\ntimeout after {timeout:g} s; plant log:\n{graph.tail("plant")}',
                       file=sys.stderr)
                 return 1
@@ -465,7 +491,7 @@ def run_comparison(args) -> int:
         print(f'[{i}/{len(CONTROLLERS)}] {kind}: running the graph', file=sys.stderr)
         code, bag, logs, _ = run_graph(args.config, args.duration, None, kind, args.timeout,
                                        out_dir=root / kind, domain_id=args.domain_id,
-                                       isolated=args.isolated)
+                                       isolated=args.isolated, max_memory=args.max_memory)
         if code != 0:
             print(f'{kind}: the run failed; logs in {logs}', file=sys.stderr)
             return code
@@ -494,7 +520,8 @@ def _run_command(args) -> int:
         return run_comparison(args)
     code, bag, logs, report_dir = run_graph(
         args.config, args.duration, args.bag, args.controller, args.timeout,
-        record=not args.no_bag, domain_id=args.domain_id, isolated=args.isolated)
+        record=not args.no_bag, domain_id=args.domain_id, isolated=args.isolated,
+        report=not args.no_report, max_memory=args.max_memory)
     print(f'logs: {logs}')
     if bag is not None:
         print(f'bag: {bag}')

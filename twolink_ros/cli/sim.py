@@ -49,9 +49,7 @@ def add_arguments(p):
                    help='override the run length plant.duration [s]')
     p.add_argument('--out', metavar='DIR',
                    help='folder for series.csv, the figures, metrics.json and report.md')
-    p.add_argument('--max-memory', metavar='SIZE',
-                   help='refuse a run whose estimate exceeds SIZE (e.g. 2G, 500M; default '
-                   f'${budget.ENV} or half the available memory)')
+    budget.max_memory_argument(p, 'a run')
 
 
 def run(args) -> int:

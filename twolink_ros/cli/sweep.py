@@ -85,9 +85,7 @@ def add_arguments(p):
     p.add_argument('--out', help='folder for sweep.csv, sweep.json and sweep.png')
     p.add_argument('--json', action='store_true', help='print the results as JSON')
     p.add_argument('--quiet', action='store_true', help='no estimate, no progress')
-    p.add_argument('--max-memory', metavar='SIZE',
-                   help='refuse a grid whose estimate exceeds SIZE (e.g. 2G, 500M; default '
-                   f'${budget.ENV} or half the available memory)')
+    budget.max_memory_argument(p, 'a grid')
 
 
 def _parse_range(flag: str, values):

@@ -37,6 +37,14 @@ SWEEP_BYTES_PER_LANE = 6144
 # ``simulate_batch(record=True)``: the q, v, tau, phi_hat and e1 series (2 floats per
 # lane-step each), written once and copied once to the (n, B, 2) layout.
 BATCH_RECORD_BYTES_PER_LANE_STEP = 2 * 5 * 16
+# ``twolink run`` and ``ros2 launch`` with a bag: the bag's bytes per control step (MCAP,
+# every topic of the graph; the JointStates grow with the joints) and the peak bytes per
+# step of reading it back for the report (``read_bag``: a dict entry and small arrays per
+# topic and stamp, whatever the joints), each a part per step and one per joint.
+BAG_BYTES_PER_STEP = 384
+BAG_BYTES_PER_JOINT_STEP = 320
+REPORT_BYTES_PER_STEP = 3072
+REPORT_BYTES_PER_JOINT_STEP = 256
 # Default share of the available memory: the rest stays for the other programs.
 FRACTION = 0.5
 ENV = 'TWOLINK_MAX_MEMORY'
@@ -134,31 +142,94 @@ def batch_bytes(lanes: int, steps: int = 0, record: bool = False) -> int:
     return total
 
 
+def bag_bytes(steps: int, joints: int) -> int:
+    """Bytes of the bag of a recorded run of ``steps`` control steps of ``joints`` joints."""
+    return (steps + 1) * (BAG_BYTES_PER_STEP + joints * BAG_BYTES_PER_JOINT_STEP)
+
+
+def report_bytes(steps: int, joints: int) -> int:
+    """Peak bytes of the report of a bag of ``steps`` control steps (``twolink report``)."""
+    return (steps + 1) * (REPORT_BYTES_PER_STEP + joints * REPORT_BYTES_PER_JOINT_STEP)
+
+
+def max_memory_argument(parser, what: str) -> None:
+    """Add ``--max-memory SIZE`` to a command's ``parser`` (``what``: what is refused)."""
+    parser.add_argument('--max-memory', metavar='SIZE',
+                        help=f'refuse {what} whose estimate exceeds SIZE (e.g. 2G, 500M; '
+                        f'default ${ENV} or half the available memory)')
+
+
+@dataclass(frozen=True)
+class RunFlags:
+    """How a command names the options that shrink a recorded run (for the messages)."""
+
+    duration: str = '--duration '  # followed by the seconds that fit
+    no_report: str = '--no-report'
+    bag: str = '--bag'
+    raise_limit: str = f'--max-memory SIZE or {ENV}'
+
+
+def check_recorded_run(bag, duration: float, rate: float, joints: int, report: bool,
+                       limit: Optional[Limit], flags: RunFlags = RunFlags()) -> None:
+    """
+    Refuse (BudgetError) a recorded run whose bag or report would not fit.
+
+    The bag on its disk, the report (if ``report``) in memory, before any process starts.
+    ``duration`` [s] at ``rate`` [Hz] control steps; 0 (until stopped) is not checked:
+    such a bag ends where the disk does, and the recorder then closes it (exit 1).
+    """
+    if not duration > 0:
+        return
+    steps = int(round(duration * rate))
+    what = f'{duration:g} s at {rate:g} Hz ({steps + 1} steps)'
+    fit_disk = disk_free(bag) // (bag_bytes(0, joints)) - 1
+    check_disk(bag, bag_bytes(steps, joints), f'the bag of {what}',
+               f'shorten the run ({flags.duration}{max(fit_disk, 1) / rate:.6g} s or less) '
+               f'or record to a larger disk ({flags.bag})')
+    if report and limit is not None:
+        fit = limit.size // report_bytes(0, joints) - 1
+        check_memory(report_bytes(steps, joints), limit, f'the report of {what}',
+                     f'shorten the run ({flags.duration}{max(fit, 1) / rate:.6g} s or less) '
+                     f'or leave the report out ({flags.no_report})', raise_with=flags.raise_limit)
+
+
 def check_memory(need: int, limit: Optional[Limit], what: str, shrink: str,
-                 seconds: Optional[float] = None) -> None:
+                 seconds: Optional[float] = None,
+                 raise_with: str = f'--max-memory SIZE or {ENV}') -> None:
     """
     Raise BudgetError if ``need`` bytes exceed ``limit`` (no check when limit is None).
 
     The message names the run (``what``), the estimate (and ``seconds`` when known),
-    the limit and its source, then ``shrink``: how to make the run fit.
+    the limit and its source, then ``shrink``: how to make the run fit, and how to raise
+    the limit (``raise_with``).
     """
     if limit is None or need <= limit.size:
         return
     took = f', about {format_seconds(seconds)}' if seconds is not None else ''
     raise BudgetError(f'{what} would need about {format_bytes(need)} of memory{took}, '
                       f'above the limit {format_bytes(limit.size)} ({limit.source}); '
-                      f'{shrink}, or raise the limit with --max-memory SIZE or {ENV}')
+                      f'{shrink}, or raise the limit with {raise_with}')
+
+
+def _existing_folder(path) -> Path:
+    folder = Path(path).absolute()
+    while not folder.exists() and folder != folder.parent:
+        folder = folder.parent
+    return folder
+
+
+def disk_free(path) -> int:
+    """Return the bytes free where ``path`` would be (its nearest existing folder's disk)."""
+    try:
+        return shutil.disk_usage(_existing_folder(path)).free
+    except OSError:
+        return 1 << 62  # unknown: not checked
 
 
 def check_disk(path, need: int, what: str, shrink: str) -> None:
     """Raise BudgetError if ``need`` bytes exceed the free space where ``path`` would be."""
-    folder = Path(path).absolute()
-    while not folder.exists() and folder != folder.parent:
-        folder = folder.parent
-    try:
-        free = shutil.disk_usage(folder).free
-    except OSError:
-        return
+    folder = _existing_folder(path)
+    free = disk_free(path)
     if need > free:
         raise BudgetError(f'{what} would be about {format_bytes(need)}, more than the '
                           f'{format_bytes(free)} free in {folder}; {shrink}')
