@@ -350,16 +350,23 @@ def test_run_whose_report_would_not_fit_is_refused_with_its_fix(tmp_path):
     assert not list(tmp_path.iterdir())
 
 
-def test_report_of_a_bag_above_the_limit_is_refused_before_reading(tmp_path):
+def test_report_and_compare_of_a_bag_above_the_limit_are_refused_before_reading(tmp_path):
     from bag_support import write_result_bag
     from twolink_ros.core.config import load_scenario
     from twolink_ros.core.simulation import simulate
     scenario = dataclasses.replace(load_scenario(PAPER), duration=1.0)
     bag = write_result_bag(simulate(scenario), tmp_path / 'bag')
     rc, _, err = twolink('report', bag, '--no-figures', '--max-memory', '1M')
-    one_line_error(rc, err, f'the report of {bag} (1001 joint states of 2 joints)',
+    one_line_error(rc, err, f'reading {bag} (1001 joint states of 2 joints)',
                    '1 MB (--max-memory)')
     assert not (tmp_path / 'bag-report').exists()
+    mcap, = bag.glob('*.mcap')  # the storage file named instead of the folder
+    rc, _, err = twolink('report', mcap, '--out', tmp_path / 'r', '--max-memory', '1M')
+    one_line_error(rc, err, f'reading {bag} (1001 joint states')
+    rc, _, err = twolink('compare', bag, bag, '--labels', 'a', 'b', '--out', tmp_path / 'c',
+                         '--max-memory', '1M')
+    one_line_error(rc, err, f'reading {bag} (1001 joint states', '1 MB (--max-memory)')
+    assert not (tmp_path / 'c').exists()
     rc, out, err = twolink('report', bag, '--no-figures', '--max-memory', '500M')
     assert rc == 0, err
 

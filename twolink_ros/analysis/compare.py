@@ -18,7 +18,8 @@ import numpy as np
 
 from twolink_ros.analysis import paper, plots, tables
 from twolink_ros.analysis.bag_series import read_bag
-from twolink_ros.analysis.report import infer_label
+from twolink_ros.analysis.report import check_report_memory, infer_label
+from twolink_ros.core import budget
 from twolink_ros.core.errors import ConfigError
 from twolink_ros.core.metrics import compute_metrics
 from twolink_ros.core.simulation import SimResult
@@ -112,17 +113,22 @@ def comparison_table(stats: Mapping[str, Mapping[str, list]], joints: Sequence[s
 
 
 def write_comparison(bags: Mapping[str, object], out_dir, settle: float = SETTLE,
-                     joints: Optional[Sequence[str]] = None) -> Comparison:
+                     joints: Optional[Sequence[str]] = None,
+                     max_memory: Optional[str] = None) -> Comparison:
     """
     Read ``bags`` ({label: bag folder}) and write the comparison to ``out_dir``.
 
     Writes comparison.md, comparison.png and comparison.json; returns a
     ``Comparison``. ``settle`` [s] starts the after-convergence window (clipped to half
     of the shortest run). Raises BagError for an unreadable bag, OutputError if
-    ``out_dir`` cannot be written, ConfigError for no bags.
+    ``out_dir`` cannot be written, ConfigError for no bags, BudgetError before reading
+    if a bag's reading would not fit in memory (``max_memory``: as --max-memory).
     """
     if not bags:
         raise ConfigError('compare: no bags given')
+    limit = budget.memory_limit(max_memory)
+    for path in bags.values():  # read one at a time: the largest bounds the peak
+        check_report_memory(path, limit)
     runs = {label: read_bag(path, label=label, joints=joints) for label, path in bags.items()}
     names = {run.joints for run in runs.values()}
     if len(names) != 1:

@@ -14,7 +14,7 @@ from typing import List, Optional
 
 from twolink_ros.analysis import paper, tables
 from twolink_ros.analysis.bag_series import BagRun, read_bag
-from twolink_ros.bag.reader import bag_info, messages
+from twolink_ros.bag.reader import bag_info, messages, resolve_bag
 from twolink_ros.core import budget
 from twolink_ros.core.errors import ConfigError
 from twolink_ros.names import JOINT_STATES
@@ -54,7 +54,7 @@ def write_report(bag, out_dir, label: Optional[str] = None,
     ``out_dir`` cannot be written, BudgetError before reading a bag whose report would
     not fit in memory (``max_memory``: as --max-memory).
     """
-    check_memory(bag, budget.memory_limit(max_memory))
+    check_report_memory(bag, budget.memory_limit(max_memory))
     out_dir = tables.prepare_out_dir(out_dir)
     label = label or infer_label(bag)
     notes, arm = [], None
@@ -79,9 +79,11 @@ def write_report(bag, out_dir, label: Optional[str] = None,
     return Report(run, evaluation, out_dir, files)
 
 
-def check_memory(bag, limit) -> None:
+def check_report_memory(bag, limit) -> None:
     """Refuse (BudgetError) a bag whose report would not fit: it reads every step."""
     try:
+        found = resolve_bag(bag)  # a folder, a storage file, or a folder holding a bag
+        bag = found if found.is_dir() else found.parent
         topics = bag_info(bag).topics
     except ConfigError:
         return  # no metadata (cut short): read as far as it goes, its size not known first
@@ -91,8 +93,8 @@ def check_memory(bag, limit) -> None:
     state = max(states, key=lambda t: t.count)
     joints = len(next(messages(bag, [state.name]))[2].name)
     budget.check_memory(budget.report_bytes(state.count, max(joints, 1)), limit,
-                        f'the report of {bag} ({state.count} joint states of {joints} '
-                        'joints)', 'it reads every step of the bag')
+                        f'reading {bag} ({state.count} joint states of {joints} '
+                        'joints)', 'a report or comparison holds every step of it')
 
 
 def infer_label(bag) -> str:

@@ -15,6 +15,7 @@ The comparison is assembled in ``twolink_ros.analysis.compare``.
 
 from twolink_ros.analysis import tables
 from twolink_ros.analysis.compare import label_bags, SETTLE, write_comparison
+from twolink_ros.core import budget
 
 
 def add_arguments(p):
@@ -27,12 +28,14 @@ def add_arguments(p):
                         'names)')
     p.add_argument('--settle', type=float, default=SETTLE, metavar='S',
                    help=f'start of the after-convergence window [s] (default {SETTLE:g})')
+    budget.max_memory_argument(p, 'bags')
 
 
 def run(args) -> int:
     """Read the bags, write the comparison, print where it is."""
     bags = label_bags(args.bags, args.labels)
-    comparison = write_comparison(bags, args.out, settle=args.settle)
+    comparison = write_comparison(bags, args.out, settle=args.settle,
+                                  max_memory=args.max_memory)
     print(comparison.table)
     print(f'\nWrote {len(comparison.files)} files to {comparison.out_dir}/:')
     print(tables.bullet_list(str(f) for f in comparison.files))

@@ -496,7 +496,7 @@ def run_comparison(args) -> int:
             print(f'{kind}: the run failed; logs in {logs}', file=sys.stderr)
             return code
         bags[kind] = bag
-    comparison = write_comparison(bags, root / 'comparison')
+    comparison = write_comparison(bags, root / 'comparison', max_memory=args.max_memory)
     print(comparison.table)
     print(f'bags: {", ".join(str(b) for b in bags.values())}')
     print(f'comparison: {comparison.out_dir}')
