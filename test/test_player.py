@@ -222,13 +222,19 @@ def test_lockstep_run_is_recorded_completely(lockstep_run):
     # that starts at or before the last /clock + window. No tip wrench here.
     clocks = list(range(0, steps, every))
     windows = list(range(0, clocks[-1] + window + 1, window))
-    published = {'/clock': len(clocks), '/joint_states': steps,
+    published = {'/joint_states': steps,
                  '/plant/lumped_disturbance': steps, '/controller/commands': steps,
                  '/controller/state': steps, '/reference': len(windows),
                  '/disturbance/torque': len(windows), '/disturbance/tip_wrench': 0}
     logs = {p.name: p.read_text()[-2000:] for p in (bag.parent / 'bag-logs').glob('*.log')}
     assert {t: info.topics[t].count for t in published} == published, logs
-    starts = {'/clock': clocks, '/reference': windows, '/disturbance/torque': windows}
+    # /clock also goes out at a step that waited CLOCK_NUDGE (wall) without one: on a
+    # loaded machine a slow step, so more clocks may come, each at a step of its own.
+    clock = [_stamp(m) for m in by_topic['/clock']]
+    assert set(k * period for k in clocks) <= set(clock), clock
+    assert clock == sorted(set(clock)) and all(s % period == 0 for s in clock), clock
+    assert clock[-1] < steps * period, clock
+    starts = {'/reference': windows, '/disturbance/torque': windows}
     for topic, n in published.items():
         if n and topic != '/controller/commands':
             assert [_stamp(m) for m in by_topic[topic]] == [

@@ -350,7 +350,8 @@ class LockstepPlant(PlantBase):
             return
         self.get_logger().warn(
             f'step {self.k} waited {CLOCK_NUDGE * 1e3:.0f} ms without a /clock: published '
-            'one; clock_rate is too low for the trajectory/disturbance points_per_message',
+            'one (if this repeats on an idle machine, clock_rate is too low for the '
+            'trajectory/disturbance points_per_message)',
             throttle_duration_sec=5.0)
         self._publish_clock(self._stamp())
         self._clock_k = self.k
