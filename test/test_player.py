@@ -231,7 +231,7 @@ def test_lockstep_run_is_recorded_completely(lockstep_run):
     # /clock also goes out at a step that waited CLOCK_NUDGE (wall) without one: on a
     # loaded machine a slow step, so more clocks may come, each at a step of its own.
     clock = [_stamp(m) for m in by_topic['/clock']]
-    assert set(k * period for k in clocks) <= set(clock), clock
+    assert {k * period for k in clocks} <= set(clock), clock
     assert clock == sorted(set(clock)) and all(s % period == 0 for s in clock), clock
     assert clock[-1] < steps * period, clock
     starts = {'/reference': windows, '/disturbance/torque': windows}
