@@ -302,7 +302,7 @@ def test_report_of_a_recorded_graph_run_equals_twolink_sim(tmp_path):
          str(duration), '--bag', str(bag), '--no-report', '--timeout', '240'],
         cwd=ROOT, capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stdout + proc.stderr
-    report = write_report(bag, tmp_path / 'report', config=str(PAPER))
+    report = write_report(bag, tmp_path / 'report', config=str(PAPER), figures=False)
     assert report.bag.dropped == 0 and not report.bag.recovered, report.bag.summary()
     data = json.loads(report.metrics_path.read_text())
     scenario = dataclasses.replace(load_scenario(PAPER), duration=duration)

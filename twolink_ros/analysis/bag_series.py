@@ -41,6 +41,7 @@ An arm of a URDF is read from the bag's /robot_description (the plant node offer
 robot_state_publisher does for a real robot), its tip the URDF's last link.
 """
 
+from array import array
 from dataclasses import dataclass, field
 import hashlib
 import os
@@ -154,12 +155,20 @@ def _steps(n: int) -> str:
 
 
 class _Series:
-    """Per-topic store: stamp -> tuple of arrays, with duplicate and reject counts."""
+    """
+    Per-topic store: stamp -> row of one flat float array, with duplicate and reject counts.
+
+    A row holds a message's fields (arrays of fixed sizes) one after the other: a long
+    bag then costs a dict entry and its floats per stamp, not an array object per field
+    (the report's memory, ``budget.REPORT_BYTES_PER_STEP``).
+    """
 
     def __init__(self):
-        self.data: Dict[int, tuple] = {}
+        self.data: Dict[int, int] = {}  # stamp -> row
         self.rejected = 0
         self.duplicates = 0
+        self._values = array('d')
+        self._widths: Optional[Tuple[int, ...]] = None  # the sizes of a row's fields
 
     def add(self, stamp: int, values):
         if values is None:
@@ -167,7 +176,23 @@ class _Series:
         elif stamp in self.data:
             self.duplicates += 1
         else:
-            self.data[stamp] = values
+            widths = tuple(len(v) for v in values)
+            if self._widths is None:
+                self._widths = widths
+            elif widths != self._widths:  # the decoders fix the sizes: not seen
+                self.rejected += 1
+                return
+            self.data[stamp] = len(self.data)
+            for v in values:
+                self._values.frombytes(np.asarray(v, dtype=float).tobytes())
+
+    def field(self, i: int, stamps) -> np.ndarray:
+        """Return field ``i`` of the rows of ``stamps``: a (len(stamps), size) array."""
+        widths = self._widths
+        table = np.frombuffer(self._values, dtype=float).reshape(len(self.data), sum(widths))
+        start = sum(widths[:i])
+        rows = np.fromiter((self.data[s] for s in stamps), dtype=np.int64, count=len(stamps))
+        return table[rows, start:start + widths[i]]  # a copy: the buffer stays free
 
 
 def _samples(kind, msg, joints, state_names, tip_axes=2):
@@ -344,14 +369,13 @@ def _assemble(kept, series, joints, arm, label) -> SimResult:
     n, width = len(kept), len(joints)
 
     def _column(kind, i, default=np.nan):
-        data = series[kind].data
-        if not data:
+        if not series[kind].data:
             return np.full((n, width), default)
-        return np.array([data[s][i] for s in kept], dtype=float).reshape(n, width)
-    tip = series[DISTURBANCE_TIP].data
-    if tip:
-        tip_stamps = np.array(sorted(tip), dtype=np.int64)
-        tip_values = np.array([tip[s][0] for s in tip_stamps])
+        return series[kind].field(i, kept).reshape(n, width)
+    tip = series[DISTURBANCE_TIP]
+    if tip.data:
+        tip_stamps = np.array(sorted(tip.data), dtype=np.int64)
+        tip_values = tip.field(0, tip_stamps.tolist())
         pos = np.searchsorted(tip_stamps, np.asarray(kept, dtype=np.int64), side='right') - 1
         tip_force = np.where((pos >= 0)[:, None], tip_values[np.maximum(pos, 0)], 0.0)
     else:
@@ -368,12 +392,11 @@ def _assemble(kept, series, joints, arm, label) -> SimResult:
 
 
 def _applied_torque_error(kept, series) -> float:
-    js, cs = series[JOINT_STATES].data, series[CONTROLLER_STATE].data
-    tau_index = STATE_FIELDS.index('tau')
-    worst = float('nan')
-    for prev, cur in zip(kept[:-1], kept[1:]):
-        effort = js[cur][2]
-        if np.all(np.isfinite(effort)):
-            diff = float(np.max(np.abs(effort - cs[prev][tau_index])))
-            worst = diff if not worst >= diff else worst
-    return worst
+    if len(kept) < 2:
+        return float('nan')
+    effort = series[JOINT_STATES].field(2, kept[1:])
+    tau = series[CONTROLLER_STATE].field(STATE_FIELDS.index('tau'), kept[:-1])
+    measured = np.all(np.isfinite(effort), axis=1)  # NaN: a joint state without effort
+    if not measured.any():
+        return float('nan')
+    return float(np.nanmax(np.abs(effort[measured] - tau[measured])))
