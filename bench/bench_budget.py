@@ -7,7 +7,8 @@ the process and its children, sampled every 10 ms from /proc. Two sizes of the s
 command give the cost per step (``twolink sim``) or per grid point (``twolink sweep``)
 as the slope, which drops the interpreter and the imports; a recorded ``twolink run``
 of the paper arm and of the Panda (2 and 8 s) gives the bag's bytes per step and the
-peak of ``twolink report`` of that bag per step. Also reported: steps/s of
+peak of ``twolink report`` of that bag per step (``--versus REV``: also REV's report of
+the same bags, run from its ``git archive``). Also reported: steps/s of
 ``twolink sim`` and lane-steps/s of the sweep (from their summary lines and JSON), and
 series.csv's bytes per row. Each slope is compared with the constant the budget uses;
 "ok" means the constant is at least the measured figure (the estimate errs high).
@@ -29,6 +30,8 @@ import time
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+sys.path.insert(0, str(ROOT / 'bench'))
+from bench_pingpong import export_revision  # noqa: E402
 from twolink_ros import procfs  # noqa: E402
 from twolink_ros.core import budget  # noqa: E402
 
@@ -51,13 +54,19 @@ def tree_rss(pid: int) -> int:
     return total
 
 
-def peak(args):
-    """Run ``twolink ARGS``; return (peak tree RSS [bytes], wall [s], stdout, stderr)."""
+def peak(args, src=None):
+    """
+    Run ``twolink ARGS``; return (peak tree RSS [bytes], wall [s], stdout, stderr).
+
+    ``src``: a folder holding another tree's twolink_ros (``export_revision``) to run.
+    """
     start = time.perf_counter()
     with tempfile.TemporaryFile('w+') as out_f, tempfile.TemporaryFile('w+') as err_f:
-        # Files, not pipes: a large JSON on stdout must not block the child.
+        # Files, not pipes: a large JSON on stdout must not block the child. `-m` puts
+        # the working directory first on sys.path: the tree run is the one it is in.
         proc = subprocess.Popen([sys.executable, '-m', 'twolink_ros.cli.main',
-                                 *map(str, args)], cwd=ROOT, stdout=out_f, stderr=err_f)
+                                 *map(str, args)], cwd=src or ROOT, stdout=out_f,
+                                stderr=err_f)
         top = 0
         while proc.poll() is None:
             top = max(top, tree_rss(proc.pid))
@@ -79,19 +88,24 @@ def folder_bytes(path: Path) -> int:
     return sum(f.stat().st_size for f in path.rglob('*') if f.is_file())
 
 
-def recorded_run(config: Path, joints: int, durations, tmp: Path, results: dict):
+def recorded_run(config: Path, joints: int, durations, tmp: Path, results: dict,
+                 before=None):
     """
     Bag bytes and report peak bytes per step of ``twolink run CONFIG`` (two durations).
 
-    Returns the table rows; the measured figures go into ``results``.
+    ``before``: (revision, its exported tree) whose report of the same bags is measured
+    too. Returns the table rows; the measured figures go into ``results``.
     """
     rate = 1000.0  # both configs
-    bags, reports = [], []
+    bags, reports, reports_before = [], [], []
     for d in durations:
         bag = tmp / f'{config.stem}{d:g}'
         peak(['run', config, '--duration', d, '--bag', bag, '--no-report', '--isolated'])
         bags.append(folder_bytes(bag))
         reports.append(peak(['report', bag, '--no-figures', '--out', tmp / f'{bag.name}-r'])[0])
+        if before:
+            reports_before.append(peak(['report', bag, '--no-figures', '--out',
+                                        tmp / f'{bag.name}-b'], src=before[1])[0])
     steps = [d * rate for d in durations]
     per_step = slope(*bags, *steps)
     const = budget.bag_bytes(0, joints)
@@ -101,7 +115,13 @@ def recorded_run(config: Path, joints: int, durations, tmp: Path, results: dict)
     report_name = f'{config.name}: report bytes/step'
     results[name] = {'measured': per_step, 'budget': const, 'bag_bytes': bags}
     results[report_name] = {'measured': report, 'budget': report_const, 'peak_bytes': reports}
-    return [(name, per_step, const), (report_name, report, report_const)]
+    rows = [(name, per_step, const), (report_name, report, report_const)]
+    if before:
+        old = slope(*reports_before, *steps)
+        results[f'{report_name}, {before[0]}'] = {'measured': old,
+                                                  'peak_bytes': reports_before}
+        rows.append((f'  the same, report of {before[0]}', old, None))
+    return rows
 
 
 def main():
@@ -112,6 +132,8 @@ def main():
                     help='two sweep grid sizes (default 10000 100000)')
     ap.add_argument('--run', nargs=2, type=float, default=(2.0, 8.0), metavar='S',
                     help='two recorded `twolink run` durations [s] per arm (default 2 8)')
+    ap.add_argument('--versus', metavar='REV',
+                    help="also measure the report of the same bags with REV's package")
     ap.add_argument('--out', default=str(ROOT / 'bench' / 'results' / 'budget.json'))
     a = ap.parse_args()
     rate = 1000.0  # config/paper.yaml
@@ -149,14 +171,19 @@ def main():
             rows.append((name, per_lane, budget.SWEEP_BYTES_PER_LANE))
             results[name] = {'measured': per_lane, 'budget': budget.SWEEP_BYTES_PER_LANE,
                              'peak_bytes': [r[0] for r in runs]}
+        before = (a.versus, export_revision(a.versus, Path(tmp))) if a.versus else None
         for config, joints in (('paper.yaml', 2), ('panda.yaml', 7)):
-            rows += recorded_run(ROOT / 'config' / config, joints, a.run, Path(tmp), results)
+            rows += recorded_run(ROOT / 'config' / config, joints, a.run, Path(tmp), results,
+                                 before)
         # Throughput of a sweep that runs long enough to be measured (paper grid, 20 s).
         _, _, out, _ = peak(['sweep', PAPER, '--quiet', '--json', '--duration', '20'])
         timing = json.loads(out)['timing']
         results['sweep lane-steps/s (63 points, 20 s)'] = timing['env_steps_per_s']
     print(f'{"figure":36s} {"measured":>10s} {"budget":>8s}')
     for name, measured, const in rows:
+        if const is None:  # another revision's figure, for comparison
+            print(f'{name:36s} {measured:10.0f}')
+            continue
         print(f'{name:36s} {measured:10.0f} {const:8d}  '
               f'{"ok" if const >= measured else "LOW: raise it in core/budget.py"}')
     print(f'sim steps/s (paper, 10 substeps):     {results["sim steps/s"]:10.0f}')

@@ -39,11 +39,11 @@ SWEEP_BYTES_PER_LANE = 6144
 BATCH_RECORD_BYTES_PER_LANE_STEP = 2 * 5 * 16
 # ``twolink run`` and ``ros2 launch`` with a bag: the bag's bytes per control step (MCAP,
 # every topic of the graph; the JointStates grow with the joints) and the peak bytes per
-# step of reading it back for the report (``read_bag``: a dict entry and small arrays per
-# topic and stamp, whatever the joints), each a part per step and one per joint.
+# step of reading it back for the report (``read_bag``: per topic a dict entry per stamp
+# and its floats; the SimResult), each a part per step and one per joint.
 BAG_BYTES_PER_STEP = 384
 BAG_BYTES_PER_JOINT_STEP = 320
-REPORT_BYTES_PER_STEP = 3072
+REPORT_BYTES_PER_STEP = 1024
 REPORT_BYTES_PER_JOINT_STEP = 256
 # Default share of the available memory: the rest stays for the other programs.
 FRACTION = 0.5
