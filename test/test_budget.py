@@ -376,3 +376,13 @@ def test_run_timeout_by_default_follows_the_duration():
     assert run.default_timeout(0) is None  # until stopped, as the run says when it starts
     assert run.default_timeout(20) == run.DEFAULT_TIMEOUT
     assert run.default_timeout(3600) == 3600 * run.TIMEOUT_PER_SIM_SECOND
+
+
+def test_run_max_memory_is_the_limit_of_its_report_too(tmp_path):
+    # The environment's limit would refuse the report; --max-memory raises it for the
+    # check before the run and for the report after it.
+    bag = tmp_path / 'bag'
+    rc, out, err = twolink('run', PAPER, '--duration', '0.3', '--bag', bag, '--isolated',
+                           '--max-memory', '500M', env={budget.ENV: '100K'}, timeout=240)
+    assert rc == 0, out + err
+    assert (tmp_path / 'bag-report' / 'report.md').is_file(), out + err

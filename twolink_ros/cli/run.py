@@ -270,7 +270,8 @@ def run_graph(config, duration=None, bag=None, controller=None, timeout=None,
     """
     Run the graph for ``config``; return (exit code, bag path or None, log folder, report).
 
-    ``report`` is the folder the report belongs in (beside the bag). Raises ConfigError
+    The returned report is the folder the report belongs in (beside the bag); the
+    ``report`` argument says whether one will be written. Raises ConfigError
     for bad input, before any process has started, and BudgetError for a bag that would
     not fit on its disk or (``report`` True) a report that would not fit in memory
     (``max_memory``: as --max-memory). ``timeout`` None: ``default_timeout``.
@@ -528,7 +529,7 @@ def _run_command(args) -> int:
     if code == 0 and bag is not None and not args.no_report:
         from twolink_ros.analysis.report import write_report
         write_report(bag, report_dir, label=args.controller or load_scenario(
-            args.config).controller.kind, config=args.config)
+            args.config).controller.kind, config=args.config, max_memory=args.max_memory)
         print(f'report: {report_dir}')
     elif code != 0 and bag is not None:
         print('no report: the run did not complete', file=sys.stderr)
