@@ -93,7 +93,8 @@ def measure(number: int, repeats: int) -> dict:
     q, v = np.array([0.1, 0.2]), np.array([0.3, 0.4])
     ref = ReferenceSample(np.array([0.1, 0.2]), np.array([0.3, 0.4]), np.zeros(2))
     # The reference as the trajectory node sends it: acquired after 5 messages in a row.
-    for _ in range(node.safety.reacquire_samples):
+    guard = node.guard  # the node's safety decisions (core.command_guard)
+    for _ in range(guard.safety.reacquire_samples):
         node.on_reference(reference_message(joints, time.time_ns()))
     clock = node.get_clock()
     law = make_controller(node.config)  # its own time line, apart from the node's
@@ -117,7 +118,7 @@ def measure(number: int, repeats: int) -> dict:
         return bytes(buffer)
 
     def tick():
-        node.watchdog.reference_rx = time.monotonic()  # keep the reference fresh
+        guard.watchdog.reference_rx = time.monotonic()  # keep the reference fresh
         node.on_joint_state(stamped())
 
     for _ in range(500):  # past the start-up ramp of the command
@@ -138,19 +139,21 @@ def measure(number: int, repeats: int) -> dict:
         'time.time_ns()': time.time_ns,
         'time.monotonic()': time.monotonic,
         "the node's _now_ns() (sim time off)": node._now_ns,
-        '_check_realtime_stamp':
-            lambda: (setattr(node, 'last_state_stamp', None),
-                     node._check_realtime_stamp(time.time_ns())),
-        'reference lookup (_reference_fresh + window.at)':
-            lambda: (node._reference_fresh(), node.latest_reference.at(time.time_ns())),
+        'guard.check_state (check_magnitude x 2, stamp checks)':
+            lambda: (setattr(guard, 'last_state_stamp', None),
+                     guard.check_state(time.time_ns(), [0.1, 0.2], [0.3, 0.4],
+                                       time.time_ns())),
+        'reference lookup (watchdog.reference_fresh + window.at)':
+            lambda: (guard.watchdog.reference_fresh(time.monotonic()),
+                     guard.reference.at(time.time_ns())),
         'Controller.update (arrays in and out)': update,
         'Controller.step (floats, as the node calls it)': step,
         'finite check of tau, s, phi_hat (tolist, isfinite)':
             lambda: all(map(math.isfinite, (*out.tau.tolist(), *out.s.tolist(),
                                             *out.phi_hat.tolist()))),
-        'ramp.limit (inactive) + tolist': lambda: node.ramp.limit(out.tau.tolist()),
+        'ramp.limit (inactive) + tolist': lambda: guard.ramp.limit(out.tau.tolist()),
         'saturated.any() + np.maximum of |e1|':
-            lambda: (out.saturated.any(), np.maximum(node._window['max_e1'], np.abs(out.e1))),
+            lambda: (out.saturated.any(), np.maximum(guard._window['max_e1'], np.abs(out.e1))),
         'publish Float64MultiArray as an rclpy message (no reader)':
             lambda: (setattr(cmd, 'data', array.array('d', out.tau.tolist())),
                      node.pub_command.publish(cmd)),
@@ -190,7 +193,7 @@ def ablations(node, state, tick, number: int, repeats: int) -> dict:
     """
     from rclpy.serialization import serialize_message
     from twolink_ros.core.controllers import make_controller
-    from twolink_ros.ros import controller_node
+    from twolink_ros.core import command_guard
     from twolink_ros.ros import conversions as conv
     fields = node._joint_state_fields(serialize_message(state))
     floats = conv.joint_state_floats(fields, node.joints)
@@ -203,13 +206,13 @@ def ablations(node, state, tick, number: int, repeats: int) -> dict:
         'cdr decode (_joint_state_fields)': (  # a fresh stamp, as the bytes carry
             node, '_joint_state_fields', lambda data: fields._replace(stamp_ns=time.time_ns())),
         'joint_state_floats': (conv, 'joint_state_floats', lambda msg, joints: floats),
-        'check_magnitude x 2': (controller_node, 'check_magnitude', lambda *a: None),
-        '_check_realtime_stamp (one clock read)': (node, '_check_realtime_stamp',
-                                                   lambda stamp: None),
+        'check_magnitude x 2': (command_guard, 'check_magnitude', lambda *a: None),
+        'guard.check_state (check_magnitude x 2, stamp checks)': (
+            node.guard, 'check_state', lambda stamp, q, v, now_ns: None),
     }
     out_us = {}
     for name, (owner, attr, stand_in) in stand_ins.items():
-        module = owner is conv or owner is controller_node
+        module = owner is conv or owner is command_guard
         original = getattr(owner, attr)
         with_part, without = math.inf, math.inf
         for _ in range(repeats):  # alternated, so that a change of load hits both

@@ -198,9 +198,9 @@ def test_controller_rejects_a_malformed_joint_state_with_the_reason(controller, 
     # Big-endian bytes go through rclpy, which raises its own error type: caught too.
     msg = conv.joint_state(1, controller.joints, (0.1, 0.2), (0.0, 0.0))
     controller.on_joint_state(write_joint_state(msg, order)[:-1])
-    assert controller.counters['rejected_inputs'] == 1
-    assert controller.last_error.startswith('joint_states: malformed message')
-    assert controller.last_state is None
+    assert controller.guard.counters['rejected_inputs'] == 1
+    assert controller.guard.last_error.startswith('joint_states: malformed message')
+    assert controller.guard.last_state is None
 
 
 def write_command(values, order: str) -> bytes:

@@ -10,6 +10,8 @@ first sample when the instant lies before the window.
 from bisect import bisect_right
 from typing import Sequence
 
+NS = 1_000_000_000  # nanoseconds per second: stamps are integer ns everywhere
+
 
 class SampleWindow:
     """Stamps [ns, increasing] and one row of values per stamp."""

@@ -15,8 +15,7 @@ from typing import Dict, List, Sequence, Tuple
 import numpy as np
 
 from twolink_ros.core.errors import InputError
-
-NS = 1_000_000_000  # nanoseconds per second: stamps are integer ns everywhere
+from twolink_ros.core.windows import NS  # stamps are integer ns everywhere
 
 
 def split_ns(stamp_ns: int) -> Tuple[int, int]:

@@ -15,7 +15,10 @@ meanwhile, so there is no watchdog).
 realtime: computes on every joint state with the newest reference message, at the
 point valid at the state's stamp (its last point held past its end); a watchdog on the
 steady clock (``core.safety.InputWatchdog``) sends the safe command while joint_states
-or the reference are older than their timeout, and says so. Re-acquisition: the first
+or the reference are older than their timeout, and says so. What is taken, which
+command goes out and what is counted and logged is decided by
+``core.command_guard.CommandGuard`` (tested without a graph); this node is its rclpy
+wiring. Re-acquisition: the first
 fresh joint state resumes control; a joint state whose position its velocities cannot
 explain is rejected (``core.safety.StateGate``), and like a reference that jumped, or
 resumed after a gap, taken once ``reacquire_samples`` samples in a row continue each
@@ -42,8 +45,6 @@ non-positive or non-finite, or certainly saturate every command
 stay; a k2 below the estimated stability boundary is logged at WARN.
 """
 
-from itertools import chain
-import math
 import sys
 import time
 
@@ -63,25 +64,23 @@ from trajectory_msgs.msg import JointTrajectory
 from twolink_ros.core import topics
 from twolink_ros.core.builders import (controller_from_params, gains_from_params, node_joints,
                                        safety_from_params)
+from twolink_ros.core.command_guard import CommandGuard, ERROR, OK, REJECTED, WARN
 from twolink_ros.core.controllers import make_controller
 from twolink_ros.core.errors import ConfigError, InputError
 from twolink_ros.core.lockstep import CONFLICT, LATEST, NEW, SAME, StampJoin
 from twolink_ros.core.params import CONTROLLER
-from twolink_ros.core.safety import (check_magnitude, check_reference_jump, CommandRamp,
-                                     InputWatchdog, ReferenceGate, safe_torque, StateGate)
-from twolink_ros.core.stability import check_known_gains, divergence, DIVERGENCE_BOUND
+from twolink_ros.core.stability import check_known_gains
 from twolink_ros.core.topics import STATE_FIELDS
 from twolink_ros.core.windows import SampleWindow
 from twolink_ros.formats import cdr
-from twolink_ros.formats.fields import NS
 from twolink_ros.ros import conversions as conv
 from twolink_ros.ros import profiles
 from twolink_ros.ros.node_main import run
 from twolink_ros.ros.parameters import current, declare, plain
 from twolink_ros.ros.profiles import counted
 
-COUNTERS = ('steps', 'rejected_inputs', 'saturated_steps', 'safe_commands', 'stale_events',
-            'reacquisitions', 'state_reacquisitions', 'safety_changes')
+DIAGNOSTIC_LEVELS = {OK: DiagnosticStatus.OK, WARN: DiagnosticStatus.WARN,
+                     ERROR: DiagnosticStatus.ERROR}
 # lockstep: joint states of this many computed stamps are kept to tell a repeated one
 # from a second, different one (a second graph's plant) for the same stamp.
 RECENT_STATES = 64
@@ -98,7 +97,7 @@ class ControllerNode(Node):
         self.joints = node_joints('controller', p)  # the model has as many
         self.mode = p['mode']
         self.config = controller_from_params(p)
-        self.safety = safety_from_params(p)
+        safety = safety_from_params(p)
         self.controller = make_controller(self.config)
         self.command_format = p['command_format']
         self.done = False       # node_main: stop spinning (lockstep: a second graph)
@@ -140,27 +139,13 @@ class ControllerNode(Node):
         # lockstep: joint states and reference points joined by stamp (core.lockstep);
         # the states of the last RECENT_STATES computed stamps are kept.
         self.join = StampJoin({'state': SAME, 'reference': LATEST}, history=RECENT_STATES)
-        self.latest_reference = None  # realtime: SampleWindow of reference points
-        self.last_reference_q = None
-        self.last_state = None  # (q, v) of the last accepted joint state
-        self.last_state_stamp = None
-        self.last_stamp = None  # stamp of the last computed command
-        self.watchdog = InputWatchdog(self.safety)  # realtime: steady receive times
-        self.stale = None       # what is stale, or None
-        self.counters = dict.fromkeys(COUNTERS, 0)
-        self.last_error = None
-        self.gate = ReferenceGate(self.safety.reacquire_samples,
-                                  self.safety.max_reference_jump)
-        self.state_gate = StateGate(self.safety.reacquire_samples,
-                                    self.safety.state_jump_margin, self.joints)
-        self.ramp = CommandRamp(self.safety.max_torque_step, len(self.joints))
-        self.last_safety_change = None  # 'name old -> new, ...' of the last live change
-        self.last_e1 = (0.0,) * len(self.joints)
-        self._window = self._new_window()
+        self.guard = CommandGuard(self.controller, safety, self.joints, self.mode,
+                                  publish=self._publish_command, log=self._log,
+                                  fail=self._fail)
 
         steady = self._steady
         if self.mode == 'realtime':
-            period = min(self.safety.state_timeout, self.safety.reference_timeout) / 4.0
+            period = min(safety.state_timeout, safety.reference_timeout) / 4.0
             self.create_timer(period, self._watchdog, clock=steady)
         self.create_timer(1.0, self._publish_diagnostics, clock=steady)
         self.rate = p['rate']
@@ -238,37 +223,23 @@ class ControllerNode(Node):
         """Check and cache the measured state (serialised); compute when its reference is here."""
         if self.done or self.foreign:
             return
+        realtime = self.mode == 'realtime'
         try:
             fields = self._joint_state_fields(data)
             q, v = conv.joint_state_floats(fields, self.joints)
-            check_magnitude('joint_states.position', q)
-            check_magnitude('joint_states.velocity', v)
             stamp = fields.stamp_ns
-            if self.mode == 'realtime':
-                self._check_realtime_stamp(stamp)
+            self.guard.check_state(stamp, q, v, self._now_ns() if realtime else None)
         except InputError as err:
-            self._reject(err)
+            self.guard.reject(err)
             return
-        if self.mode == 'lockstep':
+        if not realtime:
             if self._new_lockstep_state(stamp, q, v):
                 self._compute_ready()
             return
         # Plausibility (realtime: a real arm's measurement; the lockstep plant is ours).
-        verdict = self.state_gate.offer(stamp, q, v)
-        if verdict == 'jump':
-            self._reject(self.state_gate.error)
-            return
-        if verdict == 'reacquired':
-            self.counters['state_reacquisitions'] += 1
-            self.get_logger().warn(
-                f'joint_states re-acquired elsewhere: {self.state_gate.needed} consistent '
-                f'samples in a row; ramping the command in (<= '
-                f'{self.safety.max_torque_step:g} N m per command)')
-            self._resume()
-        self.last_state, self.last_state_stamp = (q, v), stamp
-        self.watchdog.state_in(time.monotonic())
-        if self._reference_fresh():
-            self._compute(stamp, q, v, self.latest_reference.at(stamp))
+        ref = self.guard.state_in(stamp, q, v, time.monotonic())
+        if ref is not None:
+            self._compute(stamp, q, v, ref)
 
     def _joint_state_fields(self, data: bytes) -> cdr.JointStateFields:
         if cdr.is_plain_cdr_le(data):
@@ -289,70 +260,24 @@ class ControllerNode(Node):
         try:
             msg = conv.message(msg, JointTrajectory, 'reference')  # raw: malformed counted
             stamps, ref = conv.read_trajectory(msg, self.joints)
-            for field, x in ref.items():
-                check_magnitude(f'reference.{field}', x)
-            positions = ref['positions']
-            if realtime:
-                stamps = self._check_realtime_reference(msg, stamps, positions)
-            else:
-                check_reference_jump(self.last_reference_q, positions,
-                                     self.safety.max_reference_jump)
+            # ROS convention (joint_trajectory_controller): a zero stamp means "start now".
+            zero_stamp = msg.header.stamp.sec == 0 and msg.header.stamp.nanosec == 0
+            stamps = self.guard.check_reference(stamps, ref, zero_stamp,
+                                                self._now_ns() if realtime else None)
         except InputError as err:
-            if realtime:
-                self.gate.broken()
-            self._reject(err)
+            self.guard.refuse_reference(err)
             return
-        if realtime:
-            tracked_before = self.gate.last is not None
-            verdict = self.gate.offer(positions[0].tolist(), positions[-1].tolist())
-            if verdict == 'jump':
-                self._reject(self.gate.error)
-            if verdict in ('jump', 'pending'):
-                return  # not used: the tracked reference, if any, stays until its timeout
-            if verdict == 'reacquired':
-                self.counters['reacquisitions'] += tracked_before
-                self.get_logger().info(
-                    f'reference {"re-" if tracked_before else ""}acquired: '
-                    f'{self.gate.needed} consistent messages in a row; ramping the command '
-                    f'in (<= {self.safety.max_torque_step:g} N m per command)')
-                self._resume()
-        self.last_reference_q = positions[-1]
+        if not self.guard.take_reference(ref['positions']):
+            return  # not used: the tracked reference, if any, stays until its timeout
         # One point: (q_d1, q_d2, dq_d1, dq_d2, ddq_d1, ddq_d2), as Controller.step takes it.
         samples = [tuple(row) for row in np.hstack(
-            (positions, ref['velocities'], ref['accelerations'])).tolist()]
+            (ref['positions'], ref['velocities'], ref['accelerations'])).tolist()]
         if self.mode == 'lockstep':
             # Points of steps already computed are dropped by the join.
             self.join.offer_window('reference', stamps, samples)
             self._compute_ready()
         else:
-            self.latest_reference = window = SampleWindow(stamps, samples)
-            self.watchdog.reference_in(time.monotonic(), window.span_ns * 1e-9)
-
-    def _check_realtime_reference(self, msg, stamps, positions):
-        """Check a realtime reference window; return its stamps (a zero stamp: now)."""
-        # The window's own points must continue each other; its first point is judged
-        # against the tracked reference by the gate (re-acquisition policy).
-        check_reference_jump(None, positions, self.safety.max_reference_jump)
-        now = self._now_ns()
-        if msg.header.stamp.sec == 0 and msg.header.stamp.nanosec == 0:
-            # ROS convention (joint_trajectory_controller): a zero stamp means "start now".
-            stamps = [now + s for s in stamps]
-        age = now - stamps[-1]
-        if age > self.safety.max_stamp_age * NS:
-            raise InputError(f'reference ends {age * 1e-9:.3f} s ago (> max_stamp_age '
-                             f'{self.safety.max_stamp_age:g} s)')
-        return stamps
-
-    def _check_realtime_stamp(self, stamp):
-        if self.last_state_stamp is not None and stamp <= self.last_state_stamp:
-            raise InputError(f'joint_states stamp {stamp} ns is not after the last one '
-                             f'({self.last_state_stamp} ns)')
-        ahead = stamp - self._now_ns()
-        if ahead > self.safety.max_future_stamp * NS:
-            raise InputError(f'joint_states stamp is {ahead * 1e-9:.3f} s in the future')
-        if -ahead > self.safety.max_stamp_age * NS:
-            raise InputError(f'joint_states stamp is {-ahead * 1e-9:.3f} s old (> '
-                             f'max_stamp_age {self.safety.max_stamp_age:g} s)')
+            self.guard.reference_window(SampleWindow(stamps, samples), time.monotonic())
 
     # --- one place computes ------------------------------------------------------------
     def _compute_ready(self):
@@ -367,56 +292,19 @@ class ControllerNode(Node):
 
     def _compute(self, stamp, q, v, ref) -> bool:
         """Compute and publish the command of ``stamp``; False if the input is refused."""
-        if self.last_stamp is not None and stamp <= self.last_stamp:
-            self._reject(InputError(f'stamp {stamp} ns is not after the last one '
-                                    f'({self.last_stamp} ns)'))
+        computed = self.guard.compute(stamp, q, v, ref)
+        if computed is None:
             return False
-        # Inputs and reference are checked finite where they entered: the float entry.
-        try:
-            out = self.controller.step(stamp * 1e-9, q, v, ref)
-        except InputError as err:
-            self._reject(err)
-            return False
-        if not all(map(math.isfinite, chain(out.e1, out.e2, out.s, out.phi_hat, out.tau))):
-            # Never keep a state that made a non-finite signal: restart the estimate.
-            self.controller.reset()
-            self._reject(InputError('non-finite control signal: controller state reset'))
-            return False
-        self.last_stamp = stamp
-        e1 = out.e1
-        if self.mode == 'lockstep' and max(map(abs, e1)) > DIVERGENCE_BOUND:
-            # The simulated arm is lost: the run stops (exit 1) rather than go on.
-            self._fail(f'run diverged at t = {stamp * 1e-9:g} s: '
-                       f'{divergence([abs(e) for e in e1], joints=self.joints)}')
-            return False
-        tau = out.tau
-        if self.mode == 'realtime':
-            tau, ramped = self.ramp.limit(tau)
-            if ramped:  # the law's command was not applied: no adaptation over it
-                self.controller.skip_interval()
-        self._publish_command(stamp, tau)  # first: the plant waits for it
-        self.counters['steps'] += 1
-        window = self._window
-        if any(out.saturated):
-            self.counters['saturated_steps'] += 1
-            window['saturated'] += 1
-        self.last_e1 = e1
-        window['max_e1'] = [max(m, abs(e)) for m, e in zip(window['max_e1'], e1)]
-        if self.stale is not None:
-            self.get_logger().info(f'{self.stale} fresh again: control resumed')
-            self.stale = None
         if self.mode == 'realtime' and not self.state_listeners:
             return True  # volatile in realtime: a sample nobody reads is dropped anyway
+        out, tau = computed
         # Positions in the order of conv.controller_state: STATE_FIELDS, then joints.
         self.pub_state.publish(self._state_bytes.encode(
             stamp, [*out.e1, *out.e2, *out.s, *out.phi_hat, *tau], (), ()))
         return True
 
-    def _publish_command(self, stamp, tau):
-        # Always finite: _compute drops a non-finite law output, safe_torque is finite.
-        values = tau.tolist() if hasattr(tau, 'tolist') else list(tau)
-        if self.mode == 'realtime':
-            self.ramp.sent(values)
+    def _publish_command(self, stamp, values):
+        # Always finite (core.command_guard): a list of floats, one per joint.
         self.pub_command.publish(self._encode_command(stamp, values))
 
     def _now_ns(self) -> int:
@@ -424,78 +312,29 @@ class ControllerNode(Node):
         clock = self.get_clock()
         return clock.now().nanoseconds if clock.ros_time_is_active else time.time_ns()
 
-    # --- safety ------------------------------------------------------------------------
-    def _reference_fresh(self) -> bool:
-        return self.watchdog.reference_fresh(time.monotonic())
-
-    def _resume(self):
-        # Control resumes from what was sent (safe or held command): the ramp bounds every
-        # command; the law integrates nothing over the gap.
-        self.controller.skip_interval()
-
+    # --- safety (decided by self.guard) ------------------------------------------------
     def _watchdog(self):
-        now = time.monotonic()
-        if not self.watchdog.reference_fresh(now):
-            self.gate.lost()  # what comes next is acquired anew, not a jump
-        stale = self.watchdog.stale(now)
-        if stale is None:
-            return  # nothing is stale, or nothing ever arrived (no arm to protect yet)
-        if self.stale != stale:
-            self.counters['stale_events'] += 1
-            self.get_logger().warn(f'{stale} stale: sending the safe command '
-                                   f'({self.safety.safe_mode})')
-            self.stale = stale
-        q, v = (map(np.array, self.last_state) if self.last_state is not None
-                else (None, None))
-        if stale == 'joint_states' and v is not None:
-            v = np.zeros_like(v)  # dq is no longer measured: no damping from a stale one
-        tau = safe_torque(self.safety, self.controller.model, q, v,
-                          self.controller.torque_limit, self.config.gravity_compensation)
-        self.counters['safe_commands'] += 1
-        self._publish_command(self._now_ns(), tau)
-        self._resume()
+        self.guard.tick(time.monotonic(), self._now_ns())
 
-    def _reject(self, err):
-        self.counters['rejected_inputs'] += 1
-        self._window['rejected'] += 1
-        self.last_error = str(err)
-        self.get_logger().warn(f'rejected input: {err}', throttle_duration_sec=1.0)
-
-    def _new_window(self):
-        # What /diagnostics reports of the last period.
-        return {'rejected': 0, 'saturated': 0, 'safety_changed': False,
-                'max_e1': [0.0] * len(self.joints)}
+    def _log(self, level, text):
+        logger = self.get_logger()
+        if level == REJECTED:
+            logger.warn(text, throttle_duration_sec=1.0)
+        elif level == WARN:
+            logger.warn(text)
+        else:
+            logger.info(text)
 
     def _publish_diagnostics(self):
         # The full name: two arms in two namespaces share /diagnostics.
+        diagnosis = self.guard.diagnosis()
         status = DiagnosticStatus(
-            name=f'{self.get_fully_qualified_name()}: {self.config.kind}', hardware_id='twolink')
-        w = self._window
-        if not w['rejected'] and self.stale is None:
-            self.last_error = None  # a whole period of good input: nothing to report
-        if self.stale is not None:
-            status.level, status.message = DiagnosticStatus.ERROR, f'{self.stale} stale'
-        elif w['safety_changed']:
-            status.level, status.message = (DiagnosticStatus.WARN,
-                                            'safety parameter changed live')
-        elif w['saturated']:
-            status.level, status.message = DiagnosticStatus.WARN, 'saturating'
-        elif w['rejected']:
-            status.level, status.message = DiagnosticStatus.WARN, 'rejected input'
-        else:
-            status.level, status.message = DiagnosticStatus.OK, 'tracking'
-        values = {**self.counters,
-                  **{f'{j} |e1| [rad]': f'{abs(e):.6g}'
-                     for j, e in zip(self.joints, self.last_e1)},
-                  **{f'{j} max |e1| last 1 s [rad]': f'{e:.6g}'
-                     for j, e in zip(self.joints, w['max_e1'])},
-                  'last rejected input': self.last_error or '',
-                  'last safety change': self.last_safety_change or ''}
-        status.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
+            name=f'{self.get_fully_qualified_name()}: {self.config.kind}', hardware_id='twolink',
+            level=DIAGNOSTIC_LEVELS[diagnosis.level], message=diagnosis.message)
+        status.values = [KeyValue(key=k, value=str(v)) for k, v in diagnosis.values.items()]
         msg = DiagnosticArray(status=[status])
         msg.header.stamp = self.get_clock().now().to_msg()
         self.pub_diagnostics.publish(msg)
-        self._window = self._new_window()
 
     # --- live gains --------------------------------------------------------------------
     def _candidate(self, params):
@@ -522,22 +361,9 @@ class ControllerNode(Node):
             self.get_logger().info(f'new gains: {gains}')
             for warning in check_known_gains(self.controller, self.rate):
                 self.get_logger().warn(warning)
-        safety = safety_from_params(values)
-        changes = self.safety.changes(safety)
-        if changes:
+        if self.guard.set_safety(safety_from_params(values)):
             # A safety changed on a running arm: said loudly, and on /diagnostics at once.
-            self.last_safety_change = ', '.join(f'safety.{c}' for c in changes)
-            self.counters['safety_changes'] += 1
-            self._window['safety_changed'] = True
-            self.get_logger().warn(f'safety parameter changed live: {self.last_safety_change}')
             self._publish_diagnostics()
-            self._window['safety_changed'] = True  # the next period says it too
-        self.safety = safety
-        self.watchdog.config = safety
-        self.gate.needed = self.state_gate.needed = safety.reacquire_samples
-        self.gate.bound = safety.max_reference_jump
-        self.state_gate.margin = safety.state_jump_margin
-        self.ramp.max_step = safety.max_torque_step
 
 
 def main(args=None):
