@@ -144,6 +144,9 @@ def test_a_joint_state_stream_elsewhere_is_reacquired_and_integrates_nothing():
     assert guard.last_state == ([0.5, 0.0], ZERO)
     guard.compute(stamp + 100 * MS, ZERO, ZERO, REF)  # 100 ms later: nothing integrated
     assert guard.controller.state == estimate
+    for k in range(5):  # and elsewhere again: each re-acquisition counted
+        guard.state_in(stamp + (200 + k) * MS, [1.0, 0.0], ZERO, 0.0)
+    assert guard.counters['state_reacquisitions'] == 2
 
 
 # --- references ------------------------------------------------------------------------
@@ -226,6 +229,9 @@ def test_a_reference_jump_is_rejected_then_reacquired_with_integration_skipped()
     assert guard.last_reference_q.tolist() == [0.5, 0.0]
     guard.compute(stamp + 50 * MS, ZERO, ZERO, REF)
     assert guard.controller.state == estimate
+    for _ in range(5):  # and a jump again: each re-acquisition counted
+        guard.take_reference(np.array([[1.0, 0.0]]))
+    assert guard.counters['reacquisitions'] == 2
 
 
 def test_a_refused_reference_breaks_the_row_of_a_reacquisition():
@@ -321,9 +327,13 @@ def test_realtime_commands_ramp_from_the_last_one_sent_and_integrate_nothing_the
 
 def test_steps_and_saturated_steps_are_counted_and_the_worst_error_kept():
     guard = Guard('lockstep')
-    guard.compute(NS, ZERO, ZERO, [0.5, -1.0, 0.0, 0.0, 0.0, 0.0])  # saturates
+    saturating = [0.5, -1.0, 0.0, 0.0, 0.0, 0.0]
+    guard.compute(NS // 2, ZERO, ZERO, saturating)
+    assert guard.diagnosis()[:2] == (WARN, 'saturating')
+    assert guard.diagnosis()[:2] == (OK, 'tracking')
+    guard.compute(NS, ZERO, ZERO, saturating)
     guard.compute(2 * NS, ZERO, ZERO, [0.2, 0.0, 0.0, 0.0, 0.0, 0.0])
-    assert guard.counters['steps'] == 2 and guard.counters['saturated_steps'] == 1
+    assert guard.counters['steps'] == 3 and guard.counters['saturated_steps'] == 2
     diagnosis = guard.diagnosis()
     assert (diagnosis.level, diagnosis.message) == (WARN, 'saturating')
     assert diagnosis.values['joint1 |e1| [rad]'] == '0.2'
@@ -370,6 +380,9 @@ def test_a_stale_reference_sends_the_damping_of_the_last_velocity():
     assert guard.sent == [(T0 + MS, pytest.approx((g - 2.0 * np.array(v)).tolist()))]
     assert guard.logs == [(WARN, 'reference stale: sending the safe command (damping)')]
     assert guard.stale == 'reference'
+    guard.tick(0.111, T0 + 2 * MS)  # then joint_states too: another event
+    assert guard.logs[-1] == (WARN, 'joint_states stale: sending the safe command (damping)')
+    assert guard.counters['stale_events'] == 2 and guard.counters['safe_commands'] == 2
 
 
 def test_control_resumes_from_the_safe_command_ramped_and_says_so():
@@ -410,7 +423,9 @@ def test_diagnosis_levels_in_order_of_what_matters():
         'joint1 max |e1| last 1 s [rad]': '0', 'joint2 max |e1| last 1 s [rad]': '0',
         'last rejected input': '', 'last safety change': ''})
     guard.reject(InputError('bad'))
-    assert guard.diagnosis()[:2] == (WARN, 'rejected input')
+    rejected = guard.diagnosis()
+    assert rejected[:2] == (WARN, 'rejected input')
+    assert rejected.values['last rejected input'] == 'bad'
     assert guard.diagnosis().values['last rejected input'] == ''  # a good period clears it
     guard.reject(InputError('bad'))
     guard._window['saturated'] = 1
@@ -436,6 +451,8 @@ def test_a_live_safety_change_is_logged_counted_and_said_by_two_diagnoses():
     assert [guard.diagnosis()[:2] for _ in range(3)] == [
         (WARN, 'safety parameter changed live')] * 2 + [(OK, 'tracking')]
     assert guard.diagnosis().values['last safety change'] == text
+    assert guard.set_safety(SafetyConfig())  # and back: another change
+    assert guard.counters['safety_changes'] == 2
 
 
 def test_live_safety_parameters_apply_to_every_decision():

@@ -197,7 +197,7 @@ class CommandGuard:
     def reject(self, err) -> None:
         """Count and log an input that is not used (``err``: why, one line)."""
         self.counters['rejected_inputs'] += 1
-        self._window['rejected'] += 1
+        self._window['rejected'] = True
         self.last_error = str(err)
         self.log(REJECTED, f'rejected input: {err}')
 
@@ -245,7 +245,7 @@ class CommandGuard:
         window = self._window
         if any(out.saturated):
             self.counters['saturated_steps'] += 1
-            window['saturated'] += 1
+            window['saturated'] = True
         self.last_e1 = e1
         window['max_e1'] = [max(m, abs(e)) for m, e in zip(window['max_e1'], e1)]
         if self.stale is not None:
@@ -272,24 +272,22 @@ class CommandGuard:
             self.log(WARN, f'{stale} stale: sending the safe command '
                            f'({self.safety.safe_mode})')
             self.stale = stale
-        q, v = (map(np.array, self.last_state) if self.last_state is not None
-                else (None, None))
-        if stale == 'joint_states' and v is not None:
+        q, v = map(np.array, self.last_state)  # stale only after a joint state came
+        if stale == 'joint_states':
             v = np.zeros_like(v)  # dq is no longer measured: no damping from a stale one
         controller = self.controller
         tau = safe_torque(self.safety, controller.model, q, v, controller.torque_limit,
                           controller.gravity_compensation)
         self.counters['safe_commands'] += 1
-        self._send(now_ns, tau)
+        self._send(now_ns, tau.tolist())
         # Control resumes from what was sent: the ramp bounds every command; the law
         # integrates nothing over the gap.
         controller.skip_interval()
 
-    def _send(self, stamp: int, tau) -> None:
-        values = tau.tolist() if hasattr(tau, 'tolist') else list(tau)
+    def _send(self, stamp: int, tau: list) -> None:
         if self.realtime:
-            self.ramp.sent(values)
-        self.publish(stamp, values)
+            self.ramp.sent(tau)
+        self.publish(stamp, tau)
 
     # --- health and live safety --------------------------------------------------------
     def diagnosis(self) -> Diagnosis:
@@ -343,5 +341,5 @@ class CommandGuard:
 
     def _new_window(self) -> dict:
         # What /diagnostics reports of the last period.
-        return {'rejected': 0, 'saturated': 0, 'safety_changed': False,
+        return {'rejected': False, 'saturated': False, 'safety_changed': False,
                 'max_e1': [0.0] * len(self.joints)}
