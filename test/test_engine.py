@@ -63,7 +63,7 @@ def test_mujoco_reads_twolink_urdf_as_table_1():
     from twolink_ros.core.engine import load_mujoco, PAPER_URDF
     from twolink_ros.core.urdf_model import resolve_urdf
     model, _, _ = load_mujoco(resolve_urdf(PAPER_URDF), ('joint1', 'joint2'), 'tip',
-                              (9.81, 0.0, 0.0))
+                              (9.81, 0.0, 0.0), (0.0, (0.0, 0.0, 0.0)))
     table_1 = ArmParameters()
     read = planar_arm_of(model)
     assert read == pytest.approx({k: getattr(table_1, k) for k in read}, rel=1e-12)

@@ -66,7 +66,7 @@ def urdf_for_mujoco(text: str, keep_joints) -> str:
     return text[:robot.end()] + COMPILER + text[robot.end():]
 
 
-def load_mujoco(urdf_path, joints, tip_frame: str, gravity, payload=(0.0, (0.0, 0.0, 0.0))):
+def load_mujoco(urdf_path, joints, tip_frame: str, gravity, payload):
     """
     Return ``(MjModel, joint qpos indices, tip body id)`` of an arm's URDF for this engine.
 
