@@ -77,13 +77,18 @@ def test_joints_in_another_order_than_the_chain_are_one_line():
 
 
 def test_a_mujoco_warning_is_one_line_on_stderr(capfd):
-    """A state MuJoCo finds diverging: its warning as 'mujoco: ...', then NaN for good."""
-    plant = make_plant(_plant())
-    for k in range(3):
-        plant.step(k * 1e-3, 1e-3, [1e30, 1e30])
+    """
+    A state MuJoCo finds diverging: its warning as 'mujoco: ...', then NaN for good.
+
+    Its time is the plant's: the start of the fourth period, 3 ms.
+    """
+    plant = make_plant(replace(_plant(), friction=Friction((0.2, 0.1), (0.0, 0.0))))
+    for k in range(6):
+        plant.step(k * 1e-3, 1e-3, [1.0, 1.0] if k < 3 else [1e30, 1e30])
     assert np.isnan(plant.q).all() and np.isnan(plant.v).all()
     lines = capfd.readouterr().err.splitlines()
-    assert lines and all(re.fullmatch(r'mujoco: Nan, Inf or huge value in Q\S+ at DOF \d+\. '
+    assert lines[0].endswith(' Time = 0.0030.')
+    assert all(re.fullmatch(r'mujoco: Nan, Inf or huge value in Q\S+ at DOF \d+\. '
                                       r'The simulation is unstable\. Time = \S+\.', line)
                          for line in lines), lines
 
