@@ -66,7 +66,6 @@ def test_a_tip_frame_that_is_no_link_is_one_line():
                               'MuJoCo engine applies the tip force at a link)')
 
 
-
 def test_joints_in_another_order_than_the_chain_are_one_line():
     joints = ('panda_joint2', 'panda_joint1')
     with pytest.raises(ConfigError) as err:
@@ -88,9 +87,10 @@ def test_a_mujoco_warning_is_one_line_on_stderr(capfd):
     assert np.isnan(plant.q).all() and np.isnan(plant.v).all()
     lines = capfd.readouterr().err.splitlines()
     assert lines[0].endswith(' Time = 0.0030.')
-    assert all(re.fullmatch(r'mujoco: Nan, Inf or huge value in Q\S+ at DOF \d+\. '
-                                      r'The simulation is unstable\. Time = \S+\.', line)
-                         for line in lines), lines
+    warning = (r'mujoco: Nan, Inf or huge value in Q\S+ at DOF \d+\. The simulation is '
+               r'unstable\. Time = \S+\.')
+    assert all(re.fullmatch(warning, line) for line in lines), lines
+
 
 # --- phi, the lumped disturbance the controller's model lacks ----------------------------
 
