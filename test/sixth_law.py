@@ -10,7 +10,7 @@ own class.
 from dataclasses import dataclass
 
 from twolink_ros.core.controllers import gain, Law, LAWS
-from twolink_ros.core.validate import per_joint, positive
+from twolink_ros.core.validate import check_fields, per_joint
 
 NAME = 'pd_sixth'
 
@@ -23,7 +23,8 @@ class SixthGains:
     kd: tuple = gain((2.0, 2.0), 'derivative gain of the test law [N m s/rad]')
 
     def __post_init__(self):
-        per_joint(NAME, self, ('kp', 'kd'), check=positive)
+        per_joint(NAME, self, ('kp', 'kd'))
+        check_fields(self, f'{NAME}.')
 
 
 # The law and its constants are pd_gravity's (they read kp and kd only).

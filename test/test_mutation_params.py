@@ -84,7 +84,10 @@ def test_a_value_out_of_range_is_one_line_and_the_bounds_are_inclusive_as_writte
     for value in (0.0, 2.0):
         with pytest.raises(ConfigError) as err:
             check(spec, value, 'controller')
-        assert str(err.value) == f'controller.safety.state_timeout: must be > 0, <= 1, got {value}'
+        why = ' (beyond it a silent joint_states stream is caught too late: an arm moving at ' \
+              '1 rad/s travels a radian on its last command)' if value > 1.0 else ''
+        assert str(err.value) == \
+            f'controller.safety.state_timeout: must be > 0, <= 1{why}, got {value}'
 
 
 def test_the_controllers_model_has_its_mass_scale():

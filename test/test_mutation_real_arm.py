@@ -101,7 +101,7 @@ def test_dry_friction_without_a_static_value_is_coulomb():
      "sensor.velocity: must be one of ['finite_difference', 'true'], got 'guess'"),
     (Sensor, {'velocity_cutoff': -1.0}, 'sensor.velocity_cutoff: must be >= 0, got -1.0'),
     (Sensor, {'seed': -1}, 'sensor.seed: must be >= 0, got -1'),
-    (Actuator, {'latency': -1}, 'actuator.latency: must be >= 0, got -1'),
+    (Actuator, {'latency': -1}, 'actuator.latency: must be >= 0, <= 1000, got -1'),
     (Actuator, {'bandwidth': -1.0}, 'actuator.bandwidth: must be >= 0, got -1.0'),
     (Actuator, {'rate_limit': -1.0}, 'actuator.rate_limit: must be >= 0, got -1.0'),
 ])

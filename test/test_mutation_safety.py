@@ -46,13 +46,13 @@ def test_safety_config_is_frozen():
 
 
 @pytest.mark.parametrize('changes, message', [
-    ({'reacquire_samples': 1}, 'reacquire_samples: must be >= 2, got 1'),
-    ({'safe_damping': -1.0}, 'safe_damping: must be >= 0, got -1.0'),
+    ({'reacquire_samples': 1}, 'reacquire_samples: must be >= 2, <= 100, got 1'),
+    ({'safe_damping': -1.0}, 'safe_damping: must be >= 0, <= 100, got -1.0'),
     ({'safe_mode': 'brake'},
      "safe_mode: must be one of ['damping', 'gravity', 'zero'], got 'brake'"),
-    ({'max_torque_step': 2.0}, 'max_torque_step: must be <= 1 (beyond it a larger change '
-                               'per command (1000 N m/s at 1 kHz) is a step, not a ramp), '
-                               'got 2.0'),
+    ({'max_torque_step': 2.0}, 'max_torque_step: must be > 0, <= 1 (beyond it a larger '
+                               'change per command (1000 N m/s at 1 kHz) is a step, not a '
+                               'ramp), got 2.0'),
 ])
 def test_safety_config_errors_are_one_line_from_the_field(changes, message):
     """The whole message, from the field's name on (a node prefixes its section)."""

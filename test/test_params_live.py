@@ -1,5 +1,6 @@
 """Live changes on a running controller: bad gains and safeties refused, good ones applied."""
 
+import re
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray
@@ -19,8 +20,9 @@ from twolink_ros.core import topics
 from twolink_ros.core.builders import validate_node
 from twolink_ros.core.errors import ConfigError
 from twolink_ros.core.params import CONTROLLER
-from twolink_ros.core.safety import SAFETY_MAXIMA, SafetyConfig
+from twolink_ros.core.safety import SafetyConfig
 from twolink_ros.core.topics import RECORDED_PARAMETERS
+from twolink_ros.core.validate import bounds_of
 from twolink_ros.ros import profiles
 
 DURATION = 3.0
@@ -107,15 +109,18 @@ def test_bad_gains_refused_good_gains_applied(tmp_path, processes, rclpy_context
 
 def test_safety_parameters_have_upper_bounds_that_keep_them_safeties():
     """A watchdog switched off (1e9 s), a ramp that is a step: refused, naming the bound."""
-    for field, (maximum, why) in SAFETY_MAXIMA.items():
-        value = type(maximum)(maximum * 10)
-        with pytest.raises(ConfigError, match=f'{field}: must be <= {maximum:g}'):
+    for spec in (s for s in CONTROLLER if s.name.startswith('safety.') and not s.choices):
+        field = spec.name[len('safety.'):]
+        bounds = bounds_of(SafetyConfig, field)
+        assert bounds.maximum is not None and bounds.why, field
+        value = type(bounds.maximum)(bounds.maximum * 10)
+        with pytest.raises(ConfigError, match=rf'^{field}: must be .*<= {bounds.maximum:g} '
+                                              rf'\(beyond it {re.escape(bounds.why)}\), got'):
             SafetyConfig(**{field: value})
         with pytest.raises(ConfigError, match=rf'controller\.safety\.{field}: must be'):
             validate_node('controller', {f'safety.{field}': value})
-        spec = next(s for s in CONTROLLER if s.name == f'safety.{field}')
-        assert spec.maximum == maximum and why in spec.description
-        SafetyConfig(**{field: maximum})  # the bound itself is accepted
+        assert spec.maximum == bounds.maximum and bounds.why in spec.description
+        SafetyConfig(**{field: bounds.maximum})  # the bound itself is accepted
 
 
 def test_live_safety_changes_are_bounded_logged_and_on_diagnostics(processes, rclpy_context):

@@ -32,11 +32,12 @@ from twolink_ros.core.params import CONTROLLER, with_defaults
 from twolink_ros.core.plant import PlantConfig, PlantSimulator
 from twolink_ros.core.references import QuinticReference, ReferenceSample
 from twolink_ros.core.safety import (check_magnitude, check_reference_jump,
-                                     MAX_INPUT_MAGNITUDE, SAFE_MODES, safe_torque, SAFETY_MAXIMA,
-                                     SafetyConfig)
+                                     MAX_INPUT_MAGNITUDE, SAFE_MODES, safe_torque, SafetyConfig)
+from twolink_ros.core.validate import bounds_of
 
 RATE = 1000.0
 DT = 1.0 / RATE
+MAX_DAMPING = bounds_of(SafetyConfig, 'safe_damping').maximum
 LOCKED = 10.0             # [s] joint 2 is locked, then released
 DURATION = 15.0           # [s]
 GOAL = (0.5, 1.0)         # [rad]
@@ -191,7 +192,7 @@ def test_safe_torque_without_a_state_is_zero(mode):
 
 def test_safe_torque_is_clipped_to_the_limit():
     """A huge damping torque is clipped to torque_limit."""
-    tau = safe_torque(config('damping', safe_damping=SAFETY_MAXIMA['safe_damping'][0]), MODEL,
+    tau = safe_torque(config('damping', safe_damping=MAX_DAMPING), MODEL,
                       Q, V, LIMIT)
     np.testing.assert_array_equal(tau, [-LIMIT[0], LIMIT[1]])
 
@@ -202,7 +203,7 @@ state = st.one_of(st.none(), st.lists(st.floats(allow_nan=True, allow_infinity=T
 
 @settings(derandomize=True, deadline=None, max_examples=300)
 @given(mode=st.sampled_from(['zero', 'gravity', 'damping']), q=state, v=state,
-       damping=st.floats(0.0, SAFETY_MAXIMA['safe_damping'][0]),
+       damping=st.floats(0.0, MAX_DAMPING),
        gravity_compensation=st.booleans(),
        limit=st.lists(st.floats(1e-3, 1e3), min_size=2, max_size=2).map(np.array))
 def test_safe_torque_is_finite_and_within_limits(mode, q, v, damping, gravity_compensation,

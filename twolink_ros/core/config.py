@@ -16,7 +16,9 @@ from twolink_ros.core.controllers import ControllerConfig
 from twolink_ros.core.disturbances import DisturbanceConfig
 from twolink_ros.core.errors import ConfigError
 from twolink_ros.core.plant import PlantConfig
-from twolink_ros.core.validate import non_negative
+
+# The run length is a plant parameter of no config dataclass: its spec is its one place.
+DURATION = next(spec for spec in schema.PLANT if spec.name == 'duration')
 
 
 @dataclass(frozen=True)
@@ -28,11 +30,12 @@ class Scenario:
     reference: Any
     disturbance: DisturbanceConfig
     controller: ControllerConfig
-    duration: float = 20.0
+    duration: float = DURATION.default
     mode: str = 'lockstep'
 
     def __post_init__(self):
-        non_negative('plant.duration', self.duration)
+        object.__setattr__(self, 'duration', DURATION.bounds.check_finite(
+            'plant.duration', self.duration))
         period = 1.0 / self.plant.rate
         for where, dset in (('torque', self.disturbance.torque), ('tip', self.disturbance.tip)):
             if dset.shortest_width() < period:

@@ -35,15 +35,15 @@ from twolink_ros.core.errors import ConfigError, InputError
 from twolink_ros.core.model import (ArmParameters, FloatOps, inertia_groups, InertiaGroups,
                                     rigid_body_rows, solve_2x2, TwoLinkModel, UrdfArm)
 from twolink_ros.core.references import ReferenceSample
-from twolink_ros.core.validate import per_joint, positive, vector
+from twolink_ros.core.validate import bounded, bounds_of, check_fields, per_joint, vector
 
 # Effort limits of urdf/twolink.urdf [N m] (a test keeps the two in agreement).
 URDF_EFFORT_LIMITS = (10.0, 5.0)
 
 
 def gain(default, description: str):
-    """Return a gains dataclass field: its default and its description (the parameter's)."""
-    return field(default=default, metadata={'description': description})
+    """Return a gains dataclass field: its default, description (the parameter's) and > 0."""
+    return bounded(default, description, minimum=0.0, exclusive=True)
 
 
 @dataclass(frozen=True)
@@ -68,11 +68,10 @@ class AbsmcGains:
         k2 = self.k2
         if np.isscalar(k2) or (hasattr(k2, '__len__') and len(k2) == 1):
             # One k2 for every joint: broadcast by per_joint, named without an index.
-            object.__setattr__(self, 'k2', positive('absmc.k2', k2 if np.isscalar(k2)
-                                                    else list(k2)[0]))
-        per_joint('absmc', self, ('lam', 'k1', 'h', 'k2'), check=positive)
-        object.__setattr__(self, 'phi_hat_limit',
-                           positive('absmc.phi_hat_limit', self.phi_hat_limit))
+            object.__setattr__(self, 'k2', bounds_of(self, 'k2').check_finite(
+                'absmc.k2', k2 if np.isscalar(k2) else list(k2)[0]))
+        per_joint('absmc', self, ('lam', 'k1', 'h', 'k2'))
+        check_fields(self, 'absmc.')
         eig = np.linalg.eigvalsh(self.lyapunov_matrix())
         if eig.min() <= 0.0:
             raise ConfigError('absmc gains: M of eq. (56) must be positive definite '
@@ -94,7 +93,8 @@ class ComputedTorqueGains:
     kd: tuple = gain((20.0, 20.0), 'derivative gain [1/s]')
 
     def __post_init__(self):
-        per_joint('computed_torque', self, ('kp', 'kd'), check=positive)
+        per_joint('computed_torque', self, ('kp', 'kd'))
+        check_fields(self, 'computed_torque.')
 
 
 @dataclass(frozen=True)
@@ -110,7 +110,8 @@ class SmcGains:
     boundary_layer: tuple = gain((0.05, 0.05), 'boundary layer [rad/s]')
 
     def __post_init__(self):
-        per_joint('smc', self, ('lam', 'k', 'boundary_layer'), check=positive)
+        per_joint('smc', self, ('lam', 'k', 'boundary_layer'))
+        check_fields(self, 'smc.')
 
 
 @dataclass(frozen=True)
@@ -121,7 +122,8 @@ class PdGravityGains:
     kd: tuple = gain((3.0, 3.0), 'derivative gain [N m s/rad]')
 
     def __post_init__(self):
-        per_joint('pd_gravity', self, ('kp', 'kd'), check=positive)
+        per_joint('pd_gravity', self, ('kp', 'kd'))
+        check_fields(self, 'pd_gravity.')
 
 
 @dataclass(frozen=True)
@@ -140,7 +142,8 @@ class StsmcGains:
     beta: tuple = gain((200.0, 200.0), 'super-twisting integral gain on sgn(s) [rad/s^3]')
 
     def __post_init__(self):
-        per_joint('stsmc', self, ('lam', 'alpha', 'beta'), check=positive)
+        per_joint('stsmc', self, ('lam', 'alpha', 'beta'))
+        check_fields(self, 'stsmc.')
 
 
 # -- the laws: pure functions of (gains k, law state xc, errors, model terms, ops) ---------
@@ -484,11 +487,11 @@ class ControllerConfig:
     ``urdf_arm`` names an arm of a URDF.
     """
 
-    kind: str = 'absmc'
+    kind: str = 'absmc'  # a law of LAWS, the registry (a law may join it at run time)
     law_gains: Dict[str, Any] = field(default_factory=default_gains)
     model: ArmParameters = field(default_factory=ArmParameters)
     gravity_compensation: bool = True
-    torque_limit: tuple = URDF_EFFORT_LIMITS
+    torque_limit: tuple = bounded(URDF_EFFORT_LIMITS, minimum=0.0, exclusive=True)
     urdf_arm: Optional[UrdfArm] = None
 
     def __post_init__(self):
@@ -505,7 +508,8 @@ class ControllerConfig:
                                   f'got {type(value).__name__}')
         object.__setattr__(self, 'law_gains', gains)
         object.__setattr__(self, 'torque_limit', vector(
-            'torque_limit', self.torque_limit, size=gain_joints(self.gains), check=positive))
+            'torque_limit', self.torque_limit, size=gain_joints(self.gains)))
+        check_fields(self)
         if self.urdf_arm is not None and len(self.urdf_arm.joints) != len(self.torque_limit):
             raise ConfigError(f'torque_limit: expected {len(self.urdf_arm.joints)} values '
                               f'(one per joint), got {len(self.torque_limit)}')
@@ -582,8 +586,9 @@ class Controller(SampledLaw):
         _check_joints(self.name, gains, self.n)
         self.gains = gains
         self.gravity_compensation = gravity_compensation
-        self.torque_limit = np.asarray(vector('torque_limit', torque_limit, size=self.n,
-                                              check=positive))
+        self.torque_limit = np.asarray(vector(
+            'torque_limit', torque_limit, size=self.n,
+            check=bounds_of(ControllerConfig, 'torque_limit').check_finite))
         super().__init__(law, self.n)
 
     def check_gains(self, gains) -> None:

@@ -15,12 +15,12 @@ from functools import cached_property
 import numpy as np
 
 from twolink_ros.core.errors import ConfigError
-from twolink_ros.core.validate import finite, integer, non_negative, positive, vector
+from twolink_ros.core.validate import bounded, check_fields, finite, vector
 
 
-def _axes(name: str, value, check=finite) -> tuple:
+def _axes(name: str, value) -> tuple:
     """One value per axis, any number of axes; a number is the paper arm's two."""
-    return vector(name, value, size=2 if np.isscalar(value) else None, check=check)
+    return vector(name, value, size=2 if np.isscalar(value) else None)
 
 
 @dataclass(frozen=True)
@@ -28,12 +28,12 @@ class Pulse:
     """``amplitude`` (per axis) for start <= t < start + width."""
 
     start: float = 6.0
-    width: float = 0.1
+    width: float = bounded(0.1, minimum=0.0, exclusive=True)
     amplitude: tuple = (0.0, 0.0)
 
     def __post_init__(self):
         object.__setattr__(self, 'start', finite('pulse.start', self.start))
-        object.__setattr__(self, 'width', positive('pulse.width', self.width))
+        check_fields(self, 'pulse.')
         object.__setattr__(self, 'amplitude', _axes('pulse.amplitude', self.amplitude))
 
     @property
@@ -55,12 +55,12 @@ class Impulse:
     """An approximate Dirac impulse: ``area`` (per axis, N m s) spread over ``width`` s."""
 
     time: float = 6.0
-    width: float = 0.01
+    width: float = bounded(0.01, minimum=0.0, exclusive=True)
     area: tuple = (0.0, 0.0)
 
     def __post_init__(self):
         object.__setattr__(self, 'time', finite('impulse.time', self.time))
-        object.__setattr__(self, 'width', positive('impulse.width', self.width))
+        check_fields(self, 'impulse.')
         object.__setattr__(self, 'area', _axes('impulse.area', self.area))
 
     @property
@@ -101,12 +101,12 @@ class Sine:
 
     start: float = 0.0
     amplitude: tuple = (0.0, 0.0)
-    frequency: float = 1.0
+    frequency: float = bounded(1.0, minimum=0.0)
 
     def __post_init__(self):
         object.__setattr__(self, 'start', finite('sine.start', self.start))
         object.__setattr__(self, 'amplitude', _axes('sine.amplitude', self.amplitude))
-        object.__setattr__(self, 'frequency', non_negative('sine.frequency', self.frequency))
+        check_fields(self, 'sine.')
 
     @property
     def active(self) -> bool:
@@ -129,12 +129,12 @@ class Noise:
     computing the same instant gets the same value; no generator state is shared.
     """
 
-    std: tuple = (0.0, 0.0)
-    seed: int = 0
+    std: tuple = bounded((0.0, 0.0), minimum=0.0)
+    seed: int = bounded(0, minimum=0)
 
     def __post_init__(self):
-        object.__setattr__(self, 'std', _axes('noise.std', self.std, check=non_negative))
-        object.__setattr__(self, 'seed', integer('noise.seed', self.seed, minimum=0))
+        object.__setattr__(self, 'std', _axes('noise.std', self.std))
+        check_fields(self, 'noise.')
 
     @property
     def active(self) -> bool:

@@ -18,7 +18,7 @@ from typing import Any, NamedTuple, Optional
 
 import numpy as np
 
-from twolink_ros.core.validate import non_negative, positive, vector
+from twolink_ros.core.validate import bounded, bounds_of, check_fields, vector
 
 # Gravity in a URDF's base frame (z up, ROS REP 103) [m/s^2]; the paper arm's frame has it
 # along base +x (``ArmParameters.g``).
@@ -40,13 +40,14 @@ class UrdfArm:
     joints: Optional[tuple]
     tip_frame: str = ''
     gravity: tuple = URDF_GRAVITY
-    mass_scale: float = 1.0  # every link's mass and inertia times this (a model error)
+    # Every link's mass and inertia times this (a model error).
+    mass_scale: float = bounded(1.0, minimum=0.0, exclusive=True)
 
     def __post_init__(self):
         if self.joints is not None:
             object.__setattr__(self, 'joints', tuple(str(j) for j in self.joints))
         object.__setattr__(self, 'gravity', vector('model.gravity', self.gravity, size=3))
-        object.__setattr__(self, 'mass_scale', positive('model.mass_scale', self.mass_scale))
+        check_fields(self, 'model.')
 
     def load(self):
         """Return the ``UrdfModel`` (loaded once per description and process)."""
@@ -69,25 +70,22 @@ class ArmParameters:
     ``p1``/``p2`` are the distances from each joint to its link's centre of mass.
     """
 
-    m1: float = 0.1
-    m2: float = 0.1
-    l1: float = 0.8
-    l2: float = 0.4
-    p1: float = 0.4
-    p2: float = 0.2
-    I1: float = 0.064
-    I2: float = 0.016
-    g: float = 9.81
+    m1: float = bounded(0.1, minimum=0.0, exclusive=True)
+    m2: float = bounded(0.1, minimum=0.0, exclusive=True)
+    l1: float = bounded(0.8, minimum=0.0, exclusive=True)
+    l2: float = bounded(0.4, minimum=0.0, exclusive=True)
+    p1: float = bounded(0.4, minimum=0.0)
+    p2: float = bounded(0.2, minimum=0.0)
+    I1: float = bounded(0.064, minimum=0.0, exclusive=True)
+    I2: float = bounded(0.016, minimum=0.0, exclusive=True)
+    g: float = bounded(9.81, minimum=0.0)
 
     def __post_init__(self):
-        for name in ('m1', 'm2', 'l1', 'l2', 'I1', 'I2'):
-            object.__setattr__(self, name, positive(name, getattr(self, name)))
-        for name in ('p1', 'p2', 'g'):
-            object.__setattr__(self, name, non_negative(name, getattr(self, name)))
+        check_fields(self)
 
     def with_mass_scale(self, scale: float) -> 'ArmParameters':
         """Return a copy with both link masses and inertias multiplied by ``scale``."""
-        scale = positive('mass_scale', scale)
+        scale = bounds_of(UrdfArm, 'mass_scale').check_finite('mass_scale', scale)
         return replace(self, m1=self.m1 * scale, m2=self.m2 * scale,
                        I1=self.I1 * scale, I2=self.I2 * scale)
 
@@ -100,14 +98,14 @@ class Friction:
     Per joint: two values for the paper arm (the default), n for an arm from its URDF.
     """
 
-    viscous: tuple = (0.0, 0.0)
-    coulomb: tuple = (0.0, 0.0)
+    viscous: tuple = bounded((0.0, 0.0), minimum=0.0)
+    coulomb: tuple = bounded((0.0, 0.0), minimum=0.0)
 
     def __post_init__(self):
-        object.__setattr__(self, 'viscous', vector('friction.viscous', self.viscous,
-                                                   size=None, check=non_negative))
+        object.__setattr__(self, 'viscous', vector('friction.viscous', self.viscous, size=None))
         object.__setattr__(self, 'coulomb', vector('friction.coulomb', self.coulomb,
-                                                   size=len(self.viscous), check=non_negative))
+                                                   size=len(self.viscous)))
+        check_fields(self, 'friction.')
 
     def torque(self, v: np.ndarray) -> np.ndarray:
         """Friction torque F_v v + F_s sgn(v), shape (n,)."""

@@ -7,25 +7,27 @@ One table per node of the package (``NODE_SCHEMAS``: the four of a scenario,
 declare each entry as a ROS parameter of its type (``ParamSpec.kind``) with its
 description, range, choices and read-only flag. ``check`` checks one value against its
 entry; the configs built from a node's values, and ``validate_node``, the one check of
-them all, are ``twolink_ros.core.builders``'. Defaults come from the dataclasses, so
-they live in one place, and every bound is one the dataclasses enforce (test_validation
-checks both ways).
+them all, are ``twolink_ros.core.builders``'. A parameter that a config dataclass holds
+takes its default, bounds and choices (and its description, if the field has one) from
+that field (``from_field``: ``validate.bounded``), which its dataclass enforces too, so
+each bound is written once; a node-only parameter's bounds are written here, its one
+place (test_validation checks that no bound is written twice).
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, MISSING
 import difflib
 from typing import Any, Dict, List, Optional
 
 from twolink_ros.core.controllers import ControllerConfig, describe_laws, LAWS
 from twolink_ros.core.disturbances import Impulse, Noise, Pulse, Sine, Step
 from twolink_ros.core.errors import ConfigError
-from twolink_ros.core.model import ArmParameters, Friction, URDF_GRAVITY
-from twolink_ros.core.plant import ENGINES, PlantConfig
-from twolink_ros.core.real_arm import Actuator, ArmPhysics, Sensor, VELOCITY_SOURCES
-from twolink_ros.core.references import QuinticReference, SineReference
-from twolink_ros.core.safety import SAFE_MODES, SAFETY_MAXIMA, SafetyConfig
+from twolink_ros.core.model import ArmParameters, Friction, URDF_GRAVITY, UrdfArm
+from twolink_ros.core.plant import PlantConfig
+from twolink_ros.core.real_arm import Actuator, ArmPhysics, Sensor
+from twolink_ros.core.references import QuinticReference, SineReference, WaypointReference
+from twolink_ros.core.safety import SafetyConfig
 from twolink_ros.core.topics import TYPES
-from twolink_ros.core.validate import boolean, choice, finite
+from twolink_ros.core.validate import boolean, Bounds, bounds_of, field_of, finite
 
 DEFAULT_JOINTS = ('joint1', 'joint2')
 MODES = ('lockstep', 'realtime')
@@ -46,7 +48,8 @@ class ParamSpec:
     ``kind`` is the ROS parameter type; it follows from the default unless the
     default is None (declared without a value, e.g. the player's ``topics``).
     ``one_for_all``: a per-joint list that also takes one number (or a list of one) as
-    the value of every joint (ABSMC's k2).
+    the value of every joint (ABSMC's k2). ``source``: (config dataclass, field) whose
+    ``bounded`` bounds the parameter has (``from_field``), instead of bounds of its own.
     """
 
     name: str
@@ -59,22 +62,53 @@ class ParamSpec:
     choices: Optional[tuple] = None
     kind: str = ''
     one_for_all: bool = False
+    source: Optional[tuple] = None
 
     def __post_init__(self):
+        if self.source is not None:
+            if (self.minimum, self.maximum, self.exclusive_minimum, self.choices) != (
+                    None, None, False, None):
+                owner, attr = self.source
+                raise ValueError(f'{self.name}: its bounds are those of {owner.__name__}.'
+                                 f'{attr}: write them there only')
+            bounds = bounds_of(*self.source)
+            for key, value in (('minimum', bounds.minimum), ('maximum', bounds.maximum),
+                               ('exclusive_minimum', bounds.exclusive),
+                               ('choices', bounds.choices)):
+                object.__setattr__(self, key, value)
         if not self.kind:
             object.__setattr__(self, 'kind', _kind_of(self.default))
         if self.kind not in KINDS:
             raise ValueError(f'{self.name}: kind {self.kind!r} is not one of {KINDS}')
 
+    @property
+    def bounds(self) -> Bounds:
+        """Return the bounds: its source field's, else its own."""
+        if self.source is not None:
+            return bounds_of(*self.source)
+        return Bounds(self.minimum, self.maximum, self.exclusive_minimum, self.choices)
+
     def bounds_text(self) -> str:
         """Describe the bounds, e.g. ``> 0`` or ``>= 1, <= 1000`` ('' without any)."""
-        parts = []
-        if self.minimum is not None:
-            sign = '>' if self.exclusive_minimum else '>='
-            parts.append(f'{sign} {self.minimum:g}')
-        if self.maximum is not None:
-            parts.append(f'<= {self.maximum:g}')
-        return ', '.join(parts)
+        return self.bounds.text()
+
+
+def from_field(name: str, owner, attr: str = '', description: str = '',
+               **options) -> ParamSpec:
+    """
+    Return the spec of parameter ``name`` that field ``attr`` of dataclass ``owner`` holds.
+
+    ``attr`` defaults to the last part of ``name``. The spec has the field's default
+    (unless ``options`` give one), its bounds and choices, and its description unless
+    ``description`` is given; ``options`` are the other ParamSpec fields.
+    """
+    attr = attr or name.rpartition('.')[2]
+    field = field_of(owner, attr)
+    if 'default' not in options:
+        options['default'] = _listed(field.default if field.default is not MISSING
+                                     else field.default_factory())
+    return ParamSpec(name, description=description or field.metadata['description'],
+                     source=(owner, attr), **options)
 
 
 def _kind_of(default) -> str:
@@ -96,11 +130,8 @@ def _kind_of(default) -> str:
 def _arm_specs(prefix: str, what: str, read_only: bool = False) -> List[ParamSpec]:
     units = {'m1': 'kg', 'm2': 'kg', 'l1': 'm', 'l2': 'm', 'p1': 'm', 'p2': 'm',
              'I1': 'kg m^2', 'I2': 'kg m^2', 'g': 'm/s^2'}
-    # ArmParameters: masses, lengths and inertias > 0; p1, p2 and g >= 0.
-    return [ParamSpec(f'{prefix}.{k}', float(getattr(ArmParameters, k)),
-                      f'{what} {k} [{u}] (Table 1)', read_only=read_only, minimum=0.0,
-                      exclusive_minimum=k not in ('p1', 'p2', 'g'))
-            for k, u in units.items()]
+    return [from_field(f'{prefix}.{k}', ArmParameters, k, f'{what} {k} [{u}] (Table 1)',
+                       read_only=read_only) for k, u in units.items()]
 
 
 def _urdf_specs(prefix: str) -> List[ParamSpec]:
@@ -122,21 +153,18 @@ def _disturbance_specs(prefix: str, unit: str) -> List[ParamSpec]:
     p = f'{prefix}.'
     return [
         ParamSpec(p + 'pulse.start', Pulse.start, 'pulse start [s]'),
-        ParamSpec(p + 'pulse.width', Pulse.width, 'pulse width [s]', minimum=0.0,
-                  exclusive_minimum=True),
+        from_field(p + 'pulse.width', Pulse, description='pulse width [s]'),
         ParamSpec(p + 'pulse.amplitude', list(Pulse.amplitude), f'pulse amplitude [{unit}]'),
         ParamSpec(p + 'impulse.time', Impulse.time, 'impulse time [s]'),
-        ParamSpec(p + 'impulse.width', Impulse.width, 'impulse width [s]', minimum=0.0,
-                  exclusive_minimum=True),
+        from_field(p + 'impulse.width', Impulse, description='impulse width [s]'),
         ParamSpec(p + 'impulse.area', list(Impulse.area), f'impulse area [{unit} s]'),
         ParamSpec(p + 'step.start', Step.start, 'step start [s]'),
         ParamSpec(p + 'step.amplitude', list(Step.amplitude), f'step amplitude [{unit}]'),
         ParamSpec(p + 'sine.start', Sine.start, 'sine start [s]'),
         ParamSpec(p + 'sine.amplitude', list(Sine.amplitude), f'sine amplitude [{unit}]'),
-        ParamSpec(p + 'sine.frequency', Sine.frequency, 'sine frequency [rad/s]', minimum=0.0),
-        ParamSpec(p + 'noise.std', list(Noise.std), f'noise standard deviation [{unit}]',
-                  minimum=0.0),
-        ParamSpec(p + 'noise.seed', Noise.seed, 'noise seed', minimum=0),
+        from_field(p + 'sine.frequency', Sine, description='sine frequency [rad/s]'),
+        from_field(p + 'noise.std', Noise, description=f'noise standard deviation [{unit}]'),
+        from_field(p + 'noise.seed', Noise, description='noise seed'),
     ]
 
 
@@ -145,20 +173,19 @@ def _listed(value):
     return list(value) if isinstance(value, tuple) else value
 
 
-def _gain(name: str, default, description: str) -> ParamSpec:
-    # A value that must be > 0, changeable at run time; a default of one value in a list
-    # is a gain per joint that one number sets for every joint.
-    return ParamSpec(name, default, description, minimum=0.0, exclusive_minimum=True,
-                     one_for_all=isinstance(default, list) and len(default) == 1)
+def _gain(law: str, gains, gain: str) -> ParamSpec:
+    # Changeable at run time; a default of one value in a list is a gain per joint that
+    # one number sets for every joint.
+    default = getattr(gains, gain)
+    return from_field(f'{law}.{gain}', gains, gain,
+                      one_for_all=isinstance(default, tuple) and len(default) == 1)
 
 
-def _safety(field: str, description: str, strict: bool = True, minimum=0.0) -> ParamSpec:
+def _safety(field: str, description: str) -> ParamSpec:
     # A safety parameter, changeable at run time, with the upper bound that keeps it one.
-    maximum, why = SAFETY_MAXIMA[field]
-    return ParamSpec(f'safety.{field}', getattr(SafetyConfig, field),
-                     f'{description}; at most {maximum:g}: beyond it {why}',
-                     minimum=minimum, exclusive_minimum=strict and minimum == 0.0,
-                     maximum=maximum)
+    bounds = bounds_of(SafetyConfig, field)
+    return from_field(f'safety.{field}', SafetyConfig, field, f'{description}; at most '
+                      f'{bounds.maximum:g}: beyond it {bounds.why}')
 
 
 COMMON = [
@@ -168,17 +195,16 @@ COMMON = [
               read_only=True, kind='string_array'),
     ParamSpec('mode', 'lockstep', 'lockstep (plant owns sim time, waits for every input) '
               'or realtime (wall clock, zero-order hold)', read_only=True, choices=MODES),
-    ParamSpec('rate', PlantConfig.rate, 'control and publish rate [Hz]', read_only=True,
-              minimum=1.0, maximum=20000.0),
+    from_field('rate', PlantConfig, description='control and publish rate [Hz]',
+               read_only=True),
 ]
 
 PLANT = COMMON + [
-    ParamSpec('engine', PlantConfig.engine, "what integrates the arm: 'rk4' (the package's "
-              "RK4 of eq. (27)/(36) on its own model) or 'mujoco' (MuJoCo's model of the same "
-              'URDF and its RK4; docs/ENGINES.md)', read_only=True, choices=ENGINES),
-    ParamSpec('substeps', PlantConfig.substeps, 'lockstep: integrator steps per control period '
-              '(RK4, or MuJoCo RK4 steps with engine mujoco)',
-              read_only=True, minimum=1, maximum=1000),
+    from_field('engine', PlantConfig, description="what integrates the arm: 'rk4' (the "
+               "package's RK4 of eq. (27)/(36) on its own model) or 'mujoco' (MuJoCo's model "
+               'of the same URDF and its RK4; docs/ENGINES.md)', read_only=True),
+    from_field('substeps', PlantConfig, description='lockstep: integrator steps per control '
+               'period (RK4, or MuJoCo RK4 steps with engine mujoco)', read_only=True),
     ParamSpec('realtime_substeps', 1, 'realtime: RK4 substeps per tick; one is about 8e-6 '
               'rad off a fine step on the paper run, far below any tracking error, at a '
               'tenth of the cost of ten (BENCHMARKS.md)', read_only=True, minimum=1,
@@ -192,50 +218,48 @@ PLANT = COMMON + [
     ParamSpec('initial_velocity', list(PlantConfig.initial_velocity), 'dq(0) [rad/s]',
               read_only=True),
     ParamSpec('tip_force', list(PlantConfig.tip_force), 'constant tip contact force h_e [N]'),
-    ParamSpec('friction.viscous', list(Friction.viscous), 'viscous friction F_v [N m s/rad]',
-              minimum=0.0),
-    ParamSpec('friction.coulomb', list(Friction.coulomb), 'Coulomb friction F_s [N m]',
-              minimum=0.0),
+    from_field('friction.viscous', Friction, description='viscous friction F_v [N m s/rad]'),
+    from_field('friction.coulomb', Friction, description='Coulomb friction F_s [N m]'),
     # What a real arm adds (core/real_arm.py, docs/ENGINES.md); every one off by default.
     ParamSpec('arm_data', '', 'a config/arm_data file (a path or a package:// URL) whose '
               'published armature and friction (viscous, Coulomb; kept from friction.* if '
               "it has none) the plant takes, for the arm's joints in their order; '' = "
               'none. armature and friction.viscous/coulomb are then left unset',
               read_only=True),
-    ParamSpec('armature', list(ArmPhysics.armature), 'rotor inertia reflected to each joint '
-              '[kg m^2], added to B(q) (one value: every joint); the controller does not '
-              'know it; engine mujoco only', read_only=True, minimum=0.0),
-    ParamSpec('friction.static', list(ArmPhysics.static_friction), 'Stribeck: static '
-              'friction F_st >= F_s [N m] per joint (one value: every joint; 0 = F_s sgn(dq) '
-              'alone); engine mujoco only', read_only=True, minimum=0.0),
-    ParamSpec('friction.stribeck_velocity', ArmPhysics.stribeck_velocity, 'Stribeck '
-              'velocity v_s [rad/s]: the dry friction is (F_s + (F_st - F_s) exp(-(dq / '
-              'v_s)^2)) sgn(dq)', read_only=True, minimum=0.0, exclusive_minimum=True),
-    ParamSpec('payload.mass', ArmPhysics.payload_mass, 'a point mass fixed to the tip frame '
-              '[kg] that the controller does not know (0 = none); engine mujoco only',
-              read_only=True, minimum=0.0),
+    from_field('armature', ArmPhysics, description='rotor inertia reflected to each joint '
+               '[kg m^2], added to B(q) (one value: every joint); the controller does not '
+               'know it; engine mujoco only', read_only=True),
+    from_field('friction.static', ArmPhysics, 'static_friction', 'Stribeck: static '
+               'friction F_st >= F_s [N m] per joint (one value: every joint; 0 = F_s '
+               'sgn(dq) alone); engine mujoco only', read_only=True),
+    from_field('friction.stribeck_velocity', ArmPhysics, description='Stribeck velocity v_s '
+               '[rad/s]: the dry friction is (F_s + (F_st - F_s) exp(-(dq / v_s)^2)) sgn(dq)',
+               read_only=True),
+    from_field('payload.mass', ArmPhysics, 'payload_mass', 'a point mass fixed to the tip '
+               'frame [kg] that the controller does not know (0 = none); engine mujoco only',
+               read_only=True),
     ParamSpec('payload.com', list(ArmPhysics.payload_com), "the payload's centre of mass "
               '(x, y, z) in the tip frame [m]', read_only=True),
-    ParamSpec('sensor.counts_per_revolution', Sensor.counts_per_revolution, 'encoder '
-              'resolution [counts/rev]: joint_states positions in whole counts (0 = exact)',
-              read_only=True, minimum=0),
-    ParamSpec('sensor.position_noise', Sensor.position_noise, 'standard deviation of the '
-              'position reading noise [rad], Gaussian from sensor.seed (0 = none)',
-              read_only=True, minimum=0.0),
-    ParamSpec('sensor.velocity', Sensor.velocity, "joint_states velocity: 'true' (the "
-              "plant's) or 'finite_difference' (of the measured positions over the period, "
-              'low-passed at sensor.velocity_cutoff)', read_only=True, choices=VELOCITY_SOURCES),
-    ParamSpec('sensor.velocity_cutoff', Sensor.velocity_cutoff, 'first-order low-pass of the '
-              'finite-difference velocity [Hz] (0 = unfiltered)', read_only=True, minimum=0.0),
-    ParamSpec('sensor.seed', Sensor.seed, 'seed of the position noise', read_only=True,
-              minimum=0),
-    ParamSpec('actuator.latency', Actuator.latency, 'command latency [control periods]: '
-              'the command of step k is applied from step k + latency (zero torque before)',
-              read_only=True, minimum=0, maximum=1000),
-    ParamSpec('actuator.bandwidth', Actuator.bandwidth, 'first-order torque lag bandwidth '
-              '[Hz] (0 = none)', read_only=True, minimum=0.0),
-    ParamSpec('actuator.rate_limit', Actuator.rate_limit, 'torque rate limit [N m/s] '
-              '(0 = none)', read_only=True, minimum=0.0),
+    from_field('sensor.counts_per_revolution', Sensor, description='encoder resolution '
+               '[counts/rev]: joint_states positions in whole counts (0 = exact)',
+               read_only=True),
+    from_field('sensor.position_noise', Sensor, description='standard deviation of the '
+               'position reading noise [rad], Gaussian from sensor.seed (0 = none)',
+               read_only=True),
+    from_field('sensor.velocity', Sensor, description="joint_states velocity: 'true' (the "
+               "plant's) or 'finite_difference' (of the measured positions over the period, "
+               'low-passed at sensor.velocity_cutoff)', read_only=True),
+    from_field('sensor.velocity_cutoff', Sensor, description='first-order low-pass of the '
+               'finite-difference velocity [Hz] (0 = unfiltered)', read_only=True),
+    from_field('sensor.seed', Sensor, description='seed of the position noise',
+               read_only=True),
+    from_field('actuator.latency', Actuator, description='command latency [control '
+               'periods]: the command of step k is applied from step k + latency (zero '
+               'torque before)', read_only=True),
+    from_field('actuator.bandwidth', Actuator, description='first-order torque lag '
+               'bandwidth [Hz] (0 = none)', read_only=True),
+    from_field('actuator.rate_limit', Actuator, description='torque rate limit [N m/s] '
+               '(0 = none)', read_only=True),
     ParamSpec('disturbance_input', True, 'lockstep: wait for the joint disturbance each step',
               read_only=True),
     ParamSpec('tip_wrench_input', False, 'lockstep: wait for the tip wrench each step',
@@ -281,9 +305,9 @@ TRAJECTORY = COMMON + SOURCE + [
     ParamSpec('quintic.start', list(QuinticReference.start), 'start position [rad]'),
     ParamSpec('quintic.goal', list(QuinticReference.goal), 'goal position [rad]'),
     ParamSpec('quintic.t0', QuinticReference.t0, 'start time [s]'),
-    ParamSpec('quintic.duration', QuinticReference.duration, 'move time [s]', minimum=0.0,
-              exclusive_minimum=True),
-    ParamSpec('waypoints.times', [0.0, 1.0], 'waypoint times [s]'),
+    from_field('quintic.duration', QuinticReference, description='move time [s]'),
+    from_field('waypoints.times', WaypointReference, description='waypoint times [s]',
+               default=[0.0, 1.0]),
     ParamSpec('waypoints.positions', [0.0, 0.0, 0.0, 0.0],
               'waypoint positions, row-major (one row of joint values per time) [rad]'),
     ParamSpec('waypoints.velocities', [0.0], 'waypoint velocities like positions, '
@@ -298,30 +322,26 @@ DISTURBANCE = COMMON + SOURCE + [
 CONTROLLER = COMMON + [
     ParamSpec('type', ControllerConfig.kind, f'the law: {describe_laws()}',
               read_only=True, choices=CONTROLLER_TYPES),
-    # Every gain must be > 0 (the gain dataclasses): 0 is outside the declared range.
     # One spec per gain of each law of the controller registry, in its order.
-    *[_gain(f'{name}.{gain}', _listed(getattr(law.gains, gain)), description)
-      for name, law in LAWS.items() for gain, description in law.params],
-    ParamSpec('model.mass_scale', 1.0, 'controller model masses and inertias x this '
-              '(1 = exact model; also of a model.urdf arm)', read_only=True, minimum=0.0,
-              exclusive_minimum=True),
+    *[_gain(name, law.gains, gain) for name, law in LAWS.items() for gain, _ in law.params],
+    from_field('model.mass_scale', UrdfArm, description='controller model masses and '
+               'inertias x this (1 = exact model; also of a model.urdf arm)', read_only=True),
     *_urdf_specs('model'),
     ParamSpec('gravity_compensation', ControllerConfig.gravity_compensation,
               'include g(q) in the law; false for drivers that compensate gravity',
               read_only=True),
-    ParamSpec('torque_limit', None, 'per-joint saturation [N m] (unset: the effort limits '
-              "of the arm's URDF, model.urdf's for the modelled joints, else "
-              "urdf/twolink.urdf's)", read_only=True, minimum=0.0, exclusive_minimum=True,
-              kind='double_array'),
+    from_field('torque_limit', ControllerConfig, description='per-joint saturation [N m] '
+               "(unset: the effort limits of the arm's URDF, model.urdf's for the modelled "
+               "joints, else urdf/twolink.urdf's)", read_only=True, default=None,
+               kind='double_array'),
     ParamSpec('command_format', 'float64_multi_array', 'float64_multi_array (ros2_control '
               'effort/forward command controller, order of joints) or joint_state '
               '(names and efforts)', read_only=True, choices=COMMAND_FORMATS),
     _safety('state_timeout', 'realtime: joint_states older than this [s] -> safe command'),
     _safety('reference_timeout', 'realtime: reference older than this [s] -> safe command'),
-    ParamSpec('safety.safe_mode', SafetyConfig.safe_mode,
-              'safe command: zero, gravity (hold g(q)) or damping (g(q) - d dq)',
-              choices=SAFE_MODES),
-    _safety('safe_damping', 'damping of the safe command [N m s/rad]', strict=False),
+    from_field('safety.safe_mode', SafetyConfig, description='safe command: zero, gravity '
+               '(hold g(q)) or damping (g(q) - d dq)'),
+    _safety('safe_damping', 'damping of the safe command [N m s/rad]'),
     _safety('max_reference_jump', 'reject a reference moving more than this between '
             'messages [rad]'),
     _safety('max_future_stamp', 'realtime: reject stamps further ahead of our clock than '
@@ -330,7 +350,7 @@ CONTROLLER = COMMON + [
             'ending, longer ago than this [s]'),
     _safety('reacquire_samples', 'realtime: take a reference or joint_states that jumped '
             '(or a reference resumed after a gap) once this many messages in a row '
-            'continue each other', minimum=2),
+            'continue each other'),
     _safety('max_torque_step', 'realtime: every command of the law moves from the last '
             'one sent by at most this per joint [N m] (control resuming ramps in)'),
     _safety('state_jump_margin', 'realtime: reject a joint state whose position moved '
@@ -437,11 +457,11 @@ def check(spec: ParamSpec, value: Any, section: str) -> Any:
             hint = (' (YAML on/off/yes/no/y/n are bools: quote the word)'
                     if isinstance(value, bool) else '')
             raise ConfigError(f'{name}: expected a string, got {value!r}{hint}')
-        return choice(name, value, spec.choices) if spec.choices else value
+        return spec.bounds.check(name, value) if spec.choices else value
     if spec.one_for_all and (not isinstance(value, (list, tuple)) or len(value) == 1):
         # One number for every joint, named without an index.
         number = finite(name, value[0] if isinstance(value, (list, tuple)) else value)
-        _in_range(spec, name, number)
+        spec.bounds.check(name, number)
         return [number]
     if kind.endswith('_array'):
         if not isinstance(value, (list, tuple)):
@@ -452,7 +472,7 @@ def check(spec: ParamSpec, value: Any, section: str) -> Any:
             return list(value)
         items = [finite(f'{name}[{i}]', v) for i, v in enumerate(value)]
         for i, v in enumerate(items):
-            _in_range(spec, f'{name}[{i}]', v)
+            spec.bounds.check(f'{name}[{i}]', v)
         return items
     if kind == 'integer':
         if isinstance(value, bool) or not isinstance(value, int):
@@ -461,13 +481,5 @@ def check(spec: ParamSpec, value: Any, section: str) -> Any:
         number = value
     else:
         number = finite(name, value)
-    _in_range(spec, name, number)
+    spec.bounds.check(name, number)
     return number
-
-
-def _in_range(spec: ParamSpec, name: str, value: float) -> None:
-    low = spec.minimum
-    if low is not None and (value <= low if spec.exclusive_minimum else value < low):
-        raise ConfigError(f'{name}: must be {spec.bounds_text()}, got {value}')
-    if spec.maximum is not None and value > spec.maximum:
-        raise ConfigError(f'{name}: must be {spec.bounds_text()}, got {value}')

@@ -20,7 +20,7 @@ from twolink_ros.core.model import (ArmParameters, array_trig, ArrayOps, FloatOp
                                     friction_torque, InertiaGroups, rigid_body_terms,
                                     solve_2x2, tip_force_torque, TwoLinkModel, UrdfArm)
 from twolink_ros.core.real_arm import Actuator, ArmPhysics, Sensor, staged
-from twolink_ros.core.validate import choice, integer, positive, vector
+from twolink_ros.core.validate import bounded, bounds_of, check_fields, integer, vector
 
 # Plant engines (docs/ENGINES.md): the RK4 of this module, or MuJoCo (core/engine.py).
 ENGINES = ('rk4', 'mujoco')
@@ -45,16 +45,16 @@ class PlantConfig:
     tip_force: tuple = (0.0, 0.0)
     initial_position: tuple = (0.0, 0.0)
     initial_velocity: tuple = (0.0, 0.0)
-    rate: float = 1000.0
-    substeps: int = 10
+    rate: float = bounded(1000.0, minimum=1.0, maximum=20000.0)
+    substeps: int = bounded(10, minimum=1, maximum=1000)
     urdf_arm: Optional[UrdfArm] = None
-    engine: str = 'rk4'
+    engine: str = bounded('rk4', choices=ENGINES)
     physics: ArmPhysics = ArmPhysics()
     sensor: Sensor = Sensor()
     actuator: Actuator = Actuator()
 
     def __post_init__(self):
-        choice('engine', self.engine, ENGINES)
+        check_fields(self)
         n = 2 if self.urdf_arm is None else len(self.urdf_arm.joints)
         vector('friction.viscous', self.friction.viscous, size=n)
         tip = self.tip_force
@@ -68,8 +68,6 @@ class PlantConfig:
                            vector('initial_position', self.initial_position, size=n))
         object.__setattr__(self, 'initial_velocity',
                            vector('initial_velocity', self.initial_velocity, size=n))
-        positive('rate', self.rate)
-        object.__setattr__(self, 'substeps', integer('substeps', self.substeps, minimum=1))
         if self.engine == 'mujoco':
             _check_mujoco(self.urdf_arm, self.arm)
         physics = self.physics.sized(n, self.friction.coulomb)
@@ -325,7 +323,8 @@ class UrdfPlant:
                                  else initial_position, size=n))
         self.v = np.array(vector('initial_velocity', np.zeros(n) if initial_velocity is None
                                  else initial_velocity, size=n))
-        self.substeps = integer('substeps', substeps, minimum=1)
+        self.substeps = bounds_of(PlantConfig, 'substeps').check(
+            'substeps', integer('substeps', substeps))
 
     def lumped_disturbance(self, q, v, tau_d, tip_force, tau=None) -> np.ndarray:
         """

@@ -23,15 +23,16 @@ from typing import Optional
 import numpy as np
 
 from twolink_ros.core.errors import ConfigError
-from twolink_ros.core.validate import choice, integer, non_negative, positive, vector
+from twolink_ros.core.model import Friction
+from twolink_ros.core.validate import bounded, bounds_of, check_fields, field_name, vector
 import yaml
 
 VELOCITY_SOURCES = ('true', 'finite_difference')
 
 
 def per_joint(name: str, values, n: int) -> tuple:
-    """Return ``values`` (one for every joint, or one per joint) as ``n`` floats >= 0."""
-    values = vector(name, values, size=None, check=non_negative)
+    """Return ``values`` (one for every joint, or one per joint; checked) as ``n`` floats."""
+    values = vector(name, values, size=None)
     if len(values) == 1:
         return values * n
     if len(values) != n:
@@ -53,19 +54,19 @@ class ArmPhysics:
     ``PAYLOAD_RADIUS``). A single value of a per-joint entry is every joint's.
     """
 
-    armature: tuple = (0.0,)
-    static_friction: tuple = (0.0,)
-    stribeck_velocity: float = 0.01
-    payload_mass: float = 0.0
+    armature: tuple = bounded((0.0,), minimum=0.0)
+    static_friction: tuple = bounded((0.0,), minimum=0.0, name='friction.static')
+    stribeck_velocity: float = bounded(0.01, minimum=0.0, exclusive=True,
+                                       name='friction.stribeck_velocity')
+    payload_mass: float = bounded(0.0, minimum=0.0, name='payload.mass')
     payload_com: tuple = (0.0, 0.0, 0.0)
 
     def __post_init__(self):
         for name in ('armature', 'static_friction'):
-            object.__setattr__(self, name, vector(name, getattr(self, name), size=None,
-                                                  check=non_negative))
-        positive('friction.stribeck_velocity', self.stribeck_velocity)
-        non_negative('payload.mass', self.payload_mass)
+            object.__setattr__(self, name, vector(field_name(self, name), getattr(self, name),
+                                                  size=None))
         object.__setattr__(self, 'payload_com', vector('payload.com', self.payload_com, 3))
+        check_fields(self)
 
     @property
     def nominal(self) -> bool:
@@ -124,14 +125,16 @@ def load_arm_data(path, name: str = 'arm_data') -> ArmData:
                           'armature, as config/arm_data/*.yaml)')
     joints = tuple(str(j) for j in data['joints'])
     n = len(joints)
-    armature = vector(f'{name} armature', data['armature'], size=n, check=non_negative)
+    armature = vector(f'{name} armature', data['armature'], size=n,
+                      check=bounds_of(ArmPhysics, 'armature').check_finite)
     friction = data.get('friction')
     if friction is None:
         return ArmData(joints, armature, None, None)
     if not isinstance(friction, dict):
         raise ConfigError(f'{name}: {path!r}: friction must be a mapping or null')
     viscous, coulomb = (vector(f'{name} friction.{k}', friction.get(k), size=n,
-                               check=non_negative) for k in ('viscous', 'coulomb'))
+                               check=bounds_of(Friction, k).check_finite)
+                        for k in ('viscous', 'coulomb'))
     return ArmData(joints, armature, viscous, coulomb)
 
 
@@ -161,18 +164,14 @@ class Sensor:
     driver without a velocity sensor gives it.
     """
 
-    counts_per_revolution: int = 0
-    position_noise: float = 0.0
-    velocity: str = 'true'
-    velocity_cutoff: float = 0.0
-    seed: int = 0
+    counts_per_revolution: int = bounded(0, minimum=0)
+    position_noise: float = bounded(0.0, minimum=0.0)
+    velocity: str = bounded('true', choices=VELOCITY_SOURCES)
+    velocity_cutoff: float = bounded(0.0, minimum=0.0)
+    seed: int = bounded(0, minimum=0)
 
     def __post_init__(self):
-        integer('sensor.counts_per_revolution', self.counts_per_revolution, minimum=0)
-        non_negative('sensor.position_noise', self.position_noise)
-        choice('sensor.velocity', self.velocity, VELOCITY_SOURCES)
-        non_negative('sensor.velocity_cutoff', self.velocity_cutoff)
-        integer('sensor.seed', self.seed, minimum=0)
+        check_fields(self, 'sensor.')
 
     @property
     def active(self) -> bool:
@@ -192,14 +191,12 @@ class Actuator:
     applied torque changes by at most this times the period per period (0: none).
     """
 
-    latency: int = 0
-    bandwidth: float = 0.0
-    rate_limit: float = 0.0
+    latency: int = bounded(0, minimum=0, maximum=1000)
+    bandwidth: float = bounded(0.0, minimum=0.0)
+    rate_limit: float = bounded(0.0, minimum=0.0)
 
     def __post_init__(self):
-        integer('actuator.latency', self.latency, minimum=0)
-        non_negative('actuator.bandwidth', self.bandwidth)
-        non_negative('actuator.rate_limit', self.rate_limit)
+        check_fields(self, 'actuator.')
 
     @property
     def active(self) -> bool:

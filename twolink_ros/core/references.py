@@ -8,11 +8,12 @@ JointTrajectory) are provided for work beyond the paper.
 
 from dataclasses import dataclass
 from functools import cached_property
+from typing import Any, Optional
 
 import numpy as np
 
 from twolink_ros.core.errors import ConfigError
-from twolink_ros.core.validate import finite, non_negative, per_joint
+from twolink_ros.core.validate import bounded, check_fields, finite, per_joint
 
 
 @dataclass(frozen=True)
@@ -80,13 +81,12 @@ class QuinticReference:
     start: tuple = (0.0, 0.0)
     goal: tuple = (0.5, 0.5)
     t0: float = 0.0
-    duration: float = 2.0
+    duration: float = bounded(2.0, minimum=0.0, exclusive=True)
 
     def __post_init__(self):
         per_joint('reference', self, ('start', 'goal'))
         object.__setattr__(self, 't0', finite('reference.t0', self.t0))
-        if finite('reference.duration', self.duration) <= 0.0:
-            raise ConfigError(f'reference.duration: must be > 0, got {self.duration}')
+        check_fields(self, 'reference.')
 
     @property
     def n(self) -> int:
@@ -109,18 +109,25 @@ class QuinticReference:
                                a=ddp * delta / self.duration ** 2)
 
 
+@dataclass(frozen=True, eq=False)
 class WaypointReference:
     """
     Piecewise quintic through waypoints with times, positions and optional velocities.
 
-    Each segment matches position and velocity at both ends and has zero acceleration
-    there, as a trajectory_msgs JointTrajectory with positions and velocities asks.
-    Velocities default to zero (stop at every waypoint).
+    ``times`` [s] (T,), ``positions`` [rad] (T, n), ``velocities`` [rad/s] (T, n), each
+    stored as an array. Each segment matches position and velocity at both ends and has
+    zero acceleration there, as a trajectory_msgs JointTrajectory with positions and
+    velocities asks. Velocities default to zero (stop at every waypoint).
     """
 
-    def __init__(self, times, positions, velocities=None):
-        times = np.asarray(times, dtype=float)
-        positions = np.asarray(positions, dtype=float)
+    times: Any = bounded(minimum=0.0)
+    positions: Any
+    velocities: Optional[Any] = None
+
+    def __post_init__(self):
+        times = np.asarray(self.times, dtype=float)
+        positions = np.asarray(self.positions, dtype=float)
+        velocities = self.velocities
         if times.ndim != 1 or times.size < 2:
             raise ConfigError('reference.times: need at least two waypoint times')
         if positions.ndim != 2 or positions.shape[0] != times.size or not positions.shape[1]:
@@ -136,9 +143,15 @@ class WaypointReference:
             raise ConfigError('reference: waypoints must be finite')
         if np.any(np.diff(times) <= 0.0):
             raise ConfigError('reference.times: must strictly increase')
-        non_negative('reference.times[0]', times[0])
-        self.times, self.positions, self.velocities = times, positions, velocities
-        self.n = positions.shape[1]
+        for name, value in (('times', times), ('positions', positions),
+                            ('velocities', velocities)):
+            object.__setattr__(self, name, value)
+        check_fields(self, 'reference.')
+
+    @property
+    def n(self) -> int:
+        """Return the number of joints."""
+        return self.positions.shape[1]
 
     @property
     def half_range(self) -> float:

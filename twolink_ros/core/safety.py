@@ -12,9 +12,9 @@ from typing import Optional, Sequence
 
 import numpy as np
 
-from twolink_ros.core.errors import ConfigError, InputError
+from twolink_ros.core.errors import InputError
 from twolink_ros.core.model import TwoLinkModel
-from twolink_ros.core.validate import choice, integer, non_negative, positive
+from twolink_ros.core.validate import bounded, check_fields
 
 SAFE_MODES = ('zero', 'gravity', 'damping')
 
@@ -28,28 +28,6 @@ MAX_INPUT_MAGNITUDE = 1e6
 # larger of its two measured speeds and the elapsed stamp time, plus state_jump_margin:
 # twice, for a velocity a driver filters (it lags an acceleration) and stamp jitter.
 STATE_JUMP_VELOCITY_FACTOR = 2.0
-
-# The upper bound of every safety parameter, with why it keeps the parameter a safety
-# (the schema, core/params.py, documents both; SafetyConfig enforces the bound).
-SAFETY_MAXIMA = {
-    'state_timeout': (1.0, 'a silent joint_states stream is caught too late: an arm moving '
-                           'at 1 rad/s travels a radian on its last command'),
-    'reference_timeout': (2.0, 'a reference that stopped is tracked for seconds as a '
-                               'setpoint held'),
-    'safe_damping': (100.0, 'even slow motions (0.01 rad/s on a 1 N m limit) would '
-                            'command the torque limit: a sampled brake that strong rings'),
-    'max_reference_jump': (1.0, 'a spike of a sixth of a turn would be tracked'),
-    'max_future_stamp': (1.0, 'a stamp accepted that far ahead blocks every later sample '
-                              'until the clock reaches it'),
-    'max_stamp_age': (1.0, 'an older sample describes an arm that has moved since (a '
-                           'radian at 1 rad/s)'),
-    'reacquire_samples': (100, 'an input that jumped would take more than 0.5 s at 200 Hz '
-                               'to be taken back'),
-    'max_torque_step': (1.0, 'a larger change per command (1000 N m/s at 1 kHz) is a step, '
-                             'not a ramp'),
-    'state_jump_margin': (0.5, 'a joint_states spike of 30 degrees would pass as a '
-                               'measurement'),
-}
 
 
 @dataclass(frozen=True)
@@ -68,34 +46,46 @@ class SafetyConfig:
     ``reacquire_samples`` messages in a row continue each other (``ReferenceGate``), a
     joint state that does not continue the last one (``state_jump_margin`` [rad],
     ``StateGate``) likewise, and every command of the law moves from the one last sent
-    by at most ``max_torque_step`` [N m] per joint (``CommandRamp``). Every field has
-    an upper bound (``SAFETY_MAXIMA``) beyond which it would no longer protect.
+    by at most ``max_torque_step`` [N m] per joint (``CommandRamp``). Every field's
+    bounds (``bounded``) are the parameter's (core/params.py takes them from here).
     """
 
-    state_timeout: float = 0.02
-    reference_timeout: float = 0.1
-    safe_mode: str = 'zero'
-    safe_damping: float = 0.5
-    max_reference_jump: float = 0.2
-    max_future_stamp: float = 0.5
-    max_stamp_age: float = 0.5
-    reacquire_samples: int = 5
-    max_torque_step: float = 0.2
-    state_jump_margin: float = 0.05
+    # Each has an upper bound beyond which it would no longer protect, and why.
+    state_timeout: float = bounded(
+        0.02, minimum=0.0, exclusive=True, maximum=1.0,
+        why='a silent joint_states stream is caught too late: an arm moving at 1 rad/s '
+            'travels a radian on its last command')
+    reference_timeout: float = bounded(
+        0.1, minimum=0.0, exclusive=True, maximum=2.0,
+        why='a reference that stopped is tracked for seconds as a setpoint held')
+    safe_mode: str = bounded('zero', choices=SAFE_MODES)
+    safe_damping: float = bounded(
+        0.5, minimum=0.0, maximum=100.0,
+        why='even slow motions (0.01 rad/s on a 1 N m limit) would command the torque '
+            'limit: a sampled brake that strong rings')
+    max_reference_jump: float = bounded(
+        0.2, minimum=0.0, exclusive=True, maximum=1.0,
+        why='a spike of a sixth of a turn would be tracked')
+    max_future_stamp: float = bounded(
+        0.5, minimum=0.0, exclusive=True, maximum=1.0,
+        why='a stamp accepted that far ahead blocks every later sample until the clock '
+            'reaches it')
+    max_stamp_age: float = bounded(
+        0.5, minimum=0.0, exclusive=True, maximum=1.0,
+        why='an older sample describes an arm that has moved since (a radian at 1 rad/s)')
+    # One message alone never makes a jump acceptable: at least itself and one more.
+    reacquire_samples: int = bounded(
+        5, minimum=2, maximum=100,
+        why='an input that jumped would take more than 0.5 s at 200 Hz to be taken back')
+    max_torque_step: float = bounded(
+        0.2, minimum=0.0, exclusive=True, maximum=1.0,
+        why='a larger change per command (1000 N m/s at 1 kHz) is a step, not a ramp')
+    state_jump_margin: float = bounded(
+        0.05, minimum=0.0, exclusive=True, maximum=0.5,
+        why='a joint_states spike of 30 degrees would pass as a measurement')
 
     def __post_init__(self):
-        for name in ('state_timeout', 'reference_timeout', 'max_reference_jump',
-                     'max_future_stamp', 'max_stamp_age', 'max_torque_step',
-                     'state_jump_margin'):
-            positive(name, getattr(self, name))
-        # One message alone never makes a jump acceptable: at least itself and one more.
-        integer('reacquire_samples', self.reacquire_samples, minimum=2)
-        non_negative('safe_damping', self.safe_damping)
-        choice('safe_mode', self.safe_mode, SAFE_MODES)
-        for name, (maximum, why) in SAFETY_MAXIMA.items():
-            if getattr(self, name) > maximum:
-                raise ConfigError(f'{name}: must be <= {maximum:g} (beyond it {why}), '
-                                  f'got {getattr(self, name)}')
+        check_fields(self)
 
     def changes(self, other: 'SafetyConfig') -> list:
         """Return ``'name old -> new'`` for every field that differs in ``other``."""

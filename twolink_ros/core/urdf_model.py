@@ -28,8 +28,8 @@ try:
 except ImportError:  # only an arm of a URDF needs it (model.py imports this module then)
     raise ConfigError('an arm of a URDF needs Pinocchio, which is not installed: pip '
                       'install pin (or sudo apt install ros-jazzy-pinocchio)') from None
-from twolink_ros.core.model import URDF_GRAVITY
-from twolink_ros.core.validate import positive, vector
+from twolink_ros.core.model import URDF_GRAVITY, UrdfArm
+from twolink_ros.core.validate import bounds_of, vector
 
 
 # Bounds on what is read of a URDF, checked before Pinocchio parses it: its parser
@@ -104,7 +104,7 @@ class UrdfModel:
         _check_mimic(tree, self.joint_names, self.urdf)
         self.tip_frame = _tip_frame(full, tip_frame, self.urdf, self.joint_names)
         self.model.gravity.linear = np.array(vector('model.gravity', gravity, size=3))
-        scale = positive('model.mass_scale', mass_scale)
+        scale = bounds_of(UrdfArm, 'mass_scale').check_finite('model.mass_scale', mass_scale)
         for body in range(1, self.model.njoints):
             link = self.model.inertias[body]
             self.model.inertias[body] = pin.Inertia(link.mass * scale, link.lever,
