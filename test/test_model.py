@@ -338,6 +338,18 @@ def test_plant_config_validation():
         PlantConfig(tip_force=(0.0, float('nan')))
 
 
+@pytest.mark.parametrize('changes, message', [
+    ({'rate': 0.5}, 'rate: must be >= 1, <= 20000, got 0.5'),
+    ({'rate': 30000.0}, 'rate: must be >= 1, <= 20000, got 30000.0'),
+    ({'substeps': 2000}, 'substeps: must be >= 1, <= 1000, got 2000'),
+])
+def test_plant_config_has_the_bounds_of_its_parameters(changes, message):
+    """The plant.rate and plant.substeps a node refuses: PlantConfig took them."""
+    with pytest.raises(ConfigError) as err:
+        PlantConfig(**changes)
+    assert str(err.value) == message
+
+
 def test_plant_step_is_rk4_of_its_dynamics():
     """
     PlantSimulator.step equals RK4 of the readable eq. (27)/(36) ODE to round-off.

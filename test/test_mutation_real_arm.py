@@ -23,6 +23,8 @@ from twolink_ros.formats.params_file import load_scenario
     ({'stribeck_velocity': 0.0}, 'friction.stribeck_velocity: must be > 0, got 0.0'),
     ({'payload_mass': -1.0}, 'payload.mass: must be >= 0, got -1.0'),
     ({'payload_com': (0.0, 0.0)}, 'payload.com: expected 3 values, got 2'),
+    # Named by its parameter (it said static_friction[0], a name no file has).
+    ({'static_friction': (-1.0,)}, 'friction.static[0]: must be >= 0, got -1.0'),
 ])
 def test_arm_physics_errors_name_the_field(changes, message):
     with pytest.raises(ConfigError) as err:
@@ -102,6 +104,8 @@ def test_dry_friction_without_a_static_value_is_coulomb():
     (Sensor, {'velocity_cutoff': -1.0}, 'sensor.velocity_cutoff: must be >= 0, got -1.0'),
     (Sensor, {'seed': -1}, 'sensor.seed: must be >= 0, got -1'),
     (Actuator, {'latency': -1}, 'actuator.latency: must be >= 0, <= 1000, got -1'),
+    # The parameter's maximum, which the Actuator did not have.
+    (Actuator, {'latency': 2000}, 'actuator.latency: must be >= 0, <= 1000, got 2000'),
     (Actuator, {'bandwidth': -1.0}, 'actuator.bandwidth: must be >= 0, got -1.0'),
     (Actuator, {'rate_limit': -1.0}, 'actuator.rate_limit: must be >= 0, got -1.0'),
 ])

@@ -142,6 +142,22 @@ def test_bad_waypoints_rejected(times, positions, velocities, field):
         WaypointReference(times, positions, velocities)
 
 
+def test_a_negative_waypoint_time_is_the_parameters_bound():
+    """
+    The schema and the node refuse it naming the parameter, the declared range says >= 0.
+
+    Regression: only the reference refused it, as ``reference.times[0]`` without its node,
+    and the range declared to ROS (and docs/PARAMETERS.md) had no bound.
+    """
+    from twolink_ros.core.builders import validate_node
+    from twolink_ros.core.params import TRAJECTORY
+    spec = next(s for s in TRAJECTORY if s.name == 'waypoints.times')
+    assert spec.bounds_text() == '>= 0'
+    with pytest.raises(ConfigError) as err:
+        validate_node('trajectory', {'type': 'waypoints', 'waypoints.times': [-1.0, 1.0]})
+    assert str(err.value) == 'trajectory.waypoints.times[0]: must be >= 0, got -1.0'
+
+
 @pytest.mark.parametrize('kwargs, field', [
     ({'amplitude': (0.5,)}, 'reference.amplitude'),
     ({'frequency': (1.0, float('nan'))}, r'reference.frequency\[1\]'),

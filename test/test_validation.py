@@ -6,6 +6,7 @@ section and key must be known, every value is checked by the same validator offl
 and by each node before rclpy.init, and parameters keep their declared ROS types.
 """
 
+from dataclasses import replace
 import math
 from pathlib import Path
 import subprocess
@@ -23,7 +24,10 @@ from test_config import node, write
 from twolink_ros.core import builders
 from twolink_ros.core import params as schema
 from twolink_ros.core.config import require_finite_run
+from twolink_ros.core.disturbances import Pulse
 from twolink_ros.core.errors import ConfigError
+from twolink_ros.core.model import UrdfArm
+from twolink_ros.core.references import WaypointReference
 from twolink_ros.formats.params_file import (load_scenario, merge_sections, node_values,
                                              parse_params_text, rcl_scalar, read_params_files)
 from twolink_ros.ros.arguments import check_node_arguments
@@ -198,7 +202,128 @@ def test_duration_zero_means_until_stopped(tmp_path):
     assert require_finite_run(load_scenario(PAPER)).duration == 20.0
 
 
-def test_bounds_agree_with_the_dataclasses():
+# --- each bound written once: the field's, enforced by the schema and the dataclass ----------
+
+# Dataclasses with a field that has no default: an instance to change one field of.
+EXAMPLES = {UrdfArm: UrdfArm('urdf/twolink.urdf', None),
+            WaypointReference: WaypointReference([0.0, 1.0], [[0.0, 0.0], [0.0, 0.0]])}
+NUMBERS = ('integer', 'double', 'double_array')
+
+
+def _probes(spec):
+    """
+    Return (the values just outside the spec's bounds, and values the bounds do not refuse
+    or more beyond them, every one a probe) for a number parameter.
+
+    Just outside and at (or just inside) each bound, and a few far from any bound, where
+    a second bound written elsewhere would show.
+    """
+    b, whole = spec.bounds, spec.kind == 'integer'
+    outside, others = [], [-10 ** 6, -1, 0, 1, 10 ** 6]
+    if b.minimum is not None:
+        low = b.minimum
+        outside.append(low if b.exclusive else low - 1 if whole else
+                       math.nextafter(low, -math.inf))
+        others.append(low + 1 if whole and b.exclusive else low if not b.exclusive else
+                      math.nextafter(low, math.inf))
+    if b.maximum is not None:
+        outside.append(b.maximum + 1 if whole else math.nextafter(b.maximum, math.inf))
+        others.append(b.maximum)
+    if not whole:
+        others = [float(v) for v in others]
+    return outside, others
+
+
+def _spec_value(spec, number):
+    """``number`` as a value of the spec; of a list, its first element (the rest default)."""
+    if spec.kind != 'double_array':
+        return number
+    return [float(number)] + (spec.default[1:] if spec.default else [float(number)])
+
+
+def _refusal(build):
+    """Return (name, reason) of the ConfigError ``build()`` raises, or None."""
+    try:
+        build()
+    except ConfigError as err:
+        name, _, reason = str(err).partition(': ')
+        return name, reason
+    return None
+
+
+def _by_the_dataclass(spec, value):
+    owner, attr = spec.source
+    example = EXAMPLES.get(owner) or owner()
+    return _refusal(lambda: replace(example, **{attr: value}))
+
+
+def _by_the_builders(section, spec, value):
+    """The node's builders on its defaults and ``value``, without the schema's check."""
+    values = {s.name: s.default for s in schema.NODE_SCHEMAS[section]}
+    kind = spec.name.partition('.')[0]
+    if 'type' in values and kind in schema.TRAJECTORY_TYPES + schema.CONTROLLER_TYPES:
+        values['type'] = kind  # the builders build only the selected one
+    return _refusal(lambda: builders.NODE_CHECKS[section]({**values, spec.name: value}))
+
+
+def _names(refusal, spec) -> bool:
+    """Tell whether a refusal names the parameter of ``spec`` (``x.width[0]`` or ``width``)."""
+    last = spec.name.rpartition('.')[2]
+    return refusal is not None and refusal[0].partition('[')[0].rpartition('.')[2] == last
+
+
+NUMBER_SPECS = [(section, spec) for section, specs in schema.NODE_SCHEMAS.items()
+                for spec in specs if spec.kind in ('integer', 'double', 'double_array')
+                and (spec.source is not None or section in builders.NODE_CHECKS)]
+
+
+@pytest.mark.parametrize('section, spec', NUMBER_SPECS,
+                         ids=[f'{s}.{p.name}' for s, p in NUMBER_SPECS])
+def test_a_bound_is_written_once_and_both_paths_enforce_it(section, spec):
+    """
+    A parameter's bounds are enforced alike by the schema's ``check`` and its dataclass.
+
+    A value just outside them is refused by ``check`` and, if a config dataclass holds
+    the parameter, by that dataclass, in the same words naming the same field; the bound
+    itself (or the first value inside) and values far from it get the same verdict from
+    both. A parameter no dataclass holds (``wait_for_subscribers``) is bounded by the
+    schema alone: the node's builders refuse no value of it with a bound of their own.
+    So a second bound written anywhere, in a ParamSpec or a ``__post_init__``, fails
+    here. Regressions: the plant took rate 0.5 Hz and 30 kHz, 2000 substeps and a
+    latency of 2000 periods, which the schema refused, and a waypoint time below 0 was
+    refused by the reference alone (as ``reference.times[0]``, without its node).
+    """
+    outside, others = _probes(spec)
+    for number in outside + others:
+        value = _spec_value(spec, number)
+        by_check = _refusal(lambda: schema.check(spec, value, section))
+        if number in outside:
+            assert by_check is not None, (number, 'taken by check')
+        if spec.source is not None:
+            by_field = _by_the_dataclass(spec, value)
+            if by_check is None:  # (a rule across fields, e.g. times increase, may name it)
+                assert not (_names(by_field, spec) and by_field[1].startswith('must be')), (
+                    value, by_field)
+            else:
+                assert _names(by_field, spec) and by_field[1] == by_check[1], (
+                    value, by_check, by_field)
+        else:
+            by_builders = _by_the_builders(section, spec, value)
+            assert not (_names(by_builders, spec) and (
+                by_check is not None or by_builders[1].startswith('must be'))), (
+                f'{section}.{spec.name} = {value!r}: schema {by_check}, builders '
+                f'{by_builders}: give the field the bound (bounded) and take the spec '
+                'from it (from_field)')
+
+
+def test_a_spec_of_a_field_cannot_have_bounds_of_its_own():
+    """The bounds of a field's parameter are written on the field only."""
+    with pytest.raises(ValueError, match=r'pulse\.width: its bounds are those of Pulse\.width'):
+        schema.ParamSpec('pulse.width', 0.1, 'pulse width [s]', minimum=0.5,
+                         source=(Pulse, 'width'))
+
+
+def test_a_bound_at_an_inclusive_minimum_is_taken_by_the_node():
     """
     A value at an inclusive minimum is accepted by the node's own checks.
 
