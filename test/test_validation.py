@@ -212,11 +212,10 @@ NUMBERS = ('integer', 'double', 'double_array')
 
 def _probes(spec):
     """
-    Return (the values just outside the spec's bounds, and values the bounds do not refuse
-    or more beyond them, every one a probe) for a number parameter.
+    Return (values just outside the bounds, other values to probe) of a number parameter.
 
-    Just outside and at (or just inside) each bound, and a few far from any bound, where
-    a second bound written elsewhere would show.
+    The others are at (or just inside) each bound, and a few far from any bound, where a
+    second bound written elsewhere would show.
     """
     b, whole = spec.bounds, spec.kind == 'integer'
     outside, others = [], [-10 ** 6, -1, 0, 1, 10 ** 6]
@@ -235,7 +234,7 @@ def _probes(spec):
 
 
 def _spec_value(spec, number):
-    """``number`` as a value of the spec; of a list, its first element (the rest default)."""
+    """Return ``number`` as a value of the spec; of a list, its first element."""
     if spec.kind != 'double_array':
         return number
     return [float(number)] + (spec.default[1:] if spec.default else [float(number)])
@@ -258,7 +257,7 @@ def _by_the_dataclass(spec, value):
 
 
 def _by_the_builders(section, spec, value):
-    """The node's builders on its defaults and ``value``, without the schema's check."""
+    """Run the node's builders on its defaults and ``value``, without the schema's check."""
     values = {s.name: s.default for s in schema.NODE_SCHEMAS[section]}
     kind = spec.name.partition('.')[0]
     if 'type' in values and kind in schema.TRAJECTORY_TYPES + schema.CONTROLLER_TYPES:
