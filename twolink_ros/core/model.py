@@ -114,13 +114,14 @@ class Friction:
         return friction_torque(np.asarray(self.viscous), np.asarray(self.coulomb), v)
 
 
-def friction_torque(viscous, coulomb, v) -> np.ndarray:
+def friction_torque(viscous, coulomb, v, sign=np.sign):
     """
-    Return F_v v + F_s sgn(v) [N m] on arrays of n joints.
+    Return F_v v + F_s sgn(v) [N m], the one form of the joint friction of eq. (27).
 
-    ``viscous``, ``coulomb`` (n,) for one arm, or (n, B) for lanes with their own.
+    Arrays of n joints, (n,) for one arm or (n, B) for lanes with their own; or one
+    joint's floats with ``sign=FloatOps.sign`` (the paper arm's float path).
     """
-    return viscous * v + coulomb * np.sign(v)
+    return viscous * v + coulomb * sign(v)
 
 
 class TwoLinkModel:

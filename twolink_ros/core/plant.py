@@ -204,7 +204,10 @@ class ArmConstants(NamedTuple):
     The ``params`` of ``arm_dynamics``: the paper arm's constants and friction.
 
     Each a float (one arm) or a lane array (B,) (a batch, friction per lane); ``ops``
-    the elementwise primitives of that kind (``model.FloatOps`` or ``ArrayOps``).
+    the elementwise primitives of that kind (``model.FloatOps`` or ``ArrayOps``). They
+    ride with the constants because the constants' kind fixes them, and ``rk4`` hands
+    ``f`` one ``params``; a batch loop's ``LaneOps`` also carries the trig cache that its
+    controller and its plant share.
     """
 
     groups: InertiaGroups  # of B(q) and g(q), ``model.inertia_groups``
@@ -232,9 +235,8 @@ def lumped_disturbance(params: ArmConstants, trig, v1, v2, td1, td2, h_e) -> tup
     every step). Floats or lane arrays, as ``params``.
     """
     _, l1, l2, fv1, fv2, fs1, fs2, ops = params
-    sign = ops.sign
-    phi1 = fv1 * v1 + fs1 * sign(v1)
-    phi2 = fv2 * v2 + fs2 * sign(v2)
+    phi1 = friction_torque(fv1, fs1, v1, ops.sign)
+    phi2 = friction_torque(fv2, fs2, v2, ops.sign)
     if h_e is not None:
         tip1, tip2 = tip_force_torque(l1, l2, trig, h_e)
         phi1 = phi1 + tip1
@@ -254,10 +256,10 @@ def arm_dynamics(t, x, u, params: ArmConstants) -> tuple:
     """
     q1, q2, v1, v2 = x
     tau1, tau2, td1, td2, h_e = u
-    trig = params[7].trig(q1, q2)
+    trig = params.ops.trig(q1, q2)
     phi1, phi2 = lumped_disturbance(params, trig, v1, v2, td1, td2, h_e)
     s1, _, s2, c2, s12, _ = trig
-    b11, b12, b22, cv1, cv2, g1, g2 = rigid_body_terms(params[0], s1, s2, c2, s12, v1, v2)
+    b11, b12, b22, cv1, cv2, g1, g2 = rigid_body_terms(params.groups, s1, s2, c2, s12, v1, v2)
     a1, a2 = solve_2x2(b11, b12, b22, ((tau1 - phi1) - cv1) - g1, ((tau2 - phi2) - cv2) - g2)
     return v1, v2, a1, a2
 
