@@ -1,7 +1,7 @@
 """The batched closed loop against ``simulate``, lane by lane, and its lane bookkeeping."""
 
 import csv
-from dataclasses import replace
+from dataclasses import fields, replace
 import json
 from pathlib import Path
 
@@ -47,7 +47,7 @@ def lanes():
     return Lanes(mass_scale=[1.0, 0.7, 1.5, 2.5],
                  pulse_amplitude=[[0.5, 0.5], [1.0, -0.3], [0.0, 0.2], [0.5, 0.5]],
                  viscous_scale=[1.0, 2.0, 0.0, 1.0], coulomb_scale=[1.0, 0.5, 3.0, 1.0],
-                 k2=[10.0, 5.0, 20.0, 10.0])
+                 gains={'absmc.k2': [10.0, 5.0, 20.0, 10.0]})
 
 
 # The settle time as the loop stamps step 300 (k * period_ns * 1e-9), so that the window's
@@ -173,40 +173,48 @@ def test_grid_order_and_shape(paper):
     i = np.ravel_multi_index((2, 1), shape)
     assert lanes.mass_scale[i] == 2.0
     assert_array_equal(lanes.pulse_amplitude[i], [1.0, 1.0])
-    assert_array_equal(lanes.k2, np.broadcast_to(paper.controller.law_gains['absmc'].k2, (6, 2)))
+    assert lanes.gains == {}  # every lane the scenario's gains
     assert_array_equal(lanes.viscous_scale, 1.0)
+    lanes, names, shape = Lanes.grid(paper, mass_scale=[0.5, 1.0], **{'smc.k': [4.0, 8.0, 9.0]})
+    assert names == ('mass_scale', 'smc.k') and shape == (2, 3)
+    assert_array_equal(lanes.gains['smc.k'][4], [8.0, 8.0])  # (1, 1): every joint's
 
 
 def test_a_lane_like_the_scenario_is_the_scenario(paper):
-    """Lanes.like: one lane by default, every scale 1, the scenario's pulse and k2."""
+    """Lanes.like: one lane by default, every scale 1, the scenario's pulse and gains."""
     lanes = Lanes.like(paper)
     assert len(lanes) == 1
     for name in ('mass_scale', 'viscous_scale', 'coulomb_scale'):
         assert_array_equal(getattr(lanes, name), [1.0])
     assert_array_equal(lanes.pulse_amplitude, [paper.disturbance.torque.pulse.amplitude])
-    assert_array_equal(lanes.k2, [paper.controller.law_gains['absmc'].k2])
+    assert lanes.gains == {}
+    assert lanes.scenario(paper, 0).controller == paper.controller
 
 
 def test_lanes_hold_float_arrays_and_take_any_positive_value(paper):
     """Fields given as lists become float arrays; 0.5 is a valid scale and gain."""
-    fields = {name: [0.5, 2] for name in ('mass_scale', 'viscous_scale', 'coulomb_scale', 'k2')}
-    lanes = Lanes(pulse_amplitude=[[0.0, 1], [2, 3.5]], **fields)
+    fields = {name: [0.5, 2] for name in ('mass_scale', 'viscous_scale', 'coulomb_scale')}
+    lanes = Lanes(pulse_amplitude=[[0.0, 1], [2, 3.5]], **fields,
+                  gains={'absmc.k2': [0.5, 2], 'absmc.phi_hat_limit': [1, 2]})
     for name in LANE_FIELDS:
-        value = getattr(lanes, name)
-        assert type(value) is np.ndarray and value.dtype == float, name
-    assert_array_equal(lanes.k2, [[0.5, 0.5], [2.0, 2.0]])  # one per lane: every joint's
-    with pytest.raises(ConfigError, match='^k2: every value must be finite and > 0, got 0.0$'):
-        Lanes.like(paper, 1, k2=0.0)
+        for value in getattr(lanes, name).values() if name == 'gains' else [getattr(lanes, name)]:
+            assert type(value) is np.ndarray and value.dtype == float, name
+    # one per lane: every joint's (a gain of one value per joint), or the lane's one
+    assert_array_equal(lanes.gains['absmc.k2'], [[0.5, 0.5], [2.0, 2.0]])
+    assert_array_equal(lanes.gains['absmc.phi_hat_limit'], [1.0, 2.0])
+    with pytest.raises(ConfigError, match=r'^absmc\.k2\[0\]: must be > 0, got 0.0$'):
+        Lanes.like(paper, 1, gains={'absmc.k2': 0.0})
     assert_array_equal(Lanes.like(paper, 1, viscous_scale=0.0).viscous_scale, [0.0])
 
 
 def test_grid_axes_are_non_empty_lists(paper):
     """A single value is an axis of one; an empty or nested axis is refused by name."""
-    lanes, _, shape = Lanes.grid(paper, k2=[4.0])
+    lanes, _, shape = Lanes.grid(paper, **{'absmc.k2': [4.0]})
     assert shape == (1,) and len(lanes) == 1
     for bad in ([], [[1.0, 2.0], [3.0, 4.0]]):
-        with pytest.raises(ConfigError, match='^k2: expected a non-empty list of values$'):
-            Lanes.grid(paper, k2=bad)
+        with pytest.raises(ConfigError, match=r'^absmc\.k2: expected a non-empty list of '
+                                              r'values$'):
+            Lanes.grid(paper, **{'absmc.k2': bad})
     with pytest.raises(ConfigError, match="^lanes: unknown field 'stiffness'$"):
         Lanes.like(paper, 1, stiffness=2.0)
 
@@ -300,7 +308,7 @@ def test_sweep_over_what_a_real_arm_adds(capsys):
 
     The nominal point is the batched sweep's; each axis changes the run.
     """
-    from argparse import Namespace
+    from argparse import ArgumentParser
     from twolink_ros.cli import sweep
     common = ['--duration', '4', '--settle', '3', '--quiet', '--workers', '1', '--json']
     assert main(['sweep', str(PAPER), '--latency', '0', '4', '2', '--noise', '0', '1e-4', '2',
@@ -315,15 +323,24 @@ def test_sweep_over_what_a_real_arm_adds(capsys):
     assert points[2]['max_err_1'] != points[0]['max_err_1']  # each axis acts
     assert points[1]['max_err_1'] != points[0]['max_err_1']
     scenario = load_scenario(PAPER)
-    args = Namespace(**dict.fromkeys(sweep.AXES), k2_joint='joint2')
-    args.k2 = ['1', '3', '3']
+    parser = ArgumentParser()
+    sweep.add_arguments(parser)
+    args = parser.parse_args([str(PAPER), '--k2', '1', '3', '3', '--k2-joint', 'joint2'])
     _, _, lanes = sweep.build_grid(args, scenario)
-    assert_array_equal(lanes.k2, [[10.0, 1.0], [10.0, 2.0], [10.0, 3.0]])
+    assert_array_equal(lanes.gains['absmc.k2'], [[10.0, 1.0], [10.0, 2.0], [10.0, 3.0]])
 
 
 @pytest.mark.parametrize('values, message', [
     ({'mass_scale': 0.0}, r'^mass_scale: every value must be finite and > 0, got 0\.0$'),
-    ({'k2': -1.0}, r'^k2: every value must be finite and > 0, got -1\.0$'),
+    ({'gains': {'absmc.k2': -1.0}}, r'^absmc\.k2\[0\]: must be > 0, got -1\.0$'),
+    ({'gains': {'smc.k': [1.0, float('nan'), 2.0]}}, r'^smc\.k\[0\]: must be finite, got nan$'),
+    ({'gains': {'pd_gravity.kd': [[1.0, 2.0]] * 2 + [[1.0, 0.0]]}},
+     r'^pd_gravity\.kd\[1\]: must be > 0, got 0\.0$'),
+    ({'gains': {'absmc.phi_hat_limit': 0.0}}, r'^absmc\.phi_hat_limit: must be > 0, got 0\.0$'),
+    ({'gains': {'absmc.h': 1e-6}}, r'^absmc gains: M of eq\. \(56\) must be positive definite'),
+    ({'gains': {'smc.kk': 1.0}}, r"^gains: smc has no gain 'kk' \(its gains: lam, k, "
+                                 r'boundary_layer\)$'),
+    ({'gains': {'lqr.k': 1.0}}, r"^gains: 'lqr\.k' is no gain of a law"),
     ({'viscous_scale': -0.1}, r'^viscous_scale: every value must be finite and >= 0, got -0\.1$'),
     ({'coulomb_scale': float('nan')}, r'^coulomb_scale: every value must be finite and >= 0, '
                                       r'got nan$'),
@@ -336,9 +353,11 @@ def test_bad_lanes_raise_config_error_naming_the_field(paper, values, message):
 
 
 @pytest.mark.parametrize('field, value, message', [
-    ('k2', [1.0, 2.0], r'^k2: expected 3 or \(3, 2\) values \(lanes, joints\), got shape '
-                       r'\(2,\)$'),
-    ('k2', np.ones((3, 3)), r'^k2: expected 3 or \(3, 2\) values'),
+    ('gains', {'absmc.k2': [1.0, 2.0]}, r'^absmc\.k2: expected 3 or \(3, 2\) values \(lanes, '
+                                        r'joints\), got shape \(2,\)$'),
+    ('gains', {'absmc.k2': np.ones((3, 3))}, r'^absmc\.k2: expected 3 or \(3, 2\) values'),
+    ('gains', {'absmc.phi_hat_limit': np.ones((3, 2))},
+     r'^absmc\.phi_hat_limit: expected 3 values \(one per lane\), got shape \(3, 2\)$'),
     ('pulse_amplitude', np.zeros(3), r'^pulse_amplitude: expected \(3, joints\) finite values, '
                                      r'got shape \(3,\)$'),
     ('pulse_amplitude', np.full((3, 2), np.inf),
@@ -413,7 +432,7 @@ def test_every_feature_batch_equals_simulate(paper, law, gravity, where, profile
     sc = _feature_scenario(paper, law, gravity, where, profile, projection, saturation)
     pulse = sc.disturbance.torque.pulse.amplitude
     lanes = Lanes.like(sc, 2, mass_scale=[1.0, 1.3], viscous_scale=[1.0, 2.0],
-                       coulomb_scale=[0.5, 1.5], k2=[10.0, 4.0],
+                       coulomb_scale=[0.5, 1.5], gains={'absmc.k2': [10.0, 4.0]},
                        pulse_amplitude=[pulse, np.asarray(pulse) * 0.5])
     batch = simulate_batch(sc, lanes, record=True, settle=0.05)
     for i in range(len(lanes)):
@@ -431,6 +450,56 @@ def test_every_feature_batch_equals_simulate(paper, law, gravity, where, profile
     # The feature is felt: the disturbance moves the state (against a quiet run).
     quiet = simulate(replace(lanes.scenario(sc, 0), disturbance=DisturbanceConfig()))
     assert np.abs(quiet.q - simulate(lanes.scenario(sc, 0)).q).max() > 1e-7
+
+
+def _each_gain_alone(scenario, law):
+    """
+    Return lanes of ``scenario``: lane 0 its own gains, then one lane per gain of ``law``.
+
+    Lane g + 1 has gain g of the law's gains dataclass changed alone, by another factor
+    on each joint (so that a joint's value taken from another joint shows); a gain of
+    one value a hundredth (ABSMC's projection bound: 0.5 N m of 50, which phi_hat reaches).
+    """
+    base = scenario.controller.law_gains[law]
+    names = [f.name for f in fields(base)]
+    gains = {}
+    for g, name in enumerate(names):
+        value = np.asarray(getattr(base, name), dtype=float)
+        factors = np.ones((len(names) + 1,) + value.shape)
+        factors[g + 1] = np.linspace(0.6, 1.5, value.size).reshape(value.shape) if value.ndim \
+            else 0.01
+        gains[f'{law}.{name}'] = factors * value
+    return Lanes.like(scenario, len(names) + 1, gains=gains), names
+
+
+@pytest.mark.parametrize('law', list(LAWS))
+def test_every_gain_of_every_law_is_its_own_per_lane_and_joint(paper, law):
+    """
+    Any gain of any law varies per lane and per joint: each lane is its ``simulate``.
+
+    Both loops (the paper arm's closed form, an arm of a URDF by Pinocchio over the
+    lanes, its joints stacked); every gain acts in the case (its lane differs from the
+    configured one). Before, a lane could vary ABSMC's k2 only.
+    """
+    sc = _feature_scenario(paper, law, True, 'torque', 'step', False, False)
+    ref = sc.reference.sample(0.0)  # 0.1 rad off: SMC's s enters its boundary layer
+    sc = replace(sc, plant=replace(sc.plant, initial_position=tuple(np.add(ref.q, 0.1)),
+                                   initial_velocity=tuple(ref.v)))
+    lanes, names = _each_gain_alone(sc, law)
+    for scenario in (sc, through_urdf(sc)):
+        result = simulate_batch(scenario, lanes, record=True, settle=0.05)
+        for i in range(len(lanes)):
+            single = lanes.scenario(scenario, i)
+            for key, values in lanes.gains.items():
+                assert_array_equal(getattr(single.controller.law_gains[law],
+                                           key.split('.')[1]), values[i])
+            single = simulate(single)
+            for name in ('q', 'tau', 'phi_hat'):
+                assert_allclose(result.series[name][:, i], getattr(single, name), rtol=0,
+                                atol=1e-9, err_msg=f'{law} lane {i} {name}')
+        for g, name in enumerate(names):
+            assert np.abs(result.series['tau'][:, g + 1] - result.series['tau'][:, 0]).max() \
+                > 1e-6, f'{law}.{name} does not act'
 
 
 def test_pulse_adds_to_the_other_torque_disturbances_per_joint(paper):
@@ -468,7 +537,7 @@ def test_convergence_time_when_only_the_first_or_all_but_the_last_step_is_outsid
 def test_a_settle_time_after_the_run_gives_nan_after_settle_metrics_of_each_joint(paper):
     """No step after ``settle``: both after-settle metrics are NaN, still one per joint."""
     sc = replace(paper, duration=0.02)
-    res = simulate_batch(sc, Lanes.like(sc, 3, k2=[5.0, 10.0, 20.0]), settle=1.0)
+    res = simulate_batch(sc, Lanes.like(sc, 3, gains={'absmc.k2': [5.0, 10.0, 20.0]}), settle=1.0)
     for name in ('max_error_after_settle', 'rms_error_after_settle'):
         value = getattr(res, name)
         assert value.shape == (3, 2) and np.isnan(value).all(), name
@@ -491,7 +560,7 @@ def _t_of(sc):
 def test_batch_metrics_have_one_row_per_lane_and_one_column_per_joint(paper):
     """Every metric is (B, 2) but ``finite`` (B,); the series (n, B, 2) with ``t`` (n,)."""
     sc = replace(paper, duration=0.05)
-    res = simulate_batch(sc, Lanes.like(sc, 3, k2=[5.0, 10.0, 20.0]), record=True, settle=0.02)
+    res = simulate_batch(sc, Lanes.like(sc, 3, gains={'absmc.k2': [5.0, 10.0, 20.0]}), record=True, settle=0.02)
     for name in ('max_abs_error', 'max_error_after_settle', 'rms_error_after_settle',
                  'convergence_time', 'peak_torque', 'saturated_fraction', 'torque_variation',
                  'phi_hat_final'):
@@ -694,7 +763,9 @@ def test_panda_lanes_advance_together_and_equal_simulate(panda_short, kind):
                      'stsmc', lam=(5.0,) * 7, alpha=(15.0,) * 7, beta=(200.0,) * 7),
                      gravity_compensation=kind != 'stsmc'))
     lanes = Lanes.like(sc, 3, mass_scale=[1.0, 0.6, 1.8], viscous_scale=[1.0, 3.0, 0.0],
-                       coulomb_scale=[1.0, 0.0, 2.0], k2=[10.0, 4.0, 30.0],
+                       coulomb_scale=[1.0, 0.0, 2.0],
+                       gains={'absmc.k2': [10.0, 4.0, 30.0], 'pd_gravity.kp': [30.0, 20.0, 45.0],
+                              'stsmc.alpha': [[15.0] * 7, [10.0] * 7, np.linspace(8, 30, 7)]},
                        pulse_amplitude=[[0.5] * 7, [-1.0] * 7, [0.0] * 7])
     assert batch._loop_of(sc) is batch._ArmLoop
     result = simulate_batch(sc, lanes, controller=kind, record=True, settle=0.2)
@@ -734,12 +805,12 @@ def test_a_k2_per_joint_per_lane_is_each_lanes_simulate(short):
 
     Both loops: the paper arm's closed form and an arm of a URDF (Pinocchio over lanes).
     """
-    lanes = Lanes.like(short, 2, k2=[[2.0, 20.0], [20.0, 2.0]])
+    lanes = Lanes.like(short, 2, gains={'absmc.k2': [[2.0, 20.0], [20.0, 2.0]]})
     for scenario in (short, through_urdf(short)):
         result = simulate_batch(scenario, lanes, record=True, settle=SETTLE)
         for i in range(2):
             single = lanes.scenario(scenario, i)
-            assert single.controller.law_gains['absmc'].k2 == tuple(lanes.k2[i])
+            assert single.controller.law_gains['absmc'].k2 == tuple(lanes.gains['absmc.k2'][i])
             single = simulate(single)
             for name in ('phi_hat', 'q', 'tau'):
                 assert_allclose(result.series[name][:, i], getattr(single, name), rtol=0,

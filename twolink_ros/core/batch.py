@@ -7,7 +7,7 @@ Every lane is the base ``Scenario`` with its own
   the scale, on top of the config's own ``model.mass_scale``),
 - joint-torque pulse amplitude [N m] per joint (start and width from the config),
 - viscous and Coulomb friction scales of the plant (times the config's F_v, F_s),
-- ABSMC adaptation gain k2 per joint,
+- gains of any law of ``controllers.LAWS`` (``gains``: 'law.gain' -> values), per joint,
 - what a real arm adds (``real_arm``): command latency [control periods], a payload
   mass [kg] and the encoder's position noise [rad]; lanes with any of them run lane by
   lane (the stages are per-lane objects).
@@ -31,14 +31,14 @@ model (or the reverse) runs its lanes one after another (``_LaneLoop``: the obje
 The reference is shared by all lanes; so are the non-pulse parts of the disturbance.
 """
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field, fields, replace
 import itertools
 from typing import Callable, Dict, Optional, Tuple
 
 import numpy as np
 
 from twolink_ros.core.config import Scenario
-from twolink_ros.core.controllers import LAWS, make_controller, SampledLaw
+from twolink_ros.core.controllers import LAWS, make_controller, SampledLaw, with_lane_gains
 from twolink_ros.core.errors import ConfigError, InputError
 from twolink_ros.core.integrate import rk4
 from twolink_ros.core.model import (ArrayOps, Friction, inertia_groups, LaneOps,
@@ -48,16 +48,52 @@ from twolink_ros.core.plant import (arm_dynamics, ArmConstants, joint_lumped_dis
 from twolink_ros.core.references import ReferenceSample
 from twolink_ros.core.simulation import closed_loop, sampled_loop
 
-LANE_FIELDS = ('mass_scale', 'pulse_amplitude', 'viscous_scale', 'coulomb_scale', 'k2',
+LANE_FIELDS = ('mass_scale', 'pulse_amplitude', 'viscous_scale', 'coulomb_scale', 'gains',
                'latency', 'payload_mass', 'position_noise')
 REAL_ARM_FIELDS = ('latency', 'payload_mass', 'position_noise')  # run lane by lane
-PER_JOINT = {'pulse_amplitude', 'k2'}  # lane fields of shape (B, joints)
+PER_JOINT = {'pulse_amplitude'}  # lane fields of shape (B, joints)
+
+
+def lane_gain(key: str) -> Tuple[str, str, bool]:
+    """
+    Return (law, gain, one value per joint) of the lane gain ``key``, 'law.gain'.
+
+    Any field of the gains dataclass of a law of ``LAWS``; ConfigError naming ``key``
+    if there is none.
+    """
+    law, _, name = key.partition('.')
+    if law not in LAWS:
+        raise ConfigError(f'gains: {key!r} is no gain of a law (law.gain, a law of '
+                          f'{sorted(LAWS)})')
+    defaults = LAWS[law].gains()
+    names = [f.name for f in fields(defaults)]
+    if name not in names:
+        raise ConfigError(f'gains: {law} has no gain {name!r} (its gains: {", ".join(names)})')
+    return law, name, isinstance(getattr(defaults, name), tuple)
 
 
 def lane_constants(law, gains, lanes: 'Lanes') -> tuple:
-    """Return ``law``'s constants of ``gains`` with the lanes' own gains (k2: per joint, (B,))."""
-    lane_gains = {'k2': lanes.k2.T}
-    return law.constants(gains, **{name: lane_gains[name] for name in law.lane_gains})
+    """
+    Return ``law``'s constants of ``gains``, each gain the lanes vary as lane arrays.
+
+    A gain of one value per joint is one lane array (B,) per joint, a gain of one value
+    a lane array (B,) (``controllers.with_lane_gains``).
+    """
+    varied = {}
+    for key, values in lanes.gains.items():
+        name, gain, _ = lane_gain(key)
+        if name == law.name:
+            varied[gain] = tuple(np.ascontiguousarray(values.T)) if values.ndim == 2 else values
+    return law.constants(with_lane_gains(gains, varied) if varied else gains)
+
+
+def _fit(name: str, value, shape: tuple) -> np.ndarray:
+    """Return ``value`` broadcast to ``shape`` (a copy); ConfigError naming ``name`` if it cannot."""
+    value = np.asarray(value, dtype=float)
+    try:
+        return np.broadcast_to(value, shape).copy()
+    except ValueError:
+        raise ConfigError(f'{name}: cannot fit shape {value.shape} to {shape}') from None
 
 
 def _lane_array(name: str, value, size: int, minimum: float, strict: bool) -> np.ndarray:
@@ -80,8 +116,11 @@ class Lanes:
     ``mass_scale`` (B,) controller-model mass and inertia factor (> 0);
     ``pulse_amplitude`` (B, joints) joint pulse amplitude [N m];
     ``viscous_scale``, ``coulomb_scale`` (B,) plant friction factors (>= 0);
-    ``k2`` (B, joints) ABSMC adaptation gain per joint (> 0); (B,) is one per lane for
-    every joint;
+    ``gains`` the gains the lanes vary, 'law.gain' (``lane_gain``: any gain of a law of
+    ``LAWS``) -> (B, joints) for a gain of one value per joint ((B,) given: one per lane
+    for every joint), (B,) for a gain of one value; the gains the lanes leave out are
+    the scenario's. Each lane's gains are checked as its law's dataclass checks them
+    (``check_gains``: ``like`` and a batch run do);
     ``latency`` (B,) command latency [control periods], whole numbers >= 0;
     ``payload_mass`` (B,) [kg] at the config's payload centre of mass (MuJoCo only);
     ``position_noise`` (B,) [rad] standard deviation of the measured positions (the
@@ -92,7 +131,7 @@ class Lanes:
     pulse_amplitude: np.ndarray
     viscous_scale: np.ndarray
     coulomb_scale: np.ndarray
-    k2: np.ndarray
+    gains: Dict[str, np.ndarray] = field(default_factory=dict)
     latency: Optional[np.ndarray] = None  # None: 0 in every lane (so the three below)
     payload_mass: Optional[np.ndarray] = None
     position_noise: Optional[np.ndarray] = None
@@ -115,14 +154,18 @@ class Lanes:
         if np.any(self.latency != np.round(self.latency)):
             raise ConfigError('latency: every value must be a whole number of control '
                               f'periods, got {float(self.latency[self.latency % 1 != 0][0])}')
-        k2 = np.array(self.k2, dtype=float)
-        if k2.shape == (size,):  # one per lane, every joint's
-            k2 = np.repeat(k2[:, None], amp.shape[1], axis=1)
-        if k2.shape != (size, amp.shape[1]):
-            raise ConfigError(f'k2: expected {size} or ({size}, {amp.shape[1]}) values (lanes, '
-                              f'joints), got shape {k2.shape}')
-        object.__setattr__(self, 'k2', _lane_array('k2', k2.ravel(), k2.size, 0.0,
-                                                   True).reshape(k2.shape))
+        joints, gains = amp.shape[1], {}
+        for key, value in dict(self.gains).items():
+            per_joint = lane_gain(key)[2]
+            value = np.array(value, dtype=float)
+            if per_joint and value.shape == (size,):  # one per lane, every joint's
+                value = np.repeat(value[:, None], joints, axis=1)
+            if value.shape != ((size, joints) if per_joint else (size,)):
+                expected = (f'{size} or ({size}, {joints}) values (lanes, joints)' if per_joint
+                            else f'{size} values (one per lane)')
+                raise ConfigError(f'{key}: expected {expected}, got shape {value.shape}')
+            gains[key] = value
+        object.__setattr__(self, 'gains', gains)
 
     def __len__(self) -> int:
         """Count the lanes (B)."""
@@ -134,8 +177,10 @@ class Lanes:
         Make ``size`` lanes equal to ``scenario``, fields overridden by ``values``.
 
         Each value is a scalar or one value per lane, (B,); ``pulse_amplitude`` is a
-        scalar (every joint), (joints,) or (B, joints), broadcast to every lane; ``k2`` a
-        scalar, (B,) (one per lane, every joint), (1, joints) or (B, joints).
+        scalar (every joint), (joints,) or (B, joints), broadcast to every lane;
+        ``gains`` maps 'law.gain' to a scalar or (B,) (one per lane, every joint's), and
+        for a gain of one value per joint also to (1, joints) or (B, joints). Raises
+        ConfigError naming the field or gain (``check_gains``) if a lane cannot run.
         """
         unknown = set(values) - set(LANE_FIELDS)
         if unknown:
@@ -143,21 +188,23 @@ class Lanes:
         plant = scenario.plant
         base = {'mass_scale': 1.0, 'viscous_scale': 1.0, 'coulomb_scale': 1.0,
                 'pulse_amplitude': scenario.disturbance.torque.pulse.amplitude,
-                'k2': [scenario.controller.law_gains['absmc'].k2],
                 'latency': plant.actuator.latency, 'payload_mass': plant.physics.payload_mass,
                 'position_noise': plant.sensor.position_noise}
         base.update(values)
-        out = {}
-        for name in LANE_FIELDS:
-            shape = (size, len(scenario.joints)) if name in PER_JOINT else (size,)
-            value = np.asarray(base[name], dtype=float)
-            if name == 'k2' and value.ndim == 1:
-                value = value[:, None]  # one per lane, every joint's
-            try:
-                out[name] = np.broadcast_to(value, shape).copy()
-            except ValueError:
-                raise ConfigError(f'{name}: cannot fit shape {value.shape} to {shape}') from None
-        return cls(**out)
+        joints = len(scenario.joints)
+        out = {name: _fit(name, base[name], (size, joints) if name in PER_JOINT else (size,))
+               for name in LANE_FIELDS if name != 'gains'}
+        gains = {}
+        for key, value in dict(base.get('gains', {})).items():
+            value = np.asarray(value, dtype=float)
+            if lane_gain(key)[2]:  # one value per joint
+                gains[key] = _fit(key, value[:, None] if value.ndim == 1 else value,
+                                  (size, joints))
+            else:
+                gains[key] = _fit(key, value, (size,))
+        lanes = cls(**out, gains=gains)
+        lanes.check_gains(scenario)
+        return lanes
 
     @classmethod
     def grid(cls, scenario: Scenario, **axes) -> Tuple['Lanes', Tuple[str, ...], tuple]:
@@ -166,7 +213,8 @@ class Lanes:
 
         The first axis varies slowest.
 
-        ``pulse_amplitude`` and ``k2`` values are scalars applied to every joint. Returns the
+        An axis is a field of ``LANE_FIELDS`` or a gain 'law.gain' (``lane_gain``);
+        ``pulse_amplitude`` and gain values are scalars applied to every joint. Returns the
         lanes, the axis names and the grid shape (lane i is ``np.unravel_index(i, shape)``).
         """
         names = tuple(axes)
@@ -179,7 +227,8 @@ class Lanes:
         columns = {name: combos[:, i] for i, name in enumerate(names)}
         if 'pulse_amplitude' in columns:  # one value for every joint
             columns['pulse_amplitude'] = columns['pulse_amplitude'][:, None]
-        return cls.like(scenario, size=combos.shape[0], **columns), names, shape
+        gains = {name: columns.pop(name) for name in names if name not in LANE_FIELDS}
+        return cls.like(scenario, size=combos.shape[0], gains=gains, **columns), names, shape
 
     def scenario(self, base: Scenario, i: int) -> Scenario:
         """Return the ordinary ``Scenario`` that lane ``i`` simulates (for ``simulate``)."""
@@ -190,8 +239,8 @@ class Lanes:
         scale = float(self.mass_scale[i])
         urdf = None if ctrl.urdf_arm is None else replace(
             ctrl.urdf_arm, mass_scale=ctrl.urdf_arm.mass_scale * scale)
-        controller = replace(ctrl.with_gains('absmc', k2=tuple(self.k2[i])),
-                             model=ctrl.model.with_mass_scale(scale), urdf_arm=urdf)
+        controller = replace(self._with_gains(ctrl, i), model=ctrl.model.with_mass_scale(scale),
+                             urdf_arm=urdf)
         torque = base.disturbance.torque
         torque = replace(torque, pulse=replace(
             torque.pulse, amplitude=tuple(self.pulse_amplitude[i])))
@@ -204,6 +253,32 @@ class Lanes:
         return replace(base, plant=plant, controller=controller,
                        disturbance=replace(base.disturbance, torque=torque))
 
+    def _with_gains(self, controller, i: int):
+        """Return the ``ControllerConfig`` ``controller`` with lane ``i``'s gains (checked)."""
+        changes = {}
+        for key, values in self.gains.items():
+            law, gain, per_joint = lane_gain(key)
+            changes.setdefault(law, {})[gain] = (tuple(values[i].tolist()) if per_joint
+                                                 else float(values[i]))
+        for law, gains in changes.items():  # all of a law's at once: its checks see them all
+            controller = controller.with_gains(law, **gains)
+        return controller
+
+    def check_gains(self, scenario: Scenario) -> None:
+        """
+        Raise ConfigError naming the gain unless every lane's gains are valid for its law.
+
+        Each distinct set of lane gains is checked as the config's are, by the law's
+        gains dataclass with the scenario's other gains (each range, and checks of
+        several gains together, such as ABSMC's eq. (56)).
+        """
+        if not self.gains:
+            return
+        columns = np.column_stack([values.reshape(len(self), -1)
+                                   for values in self.gains.values()])
+        for i in np.unique(columns, axis=0, return_index=True)[1]:
+            self._with_gains(scenario.controller, int(i))
+
     @property
     def real_arm(self) -> bool:
         """Tell whether any lane has latency, a payload or noise (run lane by lane)."""
@@ -211,7 +286,9 @@ class Lanes:
 
     def take(self, index) -> 'Lanes':
         """Return a subset of the lanes (slice or index array)."""
-        return Lanes(**{name: getattr(self, name)[index] for name in LANE_FIELDS})
+        return Lanes(**{name: getattr(self, name)[index] for name in LANE_FIELDS
+                        if name != 'gains'},
+                     gains={key: values[index] for key, values in self.gains.items()})
 
 
 @dataclass
@@ -327,7 +404,7 @@ def simulate_batch(scenario: Scenario, lanes: Lanes, controller: Optional[str] =
         Per-lane variations, B lanes.
     controller : str, optional
         Law to run (default: the scenario's), a name of ``controllers.LAWS``.
-        ``k2`` only affects absmc.
+        The lanes' gains of another law (``Lanes.gains``) do not act.
     substeps : int, optional
         RK4 substeps per control period (default: the scenario's). Fewer is faster;
         the error this adds is measured in bench/bench_core.py.
@@ -380,6 +457,7 @@ def checked_run(scenario: Scenario, lanes: Lanes, controller: Optional[str] = No
     if np.any(lanes.pulse_amplitude) and pulse.width < 1.0 / scenario.plant.rate:
         raise ConfigError(f'disturbance.torque.pulse.width: {pulse.width} s is shorter than '
                           'the control period and would not be seen')
+    lanes.check_gains(scenario)
     for name in REAL_ARM_FIELDS if lanes.real_arm else ():
         # the plant of the largest value refuses what it cannot simulate (a payload on
         # the RK4 plant), here rather than in a worker

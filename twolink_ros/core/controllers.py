@@ -25,6 +25,7 @@ and on lane arrays for a batch (``batch.simulate_batch``). Adding a controller i
 ``Law`` entry with its gains.
 """
 
+import copy
 from dataclasses import dataclass, field, fields, replace
 import math
 from typing import Any, Callable, Dict, NamedTuple, Optional
@@ -223,9 +224,9 @@ def solve_symmetric(rows, s) -> list:
     return list(np.moveaxis(x, -1, 0))
 
 
-def _absmc_constants(g, k2=None) -> tuple:
-    """Return (lam, k1, h, k2, phi_hat_limit); ``k2`` overrides per joint (lane arrays)."""
-    return g.lam, g.k1, g.h, g.k2 if k2 is None else tuple(k2), float(g.phi_hat_limit)
+def _absmc_constants(g) -> tuple:
+    """Return (lam, k1, h, k2, phi_hat_limit)."""
+    return g.lam, g.k1, g.h, g.k2, g.phi_hat_limit
 
 
 def absmc_law(k, xc, e, de, ad, terms, ops) -> tuple:
@@ -332,11 +333,11 @@ class Law:
     """
     One controller: its law, gains dataclass and parameter descriptions (one table).
 
-    ``output`` is the law (see above); ``constants(gains)`` its gains as a tuple;
-    ``stateful`` whether it keeps a state (one value per joint), integrated by
-    ``control_step`` and then ``project``-ed; ``lane_gains`` the gains a batch lane may override
-    (``constants`` takes them as keywords). Each gain's description is its field's in the
-    gains dataclass (``gain``).
+    ``output`` is the law (see above); ``constants(gains)`` its gains as a tuple,
+    computed elementwise so that any gain may be lane arrays (``with_lane_gains``: a
+    batch whose lanes vary it); ``stateful`` whether it keeps a state (one value per
+    joint), integrated by ``control_step`` and then ``project``-ed. Each gain's
+    description is its field's in the gains dataclass (``gain``).
     """
 
     name: str
@@ -346,7 +347,6 @@ class Law:
     constants: Callable
     stateful: bool = False
     project: Optional[Callable] = None
-    lane_gains: tuple = ()
 
     def __post_init__(self):
         bare = [f.name for f in fields(self.gains) if 'description' not in f.metadata]
@@ -362,8 +362,7 @@ class Law:
 
 LAWS = {law.name: law for law in (
     Law('absmc', 'adaptive backstepping sliding-mode control, eq. (44)-(54)', AbsmcGains,
-        absmc_law, _absmc_constants, stateful=True, project=absmc_project,
-        lane_gains=('k2',)),
+        absmc_law, _absmc_constants, stateful=True, project=absmc_project),
     Law('computed_torque', 'computed torque (feedback linearisation, PD on the error)',
         ComputedTorqueGains, computed_torque_law, _pd_constants),
     Law('smc', 'sliding-mode control with a boundary layer', SmcGains, smc_law,
@@ -457,6 +456,21 @@ def gain_joints(gains) -> int:
     """Return the joints a law's gains are for: the one length of its per-joint vectors."""
     return next(len(value) for value in (getattr(gains, f.name) for f in fields(gains))
                 if isinstance(value, tuple))
+
+
+def with_lane_gains(gains, lanes: Dict[str, Any]):
+    """
+    Return ``gains`` with the gains ``lanes`` names replaced by lane values, unchecked.
+
+    What ``Law.constants`` takes over a batch: a gain of one value per joint is a tuple
+    of lane arrays (B,), one per joint; a gain of one value a lane array (B,). The gains
+    of each lane are checked as that lane's own dataclass (``batch.Lanes.check_gains``);
+    this copy skips the checks, which take numbers, not lane arrays.
+    """
+    out = copy.copy(gains)
+    for name, value in lanes.items():
+        object.__setattr__(out, name, value)
+    return out
 
 
 def default_gains() -> Dict[str, Any]:
