@@ -295,11 +295,52 @@ def test_sweep_map_axes_must_be_two_swept_axes(capsys):
     (['--k2', '1', '2', '0'], '--k2'), (['--duration', '2'], '--duration'),
     (['--latency', '0', '1', '3'], '--latency'), (['--payload', '0', '1', '2'], '--payload'),
     (['--noise', '-1', '0', '2'], 'position_noise'), (['--k2-joint', '1'], '--k2-joint'),
-    (['--k2', '1', '2', '2', '--k2-joint', 'elbow'], '--k2-joint')])
+    (['--k2', '1', '2', '2', '--k2-joint', 'elbow'], '--k2-joint'),
+    (['--gain', 'smc.kk', '1', '2', '2'], "--gain smc.kk: smc has no gain 'kk'"),
+    (['--gain', 'smc.k', '1', '2', '2'], '--gain smc.k: smc.k is a gain of smc; the sweep '
+                                         'runs absmc'),
+    (['--controller', 'smc', '--gain', 'smc.k', '-1', '2', '2'], r'smc.k[0]: must be > 0'),
+    (['--gain', 'absmc.phi_hat_limit', '0', '1', '2'], 'absmc.phi_hat_limit: must be > 0'),
+    (['--gain', 'absmc.phi_hat_limit@1', '1', '2', '2'], '--gain absmc.phi_hat_limit@1'),
+    (['--gain', 'absmc.h@3', '1', '2', '2'], '--gain absmc.h@3'),
+    (['--k2', '1', '2', '2', '--gain', 'absmc.k2@1', '1', '2', '2'], '--gain absmc.k2@1: sets'),
+    (['--gain', 'absmc.h', '1', '2', '2', '--gain', 'absmc.h', '1', '2', '2'], '--gain: the axis'),
+    (['--map-axes', 'absmc.h', 'pulse'], '--map-axes: absmc.h is not swept')])
 def test_sweep_command_bad_input_exits_2(extra, field, capsys):
     assert main(['sweep', str(PAPER), '--quiet', *extra]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith(f'twolink sweep: error: {field}'), err
+
+
+def test_sweep_of_any_gain_names_it_and_each_point_is_its_config_run(tmp_path, capsys):
+    """
+    --gain LAW.GAIN@JOINT: one joint's gain of a law the sweep runs, named in the report.
+
+    Each point equals the config's run with that gain (and the other joint's as
+    configured). Before, a sweep varied ABSMC's k2 alone.
+    """
+    rc = main(['sweep', str(PAPER), '--controller', 'pd_gravity', '--gain',
+               'pd_gravity.kp@joint2', '10', '60', '2', '--duration', '0.5', '--settle', '0.25',
+               '--quiet', '--workers', '1', '--json', '--out', str(tmp_path)])
+    assert rc == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report['gains'] == {'pd_gravity.kp@joint2': {'gain': 'pd_gravity.kp',
+                                                        'joint': 'joint2'}}
+    assert report['axes'] == {'pd_gravity.kp@joint2': [10.0, 60.0]}
+    assert (tmp_path / 'sweep.png').stat().st_size > 0
+    paper = load_scenario(PAPER)
+    ctrl = paper.controller
+    errors = []
+    for point in report['points']:
+        kp = (ctrl.law_gains['pd_gravity'].kp[0], point['pd_gravity.kp@joint2'])
+        single = simulate(replace(paper, duration=0.5, plant=replace(paper.plant, substeps=1),
+                                  controller=ctrl.with_gains('pd_gravity', kp=kp)), 'pd_gravity')
+        after = single.t >= 0.25
+        for j in (1, 2):
+            assert point[f'max_err_{j}'] == pytest.approx(np.abs(single.e1[after, j - 1]).max(),
+                                                          rel=0, abs=1e-9)
+        errors.append(point['max_err_2'])
+    assert errors[0] != errors[1]  # the gain acts
 
 
 def test_sweep_over_what_a_real_arm_adds(capsys):

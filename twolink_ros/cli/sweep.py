@@ -2,9 +2,10 @@
 Batched robustness sweep offline: where does the controller stop tracking.
 
 Every grid point is the config's scenario with one combination of controller-model
-mass scale (mass error), joint pulse amplitude, plant friction scale and ABSMC k2 (every
-joint's, or --k2-joint's), and of what a real arm adds: command latency, payload, position
-noise (docs/SWEEPS.md, "Axes"); the
+mass scale (mass error), joint pulse amplitude, plant friction scale, gains of the law
+(--gain LAW.GAIN, any gain of any law: every joint's, or one joint's with @JOINT; --k2
+is absmc.k2), and of what a real arm adds: command latency, payload, position noise
+(docs/SWEEPS.md, "Axes"); the
 points of a chunk (--chunk of them) advance together (twolink_ros.core.batch: the paper
 arm in closed form, an arm of a URDF by Pinocchio over the lanes; lane by lane on the
 MuJoCo plant, behind sensor or actuator stages, and with the last three), the chunks run on a
@@ -49,14 +50,15 @@ import os
 from pathlib import Path
 import sys
 import time
+from typing import Dict, NamedTuple, Optional
 
 import numpy as np
 
 from twolink_ros.analysis.tables import jsonable
 from twolink_ros.cli import options
 from twolink_ros.cli.progress import interruptible, Progress
-from twolink_ros.core.batch import (chunk_bounds, default_chunk, lane_by_lane, Lanes,
-                                    of_a_urdf, simulate_batch)
+from twolink_ros.core.batch import (chunk_bounds, default_chunk, lane_by_lane, lane_gain,
+                                    Lanes, of_a_urdf, simulate_batch)
 from twolink_ros.core.config import require_finite_run
 from twolink_ros.core.controllers import describe_laws, LAWS
 from twolink_ros.core.errors import ConfigError
@@ -66,12 +68,13 @@ from twolink_ros.core.stability import divergence, DIVERGENCE_BOUND, gain_warnin
 from twolink_ros.formats.params_file import load_scenario
 from twolink_ros.runtime import budget
 
-# CLI axis -> (label for tables and plots, lane fields it sets).
+# CLI axis -> (label for tables and plots, lane fields it sets); a gain's axis sets
+# ``Lanes.gains`` (``gain_axes``: each --gain, and k2, the axis of --k2).
 AXES = {
     'mass_scale': ('controller-model mass scale', ('mass_scale',)),
     'pulse': ('pulse amplitude [N m] (every joint)', ('pulse_amplitude',)),
     'friction_scale': ('friction scale (F_v and F_s)', ('viscous_scale', 'coulomb_scale')),
-    'k2': ('ABSMC k2', ('k2',)),
+    'k2': ('ABSMC k2', ()),
     'latency': ('command latency [control periods]', ('latency',)),
     'payload': ('payload mass [kg]', ('payload_mass',)),
     'noise': ('position noise [rad]', ('position_noise',)),
@@ -84,6 +87,21 @@ CALIBRATION = (1024, 20)  # lanes, steps
 LANE_COST = {'lanes': 100, 'urdf': 25}  # a lane-step costs about as many batched paper-arm
 # ones: lane by lane, an arm of a URDF batched (BENCHMARKS)
 ANNOUNCE_S = 10.0
+K2 = 'absmc.k2'  # the gain --k2 sweeps, as --gain absmc.k2 (its axis is named k2)
+
+
+class GainAxis(NamedTuple):
+    """A swept gain: 'law.gain' of ``batch.Lanes.gains``, and the one joint it sets."""
+
+    gain: str
+    joint: Optional[int]  # index into the scenario's joints; None: every joint
+    flag: str  # the option that gave it (--gain NAME, --k2)
+
+
+def _gain_names() -> str:
+    """Return every gain of every law, as --gain takes them."""
+    from twolink_ros.core.controllers import LAWS
+    return ', '.join(f'{law}.{name}' for law, entry in LAWS.items() for name, _ in entry.params)
 
 
 def add_arguments(p):
@@ -96,8 +114,13 @@ def add_arguments(p):
                    '(start and width from the config)')
     p.add_argument('--friction-scale', **rng,
                    help='factor on the config friction F_v and F_s (needs friction)')
+    p.add_argument('--gain', nargs=4, action='append', metavar=('LAW.GAIN[@JOINT]', 'START',
+                                                                'STOP', 'N'),
+                   help='a gain of the law the sweep runs, the same for every joint, or with '
+                   "@JOINT (a name, or a number from 1) that joint's alone, the others the "
+                   f"config's; repeatable; the axis is named LAW.GAIN[@JOINT]: {_gain_names()}")
     p.add_argument('--k2', **rng, help='ABSMC adaptation gain k2 (one value for every joint, '
-                   'or of --k2-joint alone)')
+                   'or of --k2-joint alone): --gain absmc.k2, as the axis k2')
     p.add_argument('--k2-joint', metavar='JOINT',
                    help="--k2 sets this joint's k2 only (a name, or a number from 1), the "
                    "others keep the config's")
@@ -126,9 +149,10 @@ def add_arguments(p):
                    help='grid points per task (default 2048 for the paper arm, 64 for an arm '
                    'of a URDF; see docs/SWEEPS.md)')
     p.add_argument('--out', help='folder for sweep.csv, sweep.json and sweep.png')
-    p.add_argument('--map-axes', nargs=2, metavar=('Y', 'X'), choices=list(AXES),
+    p.add_argument('--map-axes', nargs=2, metavar=('Y', 'X'),
                    help='the two axes of the map (default: mass_scale and pulse where '
-                   f'swept); others are reduced by their worst case; of {", ".join(AXES)}')
+                   'swept); others are reduced by their worst case; of the swept: '
+                   f'{", ".join(AXES)} and each --gain LAW.GAIN[@JOINT]')
     p.add_argument('--per-joint', action='store_true',
                    help="the table's max |e1| per joint, and a map per joint "
                    '(sweep_joint<J>.png) beside the worst-joint one')
@@ -152,12 +176,57 @@ def _parse_range(flag: str, values):
     return start, stop, int(n)
 
 
+def _given_ranges(args) -> Dict[str, tuple]:
+    """Return {axis name: (flag, [START, STOP, N])} of the ranges given, in order."""
+    given = {name: ('--' + name.replace('_', '-'), getattr(args, name))
+             for name in AXES if getattr(args, name, None) is not None}
+    for name, *values in getattr(args, 'gain', None) or ():
+        if name in given:
+            raise ConfigError(f'--gain: the axis {name} is given twice')
+        given[name] = (f'--gain {name}', values)
+    return given
+
+
 def parse_ranges(args):
     """Return {axis name: (start, stop, n)} of the given ranges (or the default grid)."""
-    given = {name: getattr(args, name) for name in AXES if getattr(args, name) is not None}
+    given = _given_ranges(args)
     if not given:
-        given = {name: [str(v) for v in rng] for name, rng in DEFAULT_AXES.items()}
-    return {name: _parse_range('--' + name.replace('_', '-'), v) for name, v in given.items()}
+        given = {name: ('--' + name.replace('_', '-'), [str(v) for v in rng])
+                 for name, rng in DEFAULT_AXES.items()}
+    return {name: _parse_range(flag, v) for name, (flag, v) in given.items()}
+
+
+def gain_axes(args, scenario) -> Dict[str, GainAxis]:
+    """
+    Return the swept gains by axis name: each --gain LAW.GAIN[@JOINT], and --k2 (k2).
+
+    Raises ConfigError naming the option: no such law or gain, no such joint, a joint of
+    a gain of one value, or two axes that set the same gain of a joint.
+    """
+    out = {}
+    if getattr(args, 'k2', None) is not None:
+        out['k2'] = GainAxis(K2, joint_index('--k2-joint', args.k2_joint, scenario), '--k2')
+    elif getattr(args, 'k2_joint', None) is not None:
+        raise ConfigError('--k2-joint: give the --k2 range it applies to')
+    for name, *_ in getattr(args, 'gain', None) or ():
+        gain, at, joint = name.partition('@')
+        flag = f'--gain {name}'
+        try:
+            per_joint = lane_gain(gain)[2]
+        except ConfigError as err:
+            raise ConfigError(f'{flag}: {str(err).removeprefix("gains: ")}') from None
+        if at and not per_joint:
+            raise ConfigError(f'{flag}: {gain} is one value for every joint; give it without '
+                              '@JOINT')
+        out[name] = GainAxis(gain, joint_index(flag, joint if at else None, scenario), flag)
+    axes = list(out.values())
+    for i, axis in enumerate(axes):
+        for other in axes[:i]:
+            if other.gain == axis.gain and (None in (other.joint, axis.joint)
+                                            or other.joint == axis.joint):
+                raise ConfigError(f'{axis.flag}: sets {axis.gain} of a joint that '
+                                  f'{other.flag} sets too')
+    return out
 
 
 def build_grid(args, scenario):
@@ -175,35 +244,39 @@ def build_grid(args, scenario):
     if 'latency' in axes and np.any(axes['latency'] != np.round(axes['latency'])):
         raise ConfigError('--latency: START STOP N must give whole numbers of control '
                           f'periods, got {", ".join(f"{v:g}" for v in axes["latency"])}')
-    joint = k2_joint(args, scenario)
+    swept_gains = gain_axes(args, scenario)
     shape = tuple(v.size for v in axes.values())
     combos = np.array(list(itertools.product(*axes.values())), dtype=float)
-    columns = {}
+    size = combos.shape[0]
+    columns, gains = {}, {}
     for i, name in enumerate(axes):
-        for lane_field in AXES[name][1]:
-            col = combos[:, i]
-            # a pulse amplitude is one value for every joint
-            columns[lane_field] = col[:, None] if lane_field == 'pulse_amplitude' else col
-    if joint is not None:  # the other joints keep the config's k2
-        k2 = np.repeat([scenario.controller.law_gains['absmc'].k2], combos.shape[0], axis=0)
-        k2[:, joint] = columns['k2']
-        columns['k2'] = k2
-    return axes, shape, Lanes.like(scenario, size=combos.shape[0], **columns)
+        col = combos[:, i]
+        axis = swept_gains.get(name)
+        if axis is None:
+            for lane_field in AXES[name][1]:
+                # a pulse amplitude is one value for every joint
+                columns[lane_field] = col[:, None] if lane_field == 'pulse_amplitude' else col
+        elif axis.joint is None:
+            gains[axis.gain] = col
+        else:  # the other joints keep the config's (or another axis's)
+            if axis.gain not in gains:
+                law, gain, _ = lane_gain(axis.gain)
+                gains[axis.gain] = np.repeat(
+                    [getattr(scenario.controller.law_gains[law], gain)], size, axis=0)
+            gains[axis.gain][:, axis.joint] = col
+    return axes, shape, Lanes.like(scenario, size=size, gains=gains, **columns)
 
 
-def k2_joint(args, scenario):
-    """Return the index of ``--k2-joint`` in the scenario's joints (None: every joint)."""
-    given = getattr(args, 'k2_joint', None)
+def joint_index(flag: str, given: Optional[str], scenario) -> Optional[int]:
+    """Return the index of joint ``given`` (a name, or a number from 1) of the scenario's."""
     if given is None:
         return None
-    if args.k2 is None:
-        raise ConfigError('--k2-joint: give the --k2 range it applies to')
     joints = list(scenario.joints)
     if given in joints:
         return joints.index(given)
     if given.isdigit() and 1 <= int(given) <= len(joints):
         return int(given) - 1
-    raise ConfigError(f'--k2-joint: {given!r} is neither a joint of the arm '
+    raise ConfigError(f'{flag}: {given!r} is neither a joint of the arm '
                       f'({", ".join(joints)}) nor a number 1..{len(joints)}')
 
 
@@ -231,8 +304,12 @@ def run(args) -> int:
         raise ConfigError(f'--workers: must be >= 1, got {workers}')
     kind = args.controller or scenario.controller.kind
     ranges = parse_ranges(args)
-    if 'k2' in ranges and kind != 'absmc':
-        raise ConfigError(f'--k2: only ABSMC has k2 (controller is {kind})')
+    swept_gains = gain_axes(args, scenario)
+    for axis in swept_gains.values():
+        law = lane_gain(axis.gain)[0]
+        if law != kind:
+            raise ConfigError(f'{axis.flag}: {axis.gain} is a gain of {law}; the sweep runs '
+                              f'{kind} (--controller {law})')
     for warning in gain_warnings(scenario, kind):
         print(f'twolink sweep: warning: {warning}', file=sys.stderr, flush=True)
     points = math.prod(n for _, _, n in ranges.values())
@@ -265,7 +342,7 @@ def run(args) -> int:
                   f'{budget.format_bytes(budget.batch_bytes(points))}; Ctrl-C stops it',
                   file=sys.stderr, flush=True)
         return _sweep_and_report(args, scenario, axes, shape, lanes, kind, duration,
-                                 workers, chunk, client, bar)
+                                 workers, chunk, client, bar, swept_gains)
 
     def sweep():  # building a large grid and timing it take a while: interruptible too
         from twolink_ros.runtime.cluster import cluster, cluster_workers
@@ -324,7 +401,7 @@ def _estimate_seconds(scenario, lanes, kind, substeps, duration, workers, chunk)
 
 
 def _sweep_and_report(args, scenario, axes, shape, lanes, kind, duration, workers, chunk,
-                      client, bar) -> int:
+                      client, bar, swept_gains) -> int:
     from twolink_ros.runtime.cluster import run_batch
     start = time.perf_counter()
     result = run_batch(scenario, lanes, controller=kind, substeps=args.substeps,
@@ -340,6 +417,9 @@ def _sweep_and_report(args, scenario, axes, shape, lanes, kind, duration, worker
         'threshold': args.threshold, 'joints': len(scenario.joints),
         'map_axes': list(args.map_axes) if args.map_axes else None,
         'axes': {n: v.tolist() for n, v in axes.items()},
+        'gains': {name: {'gain': axis.gain, 'joint': None if axis.joint is None
+                         else scenario.joints[axis.joint]}
+                  for name, axis in swept_gains.items()},
         'shape': list(shape), 'points': rows,
         'timing': {'seconds': seconds, 'workers': workers, 'chunk': chunk,
                    'env_steps': result.env_steps,
@@ -489,7 +569,7 @@ def plot_sweep(path, report, joint=None) -> bool:
         ax.axhline(thr, color='tab:red', ls='--', label=f'threshold {thr:g} rad')
         bad = ~(err <= thr)
         ax.plot(x[bad], np.full(bad.sum(), thr), 'x', color='k', ms=8)
-        ax.set_xlabel(AXES[names[keep[0]]][0])
+        ax.set_xlabel(_label(report, names[keep[0]]))
         ax.set_ylabel('max |e1| after settle [rad]')
         ax.legend()
     else:
@@ -510,10 +590,18 @@ def plot_sweep(path, report, joint=None) -> bool:
         if xa.size > 1 and ya.size > 1 and np.isfinite(grid).any():
             ax.contour(xx, yy, np.where(np.isfinite(grid), grid, hi * 10.0), levels=[thr],
                        colors='white', linewidths=1.5)
-        ax.set_xlabel(AXES[names[iy]][0])
-        ax.set_ylabel(AXES[names[ix]][0])
+        ax.set_xlabel(_label(report, names[iy]))
+        ax.set_ylabel(_label(report, names[ix]))
     fig.savefig(path, dpi=120)
     return True
+
+
+def _label(report, axis: str) -> str:
+    """Return the label of ``axis`` in plots: the quantity, or the gain and its joint."""
+    gain = report.get('gains', {}).get(axis)
+    if gain is None:
+        return AXES[axis][0]
+    return gain['gain'] + ('' if gain['joint'] is None else f" of {gain['joint']}")
 
 
 def _cmap():
