@@ -196,10 +196,7 @@ def sweep_lanes(scenario, size: int) -> Lanes:
                              pulse_amplitude=np.linspace(0.0, 2.0, n_pulse))
     pad = size - len(lanes)
     if pad:
-        lanes = Lanes(**{name: np.concatenate([getattr(lanes, name),
-                                               getattr(lanes, name)[:pad]])
-                         for name in ('mass_scale', 'pulse_amplitude', 'viscous_scale',
-                                      'coulomb_scale', 'k2')})
+        lanes = lanes.take(np.concatenate([np.arange(len(lanes)), np.arange(pad)]))
     return lanes
 
 

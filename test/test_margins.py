@@ -74,7 +74,6 @@ def test_a_margin_is_the_last_ok_value_before_the_first_failure():
 def test_each_point_of_the_search_is_its_own_run(short, found):
     """Every value tried tracks, or not, as ``simulate`` of that one scenario says."""
     threshold = tracking_threshold(short.reference)
-    base = Lanes.like(short, 1)
     assert set(found.found) == set(LAWS)
     assert set(found.found['pd_gravity']) == {'latency', 'noise'}  # no payload on RK4
     assert set(found.found['absmc']) == {'latency', 'noise', 'k2 joint1', 'k2 joint2'}
@@ -97,9 +96,9 @@ def test_each_point_of_the_search_is_its_own_run(short, found):
         assert [v for v, _ in m.up] == [f for f in margins.K2_FACTORS if f > 1][:len(m.up)]
         for side in (m.up, m.down):
             for factor, ok in side[-2:]:
-                k2 = np.array(base.k2)
+                k2 = np.array([short.controller.law_gains['absmc'].k2])
                 k2[0, j] *= factor
-                lane = Lanes.like(short, 1, k2=k2).scenario(short, 0)
+                lane = Lanes.like(short, 1, gains={'absmc.k2': k2}).scenario(short, 0)
                 run = simulate(lane, controller='absmc')
                 expected = (_tracks(lane, 'absmc', threshold)
                             and bool(np.all(_variation(run) <= margins.K2_CHATTER * calm)))

@@ -131,7 +131,7 @@ class _Search:
                 def gains(factor, j=j):
                     out = k2.copy()
                     out[j] *= factor
-                    return {'k2': out[None, :]}
+                    return {'gains': {'absmc.k2': out[None, :]}}
                 self.grids[f'k2 {joint}'] = ([f for f in K2_FACTORS if f > 1.0],
                                              [f for f in reversed(K2_FACTORS) if f < 1.0],
                                              gains, 1.0)
