@@ -601,7 +601,8 @@ def _t_of(sc):
 def test_batch_metrics_have_one_row_per_lane_and_one_column_per_joint(paper):
     """Every metric is (B, 2) but ``finite`` (B,); the series (n, B, 2) with ``t`` (n,)."""
     sc = replace(paper, duration=0.05)
-    res = simulate_batch(sc, Lanes.like(sc, 3, gains={'absmc.k2': [5.0, 10.0, 20.0]}), record=True, settle=0.02)
+    res = simulate_batch(sc, Lanes.like(sc, 3, gains={'absmc.k2': [5.0, 10.0, 20.0]}),
+                         record=True, settle=0.02)
     for name in ('max_abs_error', 'max_error_after_settle', 'rms_error_after_settle',
                  'convergence_time', 'peak_torque', 'saturated_fraction', 'torque_variation',
                  'phi_hat_final'):

@@ -88,7 +88,7 @@ def lane_constants(law, gains, lanes: 'Lanes') -> tuple:
 
 
 def _fit(name: str, value, shape: tuple) -> np.ndarray:
-    """Return ``value`` broadcast to ``shape`` (a copy); ConfigError naming ``name`` if it cannot."""
+    """Return ``value`` broadcast to ``shape`` (a copy); ConfigError naming ``name`` if not."""
     value = np.asarray(value, dtype=float)
     try:
         return np.broadcast_to(value, shape).copy()
