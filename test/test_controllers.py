@@ -953,6 +953,9 @@ assert name in launch_plan.ARGUMENTS['controller'][1]
 paper = load_scenario('config/paper.yaml')
 run = simulate(replace(paper, duration=0.05, controller=replace(paper.controller, kind=name)))
 assert run.controller == name and abs(run.e1).max() < 1.0
+from twolink_ros.cli.main import main
+assert main(['sweep', 'config/paper.yaml', '--controller', name, '--gain', name + '.kp@2', '10',
+             '30', '2', '--duration', '0.2', '--settle', '0.1', '--quiet', '--workers', '1']) == 0
 """
 
 
@@ -962,8 +965,9 @@ def test_a_law_registered_in_a_test_is_picked_up():
 
     In other processes (the registry of this one keeps the package's five): the
     parameter schema declares its gains with their descriptions, the parameter reference
-    and the launch argument list it, a scenario runs with it, and the law-generic tests
-    of the controller, the control step and the batch run on it and pass.
+    and the launch argument list it, a scenario runs with it, `twolink sweep --gain`
+    sweeps one of its gains, and the law-generic tests of the controller, the control
+    step and the batch (its gains varied per lane among them) run on it and pass.
     """
     env = {**os.environ, 'PYTHONPATH': os.pathsep.join(
         [str(ROOT / 'test'), os.environ.get('PYTHONPATH', '')])}
@@ -978,4 +982,6 @@ def test_a_law_registered_in_a_test_is_picked_up():
     assert tests.returncode == 0, tests.stdout[-3000:]
     for name in files:  # each file's law-generic tests ran on it
         assert re.search(rf'^{name}::\S+pd_sixth\S* PASSED', tests.stdout, re.M), name
+    assert re.search(r'^test_batch.py::test_every_gain_of_every_law\S+pd_sixth\S* PASSED',
+                     tests.stdout, re.M)
     assert 'pd_sixth' not in LAWS

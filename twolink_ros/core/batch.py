@@ -239,8 +239,9 @@ class Lanes:
         scale = float(self.mass_scale[i])
         urdf = None if ctrl.urdf_arm is None else replace(
             ctrl.urdf_arm, mass_scale=ctrl.urdf_arm.mass_scale * scale)
-        controller = replace(self._with_gains(ctrl, i), model=ctrl.model.with_mass_scale(scale),
-                             urdf_arm=urdf)
+        controller = replace(ctrl, law_gains={**ctrl.law_gains,
+                                              **self._law_gains(ctrl.law_gains, i)},
+                             model=ctrl.model.with_mass_scale(scale), urdf_arm=urdf)
         torque = base.disturbance.torque
         torque = replace(torque, pulse=replace(
             torque.pulse, amplitude=tuple(self.pulse_amplitude[i])))
@@ -253,16 +254,19 @@ class Lanes:
         return replace(base, plant=plant, controller=controller,
                        disturbance=replace(base.disturbance, torque=torque))
 
-    def _with_gains(self, controller, i: int):
-        """Return the ``ControllerConfig`` ``controller`` with lane ``i``'s gains (checked)."""
+    def _law_gains(self, law_gains: dict, i: int) -> dict:
+        """
+        Return {law: its gains dataclass of ``law_gains`` with lane ``i``'s}, checked.
+
+        Of the laws whose gains the lanes vary; all of a law's at once, so that its
+        checks see them together.
+        """
         changes = {}
-        for key, values in self.gains.items():
-            law, gain, per_joint = lane_gain(key)
-            changes.setdefault(law, {})[gain] = (tuple(values[i].tolist()) if per_joint
+        for key, values in self.gains.items():  # keys checked by __post_init__
+            law, _, gain = key.partition('.')
+            changes.setdefault(law, {})[gain] = (tuple(values[i].tolist()) if values.ndim == 2
                                                  else float(values[i]))
-        for law, gains in changes.items():  # all of a law's at once: its checks see them all
-            controller = controller.with_gains(law, **gains)
-        return controller
+        return {law: replace(law_gains[law], **gains) for law, gains in changes.items()}
 
     def check_gains(self, scenario: Scenario) -> None:
         """
@@ -277,7 +281,7 @@ class Lanes:
         columns = np.column_stack([values.reshape(len(self), -1)
                                    for values in self.gains.values()])
         for i in np.unique(columns, axis=0, return_index=True)[1]:
-            self._with_gains(scenario.controller, int(i))
+            self._law_gains(scenario.controller.law_gains, int(i))
 
     @property
     def real_arm(self) -> bool:
