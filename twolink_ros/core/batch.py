@@ -81,8 +81,8 @@ def lane_constants(law, gains, lanes: 'Lanes') -> tuple:
     """
     varied = {}
     for key, values in lanes.gains.items():
-        name, gain, _ = lane_gain(key)
-        if name == law.name:
+        of, gain, _ = lane_gain(key)
+        if of == law.name:
             varied[gain] = tuple(np.ascontiguousarray(values.T)) if values.ndim == 2 else values
     return law.constants(with_lane_gains(gains, varied) if varied else gains)
 
