@@ -497,11 +497,12 @@ def _print_table(report, per_joint=False):
                                   ('tau', 'peak_tau'))
                for group in shown[1]]
     every = list(range(1, joints + 1))
-    header = [f'{n:>14s}' for n in names] + [f'{c[0]:>9s}' for c in columns] + [
-        '  sat%', '    tvar', '  ok']
+    widths = [max(14, len(n)) for n in names]  # a gain's axis may be named longer
+    header = ([f'{n:>{w}s}' for n, w in zip(names, widths)]
+              + [f'{c[0]:>9s}' for c in columns] + ['  sat%', '    tvar', '  ok'])
     print(' '.join(header))
     for row in report['points']:
-        cells = [f'{row[n]:14.4g}' for n in names]
+        cells = [f'{row[n]:{w}.4g}' for n, w in zip(names, widths)]
         cells += [f'{max(row[f"{key}_{j}"] for j in group):9.4g}' for _, key, group in columns]
         cells.append(f"{100 * max(row[f'saturated_{j}'] for j in every):6.2f}")
         cells.append(f"{max(row[f'torque_variation_{j}'] for j in every):8.3g}")
