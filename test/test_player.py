@@ -171,6 +171,9 @@ def test_bad_arguments_exit_with_one_line(tmp_path, processes):
         'topic': (['player', '--ros-args', '-p', f'bag:={bag}', '-p', "topics:=['/nope']"],
                   "['/nope'] not in bag"),
         'rate': (['twolink', 'play', str(bag), '--rate', '0'], 'player.rate: must be > 0'),
+        # The node's own check is the schema's (its bounds are written there only).
+        'delay': (['player', '--ros-args', '-p', f'bag:={bag}', '-p', 'delay:=-1.0'],
+                  'player.delay: must be >= 0, got -1.0'),
     }
     procs = {name: processes.start(args) for name, (args, _) in cases.items()}
     for name, proc in procs.items():

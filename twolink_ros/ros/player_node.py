@@ -23,7 +23,6 @@ with ``--ros-args -r /old:=/new``. The node exits when done, unless ``loop``.
 """
 
 from contextlib import closing
-import math
 import sys
 import threading
 import time
@@ -63,11 +62,6 @@ def playback_qos(profiles) -> QoSProfile:
     return qos
 
 
-def _number(value) -> bool:
-    return (isinstance(value, (int, float)) and not isinstance(value, bool)
-            and math.isfinite(value))
-
-
 class PlayerNode(Node):
     """Publishes the selected topics of a bag on a background thread, then sets done."""
 
@@ -78,14 +72,8 @@ class PlayerNode(Node):
         bag, self.rate, self.start_offset, self.loop, clock, self.delay = (p[k] for k in (
             'bag', 'rate', 'start_offset', 'loop', 'clock', 'delay'))
         self.wait_subscribers = p['wait_for_subscribers']
-        if not bag:
+        if not bag:  # (every bound of its values is the schema's, checked by declare)
             raise ConfigError('bag: no bag folder given (-p bag:=FOLDER)')
-        if not (_number(self.rate) and self.rate > 0):
-            raise ConfigError(f'rate: {self.rate!r} must be a finite number > 0')
-        for name in ('start_offset', 'delay', 'wait_for_subscribers'):
-            value = self.get_parameter(name).value
-            if not (_number(value) and value >= 0):
-                raise ConfigError(f'{name}: {value!r} must be a finite number >= 0')
         self.info = bag_info(bag)
         self.selected = self._select(self._topics_param(), clock)
         self.publishers_by_topic: Dict[str, Tuple[str, object]] = {}
