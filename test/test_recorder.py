@@ -281,6 +281,20 @@ def test_adapts_to_volatile_publishers_and_unknown_types(tmp_path, processes,
     assert pub.decoded('/extra', extra) == pub.sent['/extra']
 
 
+def test_a_bad_value_is_the_schemas_one_line(tmp_path, processes):
+    """The recorder's bounds and choices are its schema's, said as `twolink sim` says them."""
+    cases = {'flush_interval:=100.0': 'error: recorder.flush_interval: must be >= 0, <= 60, '
+                                      'got 100.0',
+             'storage:=zip': "error: recorder.storage: must be one of ['mcap', 'sqlite3'], "
+                             "got 'zip'"}
+    procs = {line: start_recorder(processes, tmp_path / 'bag', value)
+             for value, line in cases.items()}
+    for line, proc in procs.items():
+        out, _ = proc.communicate(timeout=30)
+        assert proc.returncode == 2 and [x for x in out.splitlines() if x.strip()] == [line], out
+    assert not (tmp_path / 'bag').exists()
+
+
 def test_refuses_to_overwrite(tmp_path, processes, rclpy_context):
     old = tmp_path / 'old'
     BagWriter(old).close()

@@ -78,7 +78,7 @@ from rclpy.serialization import deserialize_message
 
 from twolink_ros.bag.parameters import event_bytes, value_of
 from twolink_ros.bag.qos import to_bag
-from twolink_ros.bag.writer import BagWriteError, BagWriter, prepare_output, STORAGES
+from twolink_ros.bag.writer import BagWriteError, BagWriter, prepare_output
 from twolink_ros.core import topics as t
 from twolink_ros.core.errors import ConfigError
 from twolink_ros.core.params import RECORDER
@@ -173,14 +173,8 @@ class RecorderNode(Node):
         p = declare(self, RECORDER, 'recorder')
         bag, storage, names, overwrite, self.mode, flush_interval = (p[k] for k in (
             'bag', 'storage', 'topics', 'overwrite', 'mode', 'flush_interval'))
-        if storage not in STORAGES:
-            raise ConfigError(f'storage: {storage!r} is not one of {sorted(STORAGES)}')
-        if self.mode not in ('lockstep', 'realtime'):
-            raise ConfigError(f"mode: {self.mode!r} is not 'lockstep' or 'realtime'")
-        if not names:
+        if not names:  # (the bounds and choices of its values are the schema's: declare)
             raise ConfigError('topics: no topic to record')
-        if not 0 <= flush_interval <= 60:
-            raise ConfigError(f'flush_interval: {flush_interval!r} is not in [0, 60] s')
         bag = bag or time.strftime('rosbag2_%Y_%m_%d-%H_%M_%S')
         # Resolve names here: the bag holds absolute names, as rosbag2 records them.
         self._known = {self.resolve_topic_name(k): v for k, v in TYPES.items()}
