@@ -145,6 +145,21 @@ def field_name(owner, attr: str, prefix: str = '') -> str:
     return prefix + field_of(owner, attr).metadata.get('name', attr)
 
 
+@functools.lru_cache(maxsize=None)
+def _bounded_fields(cls) -> tuple:
+    """(attr, name, bounds, its kind: 'choice', 'int', 'float' or 'sequence') of each."""
+    out = []
+    for f in fields(cls):
+        bounds = f.metadata.get('bounds')
+        if bounds is None:
+            continue
+        kind = ('choice' if bounds.choices is not None else
+                'int' if isinstance(f.default, int) and not isinstance(f.default, bool) else
+                'float' if isinstance(f.default, float) else 'sequence')
+        out.append((f.name, f.metadata.get('name', f.name), bounds, kind))
+    return tuple(out)
+
+
 def check_fields(config, prefix: str = '') -> None:
     """
     Check every ``bounded`` field of dataclass ``config`` against its bounds.
@@ -154,20 +169,17 @@ def check_fields(config, prefix: str = '') -> None:
     checked element by element (``name[i]``); a string with choices against them. Raises
     ConfigError naming ``prefix`` + the field (e.g. ``pulse.width: must be > 0, got 0.0``).
     """
-    for f in fields(config):
-        bounds = f.metadata.get('bounds')
-        if bounds is None:
-            continue
-        name = prefix + f.metadata.get('name', f.name)
-        value = getattr(config, f.name)
-        if bounds.choices is not None:
+    for attr, name, bounds, kind in _bounded_fields(type(config)):
+        name = prefix + name
+        value = getattr(config, attr)
+        if kind == 'choice':
             bounds.check(name, value)
-        elif isinstance(f.default, (int, float)):  # a number: an int if its default is
-            value = integer(name, value) if isinstance(f.default, int) else finite(name, value)
-            object.__setattr__(config, f.name, bounds.check(name, value))
-        else:  # a sequence, sized by the dataclass
+        elif kind == 'sequence':
             for i, item in enumerate(value):
                 bounds.check_finite(f'{name}[{i}]', item)
+        else:
+            value = integer(name, value) if kind == 'int' else finite(name, value)
+            object.__setattr__(config, attr, bounds.check(name, value))
 
 
 def _equal(value, default) -> bool:
