@@ -25,6 +25,7 @@ and on lane arrays for a batch (``batch.simulate_batch``). Adding a controller i
 ``Law`` entry with its gains.
 """
 
+import copy
 from dataclasses import dataclass, field, fields, replace
 import math
 from typing import Any, Callable, Dict, NamedTuple, Optional
@@ -35,15 +36,15 @@ from twolink_ros.core.errors import ConfigError, InputError
 from twolink_ros.core.model import (ArmParameters, FloatOps, inertia_groups, InertiaGroups,
                                     rigid_body_rows, solve_2x2, TwoLinkModel, UrdfArm)
 from twolink_ros.core.references import ReferenceSample
-from twolink_ros.core.validate import per_joint, positive, vector
+from twolink_ros.core.validate import bounded, bounds_of, check_fields, per_joint, vector
 
 # Effort limits of urdf/twolink.urdf [N m] (a test keeps the two in agreement).
 URDF_EFFORT_LIMITS = (10.0, 5.0)
 
 
 def gain(default, description: str):
-    """Return a gains dataclass field: its default and its description (the parameter's)."""
-    return field(default=default, metadata={'description': description})
+    """Return a gains dataclass field: its default, description (the parameter's) and > 0."""
+    return bounded(default, description, minimum=0.0, exclusive=True)
 
 
 @dataclass(frozen=True)
@@ -68,11 +69,10 @@ class AbsmcGains:
         k2 = self.k2
         if np.isscalar(k2) or (hasattr(k2, '__len__') and len(k2) == 1):
             # One k2 for every joint: broadcast by per_joint, named without an index.
-            object.__setattr__(self, 'k2', positive('absmc.k2', k2 if np.isscalar(k2)
-                                                    else list(k2)[0]))
-        per_joint('absmc', self, ('lam', 'k1', 'h', 'k2'), check=positive)
-        object.__setattr__(self, 'phi_hat_limit',
-                           positive('absmc.phi_hat_limit', self.phi_hat_limit))
+            object.__setattr__(self, 'k2', bounds_of(self, 'k2').check_finite(
+                'absmc.k2', k2 if np.isscalar(k2) else list(k2)[0]))
+        per_joint('absmc', self, ('lam', 'k1', 'h', 'k2'))
+        check_fields(self, 'absmc.')
         eig = np.linalg.eigvalsh(self.lyapunov_matrix())
         if eig.min() <= 0.0:
             raise ConfigError('absmc gains: M of eq. (56) must be positive definite '
@@ -94,7 +94,8 @@ class ComputedTorqueGains:
     kd: tuple = gain((20.0, 20.0), 'derivative gain [1/s]')
 
     def __post_init__(self):
-        per_joint('computed_torque', self, ('kp', 'kd'), check=positive)
+        per_joint('computed_torque', self, ('kp', 'kd'))
+        check_fields(self, 'computed_torque.')
 
 
 @dataclass(frozen=True)
@@ -110,7 +111,8 @@ class SmcGains:
     boundary_layer: tuple = gain((0.05, 0.05), 'boundary layer [rad/s]')
 
     def __post_init__(self):
-        per_joint('smc', self, ('lam', 'k', 'boundary_layer'), check=positive)
+        per_joint('smc', self, ('lam', 'k', 'boundary_layer'))
+        check_fields(self, 'smc.')
 
 
 @dataclass(frozen=True)
@@ -121,7 +123,8 @@ class PdGravityGains:
     kd: tuple = gain((3.0, 3.0), 'derivative gain [N m s/rad]')
 
     def __post_init__(self):
-        per_joint('pd_gravity', self, ('kp', 'kd'), check=positive)
+        per_joint('pd_gravity', self, ('kp', 'kd'))
+        check_fields(self, 'pd_gravity.')
 
 
 @dataclass(frozen=True)
@@ -140,7 +143,8 @@ class StsmcGains:
     beta: tuple = gain((200.0, 200.0), 'super-twisting integral gain on sgn(s) [rad/s^3]')
 
     def __post_init__(self):
-        per_joint('stsmc', self, ('lam', 'alpha', 'beta'), check=positive)
+        per_joint('stsmc', self, ('lam', 'alpha', 'beta'))
+        check_fields(self, 'stsmc.')
 
 
 # -- the laws: pure functions of (gains k, law state xc, errors, model terms, ops) ---------
@@ -223,9 +227,9 @@ def solve_symmetric(rows, s) -> list:
     return list(np.moveaxis(x, -1, 0))
 
 
-def _absmc_constants(g, k2=None) -> tuple:
-    """Return (lam, k1, h, k2, phi_hat_limit); ``k2`` overrides per joint (lane arrays)."""
-    return g.lam, g.k1, g.h, g.k2 if k2 is None else tuple(k2), float(g.phi_hat_limit)
+def _absmc_constants(g) -> tuple:
+    """Return (lam, k1, h, k2, phi_hat_limit)."""
+    return g.lam, g.k1, g.h, g.k2, g.phi_hat_limit
 
 
 def absmc_law(k, xc, e, de, ad, terms, ops) -> tuple:
@@ -332,11 +336,11 @@ class Law:
     """
     One controller: its law, gains dataclass and parameter descriptions (one table).
 
-    ``output`` is the law (see above); ``constants(gains)`` its gains as a tuple;
-    ``stateful`` whether it keeps a state (one value per joint), integrated by
-    ``control_step`` and then ``project``-ed; ``lane_gains`` the gains a batch lane may override
-    (``constants`` takes them as keywords). Each gain's description is its field's in the
-    gains dataclass (``gain``).
+    ``output`` is the law (see above); ``constants(gains)`` its gains as a tuple,
+    computed elementwise so that any gain may be lane arrays (``with_lane_gains``: a
+    batch whose lanes vary it); ``stateful`` whether it keeps a state (one value per
+    joint), integrated by ``control_step`` and then ``project``-ed. Each gain's
+    description is its field's in the gains dataclass (``gain``).
     """
 
     name: str
@@ -346,7 +350,6 @@ class Law:
     constants: Callable
     stateful: bool = False
     project: Optional[Callable] = None
-    lane_gains: tuple = ()
 
     def __post_init__(self):
         bare = [f.name for f in fields(self.gains) if 'description' not in f.metadata]
@@ -362,8 +365,7 @@ class Law:
 
 LAWS = {law.name: law for law in (
     Law('absmc', 'adaptive backstepping sliding-mode control, eq. (44)-(54)', AbsmcGains,
-        absmc_law, _absmc_constants, stateful=True, project=absmc_project,
-        lane_gains=('k2',)),
+        absmc_law, _absmc_constants, stateful=True, project=absmc_project),
     Law('computed_torque', 'computed torque (feedback linearisation, PD on the error)',
         ComputedTorqueGains, computed_torque_law, _pd_constants),
     Law('smc', 'sliding-mode control with a boundary layer', SmcGains, smc_law,
@@ -459,6 +461,21 @@ def gain_joints(gains) -> int:
                 if isinstance(value, tuple))
 
 
+def with_lane_gains(gains, lanes: Dict[str, Any]):
+    """
+    Return ``gains`` with the gains ``lanes`` names replaced by lane values, unchecked.
+
+    What ``Law.constants`` takes over a batch: a gain of one value per joint is a tuple
+    of lane arrays (B,), one per joint; a gain of one value a lane array (B,). The gains
+    of each lane are checked as that lane's own dataclass (``batch.Lanes.check_gains``);
+    this copy skips the checks, which take numbers, not lane arrays.
+    """
+    out = copy.copy(gains)
+    for name, value in lanes.items():
+        object.__setattr__(out, name, value)
+    return out
+
+
 def default_gains() -> Dict[str, Any]:
     """Return every law's default gains, by the law's name in ``LAWS``."""
     return {name: law.gains() for name, law in LAWS.items()}
@@ -484,11 +501,11 @@ class ControllerConfig:
     ``urdf_arm`` names an arm of a URDF.
     """
 
-    kind: str = 'absmc'
+    kind: str = 'absmc'  # a law of LAWS, the registry (a law may join it at run time)
     law_gains: Dict[str, Any] = field(default_factory=default_gains)
     model: ArmParameters = field(default_factory=ArmParameters)
     gravity_compensation: bool = True
-    torque_limit: tuple = URDF_EFFORT_LIMITS
+    torque_limit: tuple = bounded(URDF_EFFORT_LIMITS, minimum=0.0, exclusive=True)
     urdf_arm: Optional[UrdfArm] = None
 
     def __post_init__(self):
@@ -505,7 +522,8 @@ class ControllerConfig:
                                   f'got {type(value).__name__}')
         object.__setattr__(self, 'law_gains', gains)
         object.__setattr__(self, 'torque_limit', vector(
-            'torque_limit', self.torque_limit, size=gain_joints(self.gains), check=positive))
+            'torque_limit', self.torque_limit, size=gain_joints(self.gains)))
+        check_fields(self)
         if self.urdf_arm is not None and len(self.urdf_arm.joints) != len(self.torque_limit):
             raise ConfigError(f'torque_limit: expected {len(self.urdf_arm.joints)} values '
                               f'(one per joint), got {len(self.torque_limit)}')
@@ -582,8 +600,9 @@ class Controller(SampledLaw):
         _check_joints(self.name, gains, self.n)
         self.gains = gains
         self.gravity_compensation = gravity_compensation
-        self.torque_limit = np.asarray(vector('torque_limit', torque_limit, size=self.n,
-                                              check=positive))
+        self.torque_limit = np.asarray(vector(
+            'torque_limit', torque_limit, size=self.n,
+            check=bounds_of(ControllerConfig, 'torque_limit').check_finite))
         super().__init__(law, self.n)
 
     def check_gains(self, gains) -> None:
