@@ -198,7 +198,7 @@ def ablations(node, state, tick, number: int, repeats: int) -> dict:
     fields = node._joint_state_fields(serialize_message(state))
     floats = conv.joint_state_floats(fields, node.joints)
     law = make_controller(node.config)
-    step_out = law.step(1.0, *floats[0], *floats[1], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    step_out = law.step(1.0, floats[0], floats[1], [0.0] * 6)
     stand_ins = {
         'Controller.step (the law)': (node.controller, 'step', lambda *a: step_out),
         'command publish (cdr.Float64ArrayBytes)': (node.pub_command, 'publish',
