@@ -133,10 +133,12 @@ def interrupted_run(tmp_path_factory):
     plan = _plan(folder, duration='30.0')
     run = Started(plan, folder)
     try:
-        deadline = time.monotonic() + 60.0
-        while 'lockstep start' not in run.output('plant') and time.monotonic() < deadline:
+        # The moment of the Ctrl-C: a second of sim time into the run (the plant's first
+        # progress line), so that the bag holds whole steps however loaded the machine.
+        deadline = time.monotonic() + 90.0
+        while 't = 1.0 s' not in run.output('plant') and time.monotonic() < deadline:
             time.sleep(0.1)
-        time.sleep(1.0)  # the moment of the Ctrl-C: a second into the run
+        assert 't = 1.0 s' in run.output('plant'), run.output('plant')[-3000:]
         run.interrupt()
         codes = run.wait()
         yield plan, codes, {name: run.output(name) for name in run.procs}
