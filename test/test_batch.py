@@ -635,8 +635,12 @@ def test_bad_batch_arguments_named(paper):
     lanes = Lanes.like(paper, 1)
     with pytest.raises(ConfigError, match=r"^controller: must be one of \[.*\], got 'lqr'$"):
         simulate_batch(paper, lanes, controller='lqr')
-    with pytest.raises(ConfigError, match=r'^substeps: must be an integer >= 1, got 0$'):
-        simulate_batch(paper, lanes, substeps=0)
+    for substeps in (0, 1001):  # the plant's bounds
+        with pytest.raises(ConfigError,
+                           match=rf'^substeps: must be >= 1, <= 1000, got {substeps}$'):
+            simulate_batch(paper, lanes, substeps=substeps)
+    with pytest.raises(ConfigError, match=r'^substeps: expected an integer, got 1.5$'):
+        simulate_batch(paper, lanes, substeps=1.5)
     # The scenario's own pulse is off (the scenario checks only active ones); the lanes
     # give it an amplitude.
     torque = paper.disturbance.torque

@@ -211,6 +211,8 @@ def test_issue_grid_under_the_default_limit_is_refused_or_bounded():
     (['--settle', '-1', '--duration', '4'], '--settle'),
     (['--workers', '0'], '--workers'),
     (['--max-memory', '0'], '--max-memory'),
+    (['--substeps', '0'], '--substeps'),
+    (['--substeps', '2000'], '--substeps'),  # the plant's own bound
 ])
 def test_sweep_bad_arguments_are_one_line(extra, word):
     rc, out, err = twolink('sweep', PAPER, '--quiet', *extra, timeout=60)

@@ -63,7 +63,7 @@ from twolink_ros.core.config import require_finite_run
 from twolink_ros.core.controllers import describe_laws, LAWS
 from twolink_ros.core.errors import ConfigError
 from twolink_ros.core.metrics import tracking_threshold
-from twolink_ros.core.plant import ENGINE_NAMES
+from twolink_ros.core.plant import checked_substeps, ENGINE_NAMES
 from twolink_ros.core.stability import divergence, DIVERGENCE_BOUND, gain_warnings
 from twolink_ros.formats.params_file import load_scenario
 from twolink_ros.runtime import budget
@@ -297,8 +297,7 @@ def run(args) -> int:
             raise ConfigError(f'--threshold: {err}; give one') from None
     if not (math.isfinite(args.threshold) and args.threshold > 0.0):
         raise ConfigError(f'--threshold: must be > 0, got {args.threshold}')
-    if args.substeps < 1:
-        raise ConfigError(f'--substeps: must be >= 1, got {args.substeps}')
+    checked_substeps(args.substeps, '--substeps')
     workers = len(os.sched_getaffinity(0)) if args.workers is None else args.workers
     if workers < 1:
         raise ConfigError(f'--workers: must be >= 1, got {workers}')

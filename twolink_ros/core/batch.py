@@ -43,8 +43,8 @@ from twolink_ros.core.errors import ConfigError, InputError
 from twolink_ros.core.integrate import rk4
 from twolink_ros.core.model import (ArrayOps, Friction, inertia_groups, LaneOps,
                                     rigid_body_rows)
-from twolink_ros.core.plant import (arm_dynamics, ArmConstants, joint_lumped_disturbance,
-                                    make_plant, tip_force_of)
+from twolink_ros.core.plant import (arm_dynamics, ArmConstants, checked_substeps,
+                                    joint_lumped_disturbance, make_plant, tip_force_of)
 from twolink_ros.core.references import ReferenceSample
 from twolink_ros.core.simulation import closed_loop, sampled_loop
 
@@ -450,9 +450,7 @@ def checked_run(scenario: Scenario, lanes: Lanes, controller: Optional[str] = No
         raise ConfigError(f'controller: must be one of {sorted(LAWS)}, got {kind!r}')
     if duration is not None:
         scenario = replace(scenario, duration=duration)
-    substeps = scenario.plant.substeps if substeps is None else substeps
-    if int(substeps) != substeps or substeps < 1:
-        raise ConfigError(f'substeps: must be an integer >= 1, got {substeps}')
+    substeps = scenario.plant.substeps if substeps is None else checked_substeps(substeps)
     joints = len(scenario.joints)
     if lanes.pulse_amplitude.shape[1] != joints:
         raise ConfigError(f'pulse_amplitude: expected {joints} values per lane (one per joint '
@@ -466,7 +464,7 @@ def checked_run(scenario: Scenario, lanes: Lanes, controller: Optional[str] = No
         # the plant of the largest value refuses what it cannot simulate (a payload on
         # the RK4 plant), here rather than in a worker
         lanes.scenario(scenario, int(np.argmax(getattr(lanes, name))))
-    return scenario, kind, int(substeps)
+    return scenario, kind, substeps
 
 
 def run_chunk(scenario: Scenario, lanes: Lanes, kind: str, substeps: int, settle: float,

@@ -218,6 +218,11 @@ class ArmConstants(NamedTuple):
     ops: type
 
 
+def checked_substeps(value, name: str = 'substeps') -> int:
+    """Return ``value`` as RK4 substeps per period, within ``PlantConfig.substeps``' bounds."""
+    return bounds_of(PlantConfig, 'substeps').check(name, integer(name, value))
+
+
 def tip_force_of(he1, he2):
     """Return the tip force (he1, he2) [N] as ``arm_dynamics`` takes it: None if zero."""
     return (he1, he2) if he1 or he2 else None
