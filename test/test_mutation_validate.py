@@ -115,7 +115,7 @@ def test_per_joint_broadcasts_numbers_to_the_length_most_fields_have():
 
 
 def test_per_joint_ties_go_to_the_fields_left_at_their_defaults():
-    """a typed with three values, b left at its two: the typed a is the odd one."""
+    """Field a typed with three values, b left at its two: the typed a is the odd one."""
     assert _refused(_joints, a=[1.0, 2.0, 3.0]) == 'law.a: expected 2 values like b, got 3'
     assert _refused(_joints, b=[1.0, 2.0, 3.0]) == 'law.b: expected 2 values like a, got 3'
 
@@ -129,7 +129,7 @@ def test_per_joint_checks_each_value_naming_its_index():
 
 
 def test_per_joint_a_list_typed_for_a_number_default_is_not_at_its_default():
-    """c (default 3.0) typed as three values ties with a left at its two: c is named."""
+    """Field c (default 3.0) typed with three values ties with a left at two: c is named."""
     gains = _Gains(b=5.0, c=[1.0, 1.0, 1.0])
     assert _refused(per_joint, 'law', gains, ('c', 'a', 'b')) == (
         'law.c: expected 2 values like a, got 3')
