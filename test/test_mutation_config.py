@@ -1,0 +1,70 @@
+"""
+core/config.py: the Scenario's defaults, checks and step count, and the graph's overrides.
+
+What a mutation run found no test pinned (docs/MUTATION.md lists the mutants each test
+kills).
+"""
+
+import dataclasses
+from dataclasses import replace
+
+import pytest
+from support import ROOT
+from twolink_ros.core.config import Scenario
+from twolink_ros.core.disturbances import Impulse, Pulse
+from twolink_ros.core.errors import ConfigError
+from twolink_ros.core.params import PLANT
+from twolink_ros.formats.params_file import load_scenario
+
+PAPER = load_scenario(ROOT / 'config' / 'paper.yaml')  # 1 kHz, a torque pulse of 0.1 s
+PERIOD = 1.0 / PAPER.plant.rate
+
+
+def _with_widths(torque: float = None, tip: float = None) -> Scenario:
+    """The paper scenario with a torque pulse and a tip impulse of these widths [s]."""
+    d = PAPER.disturbance
+    if torque is not None:
+        d = replace(d, torque=replace(d.torque, pulse=replace(d.torque.pulse, width=torque)))
+    if tip is not None:
+        d = replace(d, tip=replace(d.tip, impulse=Impulse(1.0, tip, (0.0, 0.5))))
+    return replace(PAPER, disturbance=d)
+
+
+def test_scenario_defaults_are_the_schema_defaults():
+    defaults = {spec.name: spec.default for spec in PLANT}
+    scenario = Scenario(PAPER.joints, PAPER.plant, PAPER.reference, PAPER.disturbance,
+                        PAPER.controller)
+    assert (scenario.duration, scenario.mode) == (defaults['duration'], defaults['mode'])
+
+
+def test_scenario_is_frozen():
+    """Its checks run when it is built: a field set afterwards would skip them."""
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        PAPER.duration = -1.0
+
+
+def test_a_negative_duration_is_refused_naming_plant_duration():
+    with pytest.raises(ConfigError) as err:
+        replace(PAPER, duration=-1.0)
+    assert str(err.value) == 'plant.duration: must be >= 0, got -1.0'
+
+
+@pytest.mark.parametrize('where', ['torque', 'tip'])
+def test_a_pulse_or_impulse_of_one_period_is_seen_a_shorter_one_is_refused(where):
+    assert _with_widths(**{where: PERIOD}).disturbance is not None
+    with pytest.raises(ConfigError) as err:
+        _with_widths(**{where: 0.0009})
+    assert str(err.value) == (f'disturbance.{where}: a pulse or impulse width 0.0009 s is '
+                              'shorter than the control period 0.001 s and would not be seen')
+
+
+def test_an_inactive_pulse_of_any_width_is_not_checked():
+    d = PAPER.disturbance
+    quiet = replace(d.torque, pulse=Pulse(0.0, 1e-6, (0.0, 0.0)))
+    assert replace(PAPER, disturbance=replace(d, torque=quiet)).steps == PAPER.steps
+
+
+def test_steps_are_the_control_periods_of_the_run_rounded():
+    assert PAPER.steps == 20_000
+    assert replace(PAPER, duration=0.0024).steps == 2
+    assert replace(PAPER, duration=0.0026).steps == 3
