@@ -10,7 +10,7 @@ from dataclasses import replace
 
 import pytest
 from support import ROOT
-from twolink_ros.core.config import Scenario
+from twolink_ros.core.config import graph_overrides, Scenario
 from twolink_ros.core.disturbances import Impulse, Pulse
 from twolink_ros.core.errors import ConfigError
 from twolink_ros.core.params import PLANT
@@ -68,3 +68,16 @@ def test_steps_are_the_control_periods_of_the_run_rounded():
     assert PAPER.steps == 20_000
     assert replace(PAPER, duration=0.0024).steps == 2
     assert replace(PAPER, duration=0.0026).steps == 3
+
+
+def test_a_run_of_the_graph_waits_for_the_controller_and_the_recorder():
+    """Two subscribers by default; one without the recorder; the file's if keep and more."""
+    assert graph_overrides({}) == {'plant': {'wait_for_subscribers': 2}}
+    assert graph_overrides({}, record=False) == {'plant': {'wait_for_subscribers': 1}}
+    five = {'plant': {'wait_for_subscribers': 5}}
+    assert graph_overrides(five)['plant'] == {'wait_for_subscribers': 2}
+    assert graph_overrides(five, keep_subscribers=True)['plant'] == {'wait_for_subscribers': 5}
+    assert graph_overrides({'plant': {'wait_for_subscribers': 1}}, keep_subscribers=True)[
+        'plant'] == {'wait_for_subscribers': 2}
+    assert graph_overrides({}, duration=3.0, controller='smc') == {
+        'plant': {'duration': 3.0, 'wait_for_subscribers': 2}, 'controller': {'type': 'smc'}}
