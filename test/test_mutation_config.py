@@ -10,7 +10,7 @@ from dataclasses import replace
 
 import pytest
 from support import ROOT
-from twolink_ros.core.config import graph_overrides, Scenario
+from twolink_ros.core.config import graph_overrides, Scenario, scenario_from_params
 from twolink_ros.core.disturbances import Impulse, Pulse
 from twolink_ros.core.errors import ConfigError
 from twolink_ros.core.params import PLANT
@@ -81,3 +81,20 @@ def test_a_run_of_the_graph_waits_for_the_controller_and_the_recorder():
         'plant'] == {'wait_for_subscribers': 2}
     assert graph_overrides({}, duration=3.0, controller='smc') == {
         'plant': {'duration': 3.0, 'wait_for_subscribers': 2}, 'controller': {'type': 'smc'}}
+
+
+def test_a_misspelt_node_section_is_one_line_another_nodes_is_left_to_it():
+    with pytest.raises(ConfigError) as err:
+        scenario_from_params({'contoller': {}})
+    assert str(err.value) == 'contoller: unknown node section (did you mean controller?)'
+    assert scenario_from_params({'robot_state_publisher': {'x': 1}}).joints == (
+        'joint1', 'joint2')
+
+
+def test_nodes_of_other_joints_are_one_line_naming_each_nodes():
+    with pytest.raises(ConfigError) as err:
+        scenario_from_params({'plant': {'joints': ['a', 'b']},
+                              'controller': {'joints': ['c', 'd']}})
+    assert str(err.value) == (
+        "joints: every node must use the same joints, got {'plant': ('a', 'b'), "
+        "'trajectory': ('c', 'd'), 'disturbance': ('c', 'd'), 'controller': ('c', 'd')}")
