@@ -10,7 +10,8 @@ from dataclasses import replace
 
 import pytest
 from support import ROOT
-from twolink_ros.core.config import graph_overrides, Scenario, scenario_from_params
+from twolink_ros.core.config import (graph_overrides, ignored_bag_settings, require_finite_run,
+                                     Scenario, scenario_from_params)
 from twolink_ros.core.disturbances import Impulse, Pulse
 from twolink_ros.core.errors import ConfigError
 from twolink_ros.core.params import PLANT
@@ -98,3 +99,28 @@ def test_nodes_of_other_joints_are_one_line_naming_each_nodes():
     assert str(err.value) == (
         "joints: every node must use the same joints, got {'plant': ('a', 'b'), "
         "'trajectory': ('c', 'd'), 'disturbance': ('c', 'd'), 'controller': ('c', 'd')}")
+
+
+IGNORED = ("ignored: this run records into runs/b (a params file neither names a run's bag "
+           'nor lets it replace one)')
+
+
+@pytest.mark.parametrize('recorder, line', [
+    ({'bag': 'old', 'overwrite': True},
+     f"p.yaml: recorder.bag: 'old' and recorder.overwrite: True {IGNORED}"),
+    ({'overwrite': True}, f'p.yaml: recorder.overwrite: True {IGNORED}'),
+    ({'bag': 'old', 'overwrite': False}, f"p.yaml: recorder.bag: 'old' {IGNORED}"),
+    ({'bag': '', 'overwrite': False}, None),
+    ({'bag': None}, None),
+])
+def test_a_params_files_bag_and_overwrite_are_named_as_ignored(recorder, line):
+    assert ignored_bag_settings({'recorder': recorder}, 'runs/b', 'p.yaml') == line
+    assert ignored_bag_settings({}, 'runs/b', 'p.yaml') is None
+
+
+def test_an_offline_run_needs_a_duration():
+    assert require_finite_run(replace(PAPER, duration=1e-3)).duration == 1e-3
+    with pytest.raises(ConfigError) as err:
+        require_finite_run(replace(PAPER, duration=0.0))
+    assert str(err.value) == ('plant.duration: an offline run needs a duration > 0 s, got 0 '
+                              '(0 = until stopped, for the graph only)')
