@@ -22,7 +22,7 @@ PERIOD = 1.0 / PAPER.plant.rate
 
 
 def _with_widths(torque: float = None, tip: float = None) -> Scenario:
-    """The paper scenario with a torque pulse and a tip impulse of these widths [s]."""
+    """Return the paper scenario with a torque pulse and a tip impulse of these widths [s]."""
     d = PAPER.disturbance
     if torque is not None:
         d = replace(d, torque=replace(d.torque, pulse=replace(d.torque.pulse, width=torque)))

@@ -12,7 +12,7 @@ US = 1_000
 
 
 def _answered(latencies_us) -> LoopStats:
-    """A closed loop whose states are each answered after the given latency [us]."""
+    """Return a closed loop whose states are each answered after the given latency [us]."""
     stats = LoopStats(closed=True)
     t = 0
     for latency in latencies_us:
