@@ -20,7 +20,7 @@ from twolink_ros.core.model import (ArmParameters, array_trig, ArrayOps, FloatOp
                                     friction_torque, InertiaGroups, rigid_body_terms,
                                     solve_2x2, tip_force_torque, TwoLinkModel, UrdfArm)
 from twolink_ros.core.real_arm import Actuator, ArmPhysics, Sensor, staged
-from twolink_ros.core.validate import choice, integer, positive, vector
+from twolink_ros.core.validate import bounded, bounds_of, check_fields, integer, vector
 
 # Plant engines (docs/ENGINES.md): the RK4 of this module, or MuJoCo (core/engine.py).
 ENGINES = ('rk4', 'mujoco')
@@ -45,16 +45,16 @@ class PlantConfig:
     tip_force: tuple = (0.0, 0.0)
     initial_position: tuple = (0.0, 0.0)
     initial_velocity: tuple = (0.0, 0.0)
-    rate: float = 1000.0
-    substeps: int = 10
+    rate: float = bounded(1000.0, minimum=1.0, maximum=20000.0)
+    substeps: int = bounded(10, minimum=1, maximum=1000)
     urdf_arm: Optional[UrdfArm] = None
-    engine: str = 'rk4'
+    engine: str = bounded('rk4', choices=ENGINES)
     physics: ArmPhysics = ArmPhysics()
     sensor: Sensor = Sensor()
     actuator: Actuator = Actuator()
 
     def __post_init__(self):
-        choice('engine', self.engine, ENGINES)
+        check_fields(self)
         n = 2 if self.urdf_arm is None else len(self.urdf_arm.joints)
         vector('friction.viscous', self.friction.viscous, size=n)
         tip = self.tip_force
@@ -68,8 +68,6 @@ class PlantConfig:
                            vector('initial_position', self.initial_position, size=n))
         object.__setattr__(self, 'initial_velocity',
                            vector('initial_velocity', self.initial_velocity, size=n))
-        positive('rate', self.rate)
-        object.__setattr__(self, 'substeps', integer('substeps', self.substeps, minimum=1))
         if self.engine == 'mujoco':
             _check_mujoco(self.urdf_arm, self.arm)
         physics = self.physics.sized(n, self.friction.coulomb)
@@ -204,7 +202,10 @@ class ArmConstants(NamedTuple):
     The ``params`` of ``arm_dynamics``: the paper arm's constants and friction.
 
     Each a float (one arm) or a lane array (B,) (a batch, friction per lane); ``ops``
-    the elementwise primitives of that kind (``model.FloatOps`` or ``ArrayOps``).
+    the elementwise primitives of that kind (``model.FloatOps`` or ``ArrayOps``). They
+    ride with the constants because the constants' kind fixes them, and ``rk4`` hands
+    ``f`` one ``params``; a batch loop's ``LaneOps`` also carries the trig cache that its
+    controller and its plant share.
     """
 
     groups: InertiaGroups  # of B(q) and g(q), ``model.inertia_groups``
@@ -232,9 +233,8 @@ def lumped_disturbance(params: ArmConstants, trig, v1, v2, td1, td2, h_e) -> tup
     every step). Floats or lane arrays, as ``params``.
     """
     _, l1, l2, fv1, fv2, fs1, fs2, ops = params
-    sign = ops.sign
-    phi1 = fv1 * v1 + fs1 * sign(v1)
-    phi2 = fv2 * v2 + fs2 * sign(v2)
+    phi1 = friction_torque(fv1, fs1, v1, ops.sign)
+    phi2 = friction_torque(fv2, fs2, v2, ops.sign)
     if h_e is not None:
         tip1, tip2 = tip_force_torque(l1, l2, trig, h_e)
         phi1 = phi1 + tip1
@@ -254,10 +254,10 @@ def arm_dynamics(t, x, u, params: ArmConstants) -> tuple:
     """
     q1, q2, v1, v2 = x
     tau1, tau2, td1, td2, h_e = u
-    trig = params[7].trig(q1, q2)
+    trig = params.ops.trig(q1, q2)
     phi1, phi2 = lumped_disturbance(params, trig, v1, v2, td1, td2, h_e)
     s1, _, s2, c2, s12, _ = trig
-    b11, b12, b22, cv1, cv2, g1, g2 = rigid_body_terms(params[0], s1, s2, c2, s12, v1, v2)
+    b11, b12, b22, cv1, cv2, g1, g2 = rigid_body_terms(params.groups, s1, s2, c2, s12, v1, v2)
     a1, a2 = solve_2x2(b11, b12, b22, ((tau1 - phi1) - cv1) - g1, ((tau2 - phi2) - cv2) - g2)
     return v1, v2, a1, a2
 
@@ -325,7 +325,8 @@ class UrdfPlant:
                                  else initial_position, size=n))
         self.v = np.array(vector('initial_velocity', np.zeros(n) if initial_velocity is None
                                  else initial_velocity, size=n))
-        self.substeps = integer('substeps', substeps, minimum=1)
+        self.substeps = bounds_of(PlantConfig, 'substeps').check(
+            'substeps', integer('substeps', substeps))
 
     def lumped_disturbance(self, q, v, tau_d, tip_force, tau=None) -> np.ndarray:
         """
