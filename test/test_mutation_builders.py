@@ -46,8 +46,10 @@ def test_a_joint_without_an_effort_limit_asks_for_torque_limit(tmp_path, inner, 
 
 
 @pytest.mark.parametrize('name, value, message', [
-    ('safety.state_timeout', -1.0, 'controller.safety.state_timeout: must be > 0, got -1.0'),
-    ('safety.reacquire_samples', 1, 'controller.safety.reacquire_samples: must be >= 2, got 1'),
+    ('safety.state_timeout', -1.0,
+     'controller.safety.state_timeout: must be > 0, <= 1, got -1.0'),
+    ('safety.reacquire_samples', 1,
+     'controller.safety.reacquire_samples: must be >= 2, <= 100, got 1'),
     ('command_format', 'json', 'controller.command_format: must be one of '
                                "['float64_multi_array', 'joint_state'], got 'json'"),
 ])

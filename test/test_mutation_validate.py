@@ -9,8 +9,10 @@ from dataclasses import dataclass
 
 import pytest
 from twolink_ros.core.errors import ConfigError
-from twolink_ros.core.validate import (boolean, choice, finite, integer, non_negative,
-                                       per_joint, positive, vector)
+from twolink_ros.core.validate import Bounds, boolean, choice, finite, integer, per_joint, vector
+
+POSITIVE = Bounds(minimum=0.0, exclusive=True).check_finite
+NON_NEGATIVE = Bounds(minimum=0.0).check_finite
 
 
 def _refused(call, *args, **kwargs) -> str:
@@ -30,14 +32,14 @@ def test_finite_refuses_in_one_line_naming_the_field(value, message):
     assert _refused(finite, 'x', value) == message
 
 
-def test_finite_positive_and_non_negative_return_floats_up_to_their_bound():
+def test_finite_and_its_bounds_return_floats_up_to_the_bound():
     assert type(finite('x', 3)) is float and finite('x', -2) == -2.0
-    assert positive('x', 5e-324) == 5e-324 and type(positive('x', 1)) is float
-    assert non_negative('x', 0) == 0.0 and type(non_negative('x', 0)) is float
-    assert _refused(positive, 'x', 0.0) == 'x: must be > 0, got 0.0'
-    assert _refused(non_negative, 'x', -5e-324) == 'x: must be >= 0, got -5e-324'
-    assert _refused(positive, 'x', 'a') == "x: expected a number, got 'a'"
-    assert _refused(non_negative, 'x', float('inf')) == 'x: must be finite, got inf'
+    assert POSITIVE('x', 5e-324) == 5e-324 and type(POSITIVE('x', 1)) is float
+    assert NON_NEGATIVE('x', 0) == 0.0 and type(NON_NEGATIVE('x', 0)) is float
+    assert _refused(POSITIVE, 'x', 0.0) == 'x: must be > 0, got 0.0'
+    assert _refused(NON_NEGATIVE, 'x', -5e-324) == 'x: must be >= 0, got -5e-324'
+    assert _refused(POSITIVE, 'x', 'a') == "x: expected a number, got 'a'"
+    assert _refused(NON_NEGATIVE, 'x', float('inf')) == 'x: must be finite, got inf'
 
 
 @pytest.mark.parametrize('value, message', [
@@ -45,17 +47,14 @@ def test_finite_positive_and_non_negative_return_floats_up_to_their_bound():
     ('3', "x: expected an integer, got '3'"),
     (2.5, 'x: expected an integer, got 2.5'),
     (float('inf'), 'x: expected an integer, got inf'),
-    (-1, 'x: must be >= 0, got -1'),
-    (-1.0, 'x: must be >= 0, got -1'),
 ])
 def test_integer_refuses_in_one_line_naming_the_field(value, message):
-    assert _refused(integer, 'x', value, minimum=0) == message
+    assert _refused(integer, 'x', value) == message
 
 
-def test_integer_returns_an_int_from_its_minimum_and_without_one():
-    assert integer('x', 3.0, minimum=3) == 3 and type(integer('x', 3.0, minimum=3)) is int
+def test_integer_returns_an_int():
+    assert integer('x', 3.0) == 3 and type(integer('x', 3.0)) is int
     assert integer('x', -7) == -7
-    assert _refused(integer, 'x', 2, minimum=3) == 'x: must be >= 3, got 2'
 
 
 def test_boolean_takes_a_bool_only():
@@ -81,7 +80,7 @@ def test_vector_broadcasts_a_number_and_gives_floats(value, size, expected):
     ([1.0, -1.0], 2, 'x[1]: must be > 0, got -1.0'),
 ])
 def test_vector_refuses_in_one_line_naming_the_field(value, size, message):
-    assert _refused(vector, 'x', value, size=size, check=positive) == message
+    assert _refused(vector, 'x', value, size=size, check=POSITIVE) == message
 
 
 def test_vector_checks_finite_by_default():
@@ -103,7 +102,7 @@ class _Gains:
 
 def _joints(**values) -> tuple:
     gains = _Gains(**values)
-    n = per_joint('law', gains, ('a', 'b', 'c'), check=positive)
+    n = per_joint('law', gains, ('a', 'b', 'c'))
     return n, (gains.a, gains.b, gains.c)
 
 
@@ -124,8 +123,8 @@ def test_per_joint_without_a_default_takes_the_first_length_of_a_tie():
     assert _refused(_joints, a=[1.0] * 3, b=[1.0] * 4) == 'law.b: expected 3 values like a, got 4'
 
 
-def test_per_joint_checks_each_value_naming_its_index():
-    assert _refused(_joints, c=[1.0, 0.0]) == 'law.c[1]: must be > 0, got 0.0'
+def test_per_joint_checks_each_value_is_finite_naming_its_index():
+    assert _refused(_joints, c=[1.0, float('nan')]) == 'law.c[1]: must be finite, got nan'
 
 
 def test_per_joint_a_list_typed_for_a_number_default_is_not_at_its_default():
