@@ -8,8 +8,11 @@ kills): the config tests reach these through the dataclasses, mostly by a patter
 from dataclasses import dataclass
 
 import pytest
+from twolink_ros.core.controllers import Law
 from twolink_ros.core.errors import ConfigError
-from twolink_ros.core.validate import Bounds, boolean, choice, finite, integer, per_joint, vector
+from twolink_ros.core.real_arm import ArmPhysics
+from twolink_ros.core.validate import (boolean, bounded, Bounds, choice, finite, integer, per_joint,
+                                       vector)
 
 POSITIVE = Bounds(minimum=0.0, exclusive=True).check_finite
 NON_NEGATIVE = Bounds(minimum=0.0).check_finite
@@ -137,3 +140,28 @@ def test_per_joint_a_list_typed_for_a_number_default_is_not_at_its_default():
 def test_per_joint_a_string_or_none_is_one_value_not_a_list():
     assert _refused(_joints, c='abc') == "law.c[0]: expected a number, got 'abc'"
     assert _refused(_joints, c=None) == 'law.c: expected a list of 2 numbers, got None'
+
+
+def test_bounds_without_a_range_take_any_number_and_say_nothing():
+    assert Bounds().text() == '' and Bounds().check('x', -1e300) == -1e300
+    assert _refused(Bounds(maximum=1.0).check, 'x', 2.0) == 'x: must be <= 1, got 2.0'
+    assert _refused(Bounds(maximum=1.0, why='it hurts').check, 'x', 2.0) == (
+        'x: must be <= 1 (beyond it it hurts), got 2.0')
+
+
+def test_a_bounded_field_without_a_description_has_none():
+    """The law registry refuses such a gain: the schema and docs need its description."""
+    @dataclass(frozen=True)
+    class Bare:
+        k: float = bounded(1.0, minimum=0.0)
+
+    with pytest.raises(ValueError) as err:
+        Law('bare', 'a law', Bare, output=None, constants=None)
+    assert str(err.value) == ("bare: gains ['k'] need a description: declare them with "
+                              'gain(default, description)')
+
+
+def test_a_vector_field_is_named_in_its_errors_by_its_parameter_name():
+    assert _refused(ArmPhysics, armature=[1.0, 'a']) == "armature[1]: expected a number, got 'a'"
+    assert _refused(ArmPhysics, static_friction='x') == (
+        "friction.static[0]: expected a number, got 'x'")
