@@ -11,8 +11,8 @@ import pytest
 from twolink_ros.core.controllers import Law
 from twolink_ros.core.errors import ConfigError
 from twolink_ros.core.real_arm import ArmPhysics
-from twolink_ros.core.validate import (boolean, bounded, Bounds, choice, finite, integer, per_joint,
-                                       vector)
+from twolink_ros.core.validate import (boolean, bounded, Bounds, choice, finite, integer,
+                                       per_joint, vector)
 
 POSITIVE = Bounds(minimum=0.0, exclusive=True).check_finite
 NON_NEGATIVE = Bounds(minimum=0.0).check_finite
