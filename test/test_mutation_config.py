@@ -44,6 +44,11 @@ def test_scenario_is_frozen():
         PAPER.duration = -1.0
 
 
+def test_a_duration_is_kept_as_a_float():
+    duration = replace(PAPER, duration=2).duration
+    assert duration == 2.0 and type(duration) is float
+
+
 def test_a_negative_duration_is_refused_naming_plant_duration():
     with pytest.raises(ConfigError) as err:
         replace(PAPER, duration=-1.0)
