@@ -12,8 +12,9 @@ from twolink_ros.core.builders import (controller_from_params, disturbance_from_
                                        plant_from_params, reference_from_params)
 from twolink_ros.core.controllers import AbsmcGains
 from twolink_ros.core.errors import ConfigError
-from twolink_ros.core.params import (check, CONTROLLER, did_you_mean, DISTURBANCE, PLANT,
-                                     TRAJECTORY, with_defaults)
+from twolink_ros.core.params import (check, CONTROLLER, did_you_mean, DISTURBANCE, KINDS,
+                                     ParamSpec, PLANT, TRAJECTORY, with_defaults)
+from twolink_ros.ros.parameters import descriptor
 
 KNOWN = {spec.name for spec in CONTROLLER}
 
@@ -253,3 +254,29 @@ def test_the_torque_limit_given_is_the_controllers():
     config = controller_from_params(
         with_defaults(CONTROLLER, {'torque_limit': [3.0, 1.5]}, 'controller'))
     assert tuple(config.torque_limit) == (3.0, 1.5)
+
+
+# main's ParamSpec (the bounds of a spec from its source field); its survivors.
+@pytest.mark.parametrize('default', [[1, 2], (1.0, 2.0), None])
+def test_a_default_of_no_ros_type_is_refused_in_one_line(default):
+    """A list of ints or a tuple would be declared as a double array the node refuses."""
+    with pytest.raises(ValueError) as err:
+        ParamSpec('x', default, 'd')
+    assert str(err.value) == f'no parameter kind for the default {default!r}'
+
+
+def test_a_kind_of_no_ros_type_is_refused_in_one_line():
+    with pytest.raises(ValueError) as err:
+        ParamSpec('x', 1.0, 'd', kind='float')
+    assert str(err.value) == f"x: kind 'float' is not one of {KINDS}"
+
+
+def test_each_spec_makes_the_ros_descriptor_of_its_range():
+    """A spec of a bounded field has its range: the node declares it (ros2 param describe)."""
+    for schema in (PLANT, TRAJECTORY, DISTURBANCE, CONTROLLER):
+        for spec in schema:
+            assert isinstance(spec.read_only, bool), spec.name
+            assert descriptor(spec).read_only == spec.read_only, spec.name
+    timeout = descriptor(SPECS['safety.state_timeout'])
+    assert [(r.from_value, r.to_value) for r in timeout.floating_point_range] == [(0.0, 1.0)]
+    assert timeout.additional_constraints == '> 0, <= 1'
