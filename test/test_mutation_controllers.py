@@ -5,7 +5,7 @@ What the mutation re-run of controllers.py (issue 25) found no test pinned
 (docs/MUTATION.md lists the mutants each test kills).
 """
 
-from dataclasses import FrozenInstanceError
+from dataclasses import fields, FrozenInstanceError
 
 import pytest
 from twolink_ros.core.controllers import AbsmcGains, LAWS
@@ -28,3 +28,27 @@ def test_absmc_gains_with_m_only_semi_definite_are_refused_in_one_line():
     assert str(err.value) == (
         'absmc gains: M of eq. (56) must be positive definite (lam=(0.5, 5.0), '
         'k1=(0.5, 50.0), h=(0.25, 3.0)); smallest eigenvalue 0')
+
+
+def _per_joint(law):
+    """Return {name: default} of the gains of ``law`` given one value per joint (a tuple)."""
+    return {f.name: f.default for f in fields(law.gains) if isinstance(f.default, tuple)}
+
+
+@pytest.mark.parametrize('law', sorted(LAWS))
+def test_every_gain_error_names_its_law_gain_and_joint(law):
+    """A gain of zero, or of the wrong length, is one line naming law.gain (and the joint)."""
+    gains = LAWS[law].gains
+    per_joint = _per_joint(LAWS[law])
+    for name, _ in LAWS[law].params:
+        bad, where = ((10.0, 0.0), f'{name}[1]') if name in per_joint else (0.0, name)
+        with pytest.raises(ConfigError) as err:
+            gains(**{name: bad})
+        assert str(err.value) == f'{law}.{where}: must be > 0, got 0.0'
+    for name in per_joint:
+        # The gains of two values at their defaults (absmc.k2's one value is every joint's).
+        like = ', '.join(other for other in per_joint
+                         if other != name and len(per_joint[other]) == 2)
+        with pytest.raises(ConfigError) as err:
+            gains(**{name: (1.0, 2.0, 3.0)})
+        assert str(err.value) == f'{law}.{name}: expected 2 values like {like}, got 3'
