@@ -5,11 +5,16 @@ What the mutation re-run of controllers.py (issue 25) found no test pinned
 (docs/MUTATION.md lists the mutants each test kills).
 """
 
-from dataclasses import fields, FrozenInstanceError
+from dataclasses import dataclass, fields, FrozenInstanceError
 
+import numpy as np
 import pytest
-from twolink_ros.core.controllers import AbsmcGains, LAWS
+from twolink_ros.core.controllers import (AbsmcGains, ControllerConfig, gain, LAWS, Law,
+                                          make_controller, pd_gravity_law)
 from twolink_ros.core.errors import ConfigError
+from twolink_ros.core.references import ReferenceSample
+
+NO_LIMIT = (1e9, 1e9)
 
 
 @pytest.mark.parametrize('law', sorted(LAWS))
@@ -52,3 +57,27 @@ def test_every_gain_error_names_its_law_gain_and_joint(law):
         with pytest.raises(ConfigError) as err:
             gains(**{name: (1.0, 2.0, 3.0)})
         assert str(err.value) == f'{law}.{name}: expected 2 values like {like}, got 3'
+
+
+def test_stsmc_on_the_reference_is_the_model_torque_and_integrates_nothing():
+    """s = 0 exactly (sgn 0): tau = B ddq_d + C dq + g, as computed torque's; dz/dt = 0."""
+    q, v = np.array([0.3, -0.7]), np.array([0.4, 0.2])
+    ref = ReferenceSample(q, v, np.array([1.5, -2.0]))
+    stsmc, computed = (make_controller(ControllerConfig(kind=kind, torque_limit=NO_LIMIT))
+                       for kind in ('stsmc', 'computed_torque'))
+    out = stsmc.update(0.0, q, v, ref)
+    assert out.tau.tolist() == computed.update(0.0, q, v, ref).tau.tolist()
+    assert out.s.tolist() == [0.0, 0.0] and stsmc.rate == (0.0, 0.0)
+
+
+def test_a_law_with_a_gain_without_a_description_is_refused_in_one_line():
+    """Every gain needs its description (the parameter schema and docs read it)."""
+    @dataclass(frozen=True)
+    class Gains:
+        kp: tuple = gain((1.0, 1.0), 'proportional gain')
+        kd: tuple = (1.0, 1.0)
+
+    with pytest.raises(ValueError) as err:
+        Law('pd_bare', 'a PD without its words', Gains, pd_gravity_law, lambda g: g)
+    assert str(err.value) == ("pd_bare: gains ['kd'] need a description: declare them with "
+                              'gain(default, description)')
