@@ -9,9 +9,10 @@ from dataclasses import dataclass, fields, FrozenInstanceError
 
 import numpy as np
 import pytest
-from twolink_ros.core.controllers import (AbsmcGains, ControllerConfig, gain, LAWS, Law,
-                                          make_controller, pd_gravity_law)
+from twolink_ros.core.controllers import (AbsmcGains, Controller, ControllerConfig, gain, LAWS,
+                                          Law, make_controller, pd_gravity_law)
 from twolink_ros.core.errors import ConfigError
+from twolink_ros.core.model import Friction
 from twolink_ros.core.references import ReferenceSample
 
 NO_LIMIT = (1e9, 1e9)
@@ -81,3 +82,10 @@ def test_a_law_with_a_gain_without_a_description_is_refused_in_one_line():
         Law('pd_bare', 'a PD without its words', Gains, pd_gravity_law, lambda g: g)
     assert str(err.value) == ("pd_bare: gains ['kd'] need a description: declare them with "
                               'gain(default, description)')
+
+
+def test_gains_of_no_law_are_one_line_listing_the_laws():
+    """Controller(gains) of a type no law has names the type and every law."""
+    with pytest.raises(ConfigError) as err:
+        Controller(Friction())
+    assert str(err.value) == f'gains: Friction are the gains of no law of {sorted(LAWS)}'
