@@ -12,10 +12,11 @@ import pytest
 from twolink_ros.core.controllers import (AbsmcGains, Controller, ControllerConfig, gain, LAWS,
                                           Law, make_controller, pd_gravity_law)
 from twolink_ros.core.errors import ConfigError
-from twolink_ros.core.model import Friction
+from twolink_ros.core.model import Friction, UrdfArm
 from twolink_ros.core.references import ReferenceSample
 
 NO_LIMIT = (1e9, 1e9)
+URDF = 'urdf/ur5.urdf'  # never loaded here: the config checks only the joints it names
 
 
 @pytest.mark.parametrize('law', sorted(LAWS))
@@ -89,3 +90,25 @@ def test_gains_of_no_law_are_one_line_listing_the_laws():
     with pytest.raises(ConfigError) as err:
         Controller(Friction())
     assert str(err.value) == f'gains: Friction are the gains of no law of {sorted(LAWS)}'
+
+
+def test_a_urdf_arms_torque_limit_is_one_per_joint_it_names():
+    """Two limits for two joints named are taken; for three named, one line."""
+    config = ControllerConfig(urdf_arm=UrdfArm(URDF, ('a', 'b')), torque_limit=(3.0, 2.0))
+    assert config.torque_limit == (3.0, 2.0)
+    with pytest.raises(ConfigError) as err:
+        ControllerConfig(urdf_arm=UrdfArm(URDF, ('a', 'b', 'c')))
+    assert str(err.value) == 'torque_limit: expected 3 values (one per joint), got 2'
+
+
+def test_a_urdf_arm_without_joints_named_is_checked_when_its_model_is_built():
+    """
+    joints None (the URDF's own): the config cannot count them, the controller can.
+
+    Before, the config took len(None): a TypeError instead of one line.
+    """
+    config = ControllerConfig(urdf_arm=UrdfArm(URDF, None))
+    assert config.urdf_arm.joints is None
+    with pytest.raises(ConfigError) as err:
+        make_controller(config)
+    assert str(err.value) == 'absmc.lam: expected 6 values (one per joint of the model), got 2'

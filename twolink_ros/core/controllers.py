@@ -524,8 +524,10 @@ class ControllerConfig:
         object.__setattr__(self, 'torque_limit', vector(
             'torque_limit', self.torque_limit, size=gain_joints(self.gains)))
         check_fields(self)
-        if self.urdf_arm is not None and len(self.urdf_arm.joints) != len(self.torque_limit):
-            raise ConfigError(f'torque_limit: expected {len(self.urdf_arm.joints)} values '
+        # joints None are the URDF's own: the controller counts them when it loads it.
+        joints = None if self.urdf_arm is None else self.urdf_arm.joints
+        if joints is not None and len(joints) != len(self.torque_limit):
+            raise ConfigError(f'torque_limit: expected {len(joints)} values '
                               f'(one per joint), got {len(self.torque_limit)}')
 
     @property
