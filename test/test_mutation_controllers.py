@@ -9,8 +9,8 @@ from dataclasses import dataclass, fields, FrozenInstanceError
 
 import numpy as np
 import pytest
-from twolink_ros.core.controllers import (AbsmcGains, Controller, ControllerConfig, gain, LAWS,
-                                          Law, make_controller, pd_gravity_law)
+from twolink_ros.core.controllers import (AbsmcGains, Controller, ControllerConfig, gain, Law,
+                                          LAWS, make_controller, pd_gravity_law)
 from twolink_ros.core.errors import ConfigError
 from twolink_ros.core.model import Friction, UrdfArm
 from twolink_ros.core.references import ReferenceSample
@@ -29,7 +29,7 @@ def test_every_laws_gains_are_frozen(law):
 
 
 def test_absmc_gains_with_m_only_semi_definite_are_refused_in_one_line():
-    """h (k1 + lam) = 1/4 exactly: M of eq. (56) has the eigenvalue 0.0, not > 0."""
+    """With h (k1 + lam) = 1/4 exactly, M of eq. (56) has the eigenvalue 0.0, not > 0."""
     with pytest.raises(ConfigError) as err:
         AbsmcGains(lam=(0.5, 5.0), k1=(0.5, 50.0), h=(0.25, 3.0))
     assert str(err.value) == (
@@ -62,7 +62,7 @@ def test_every_gain_error_names_its_law_gain_and_joint(law):
 
 
 def test_stsmc_on_the_reference_is_the_model_torque_and_integrates_nothing():
-    """s = 0 exactly (sgn 0): tau = B ddq_d + C dq + g, as computed torque's; dz/dt = 0."""
+    """On it s = 0 exactly (sgn 0): tau = B ddq_d + C dq + g, as computed torque's; dz/dt 0."""
     q, v = np.array([0.3, -0.7]), np.array([0.4, 0.2])
     ref = ReferenceSample(q, v, np.array([1.5, -2.0]))
     stsmc, computed = (make_controller(ControllerConfig(kind=kind, torque_limit=NO_LIMIT))
@@ -103,7 +103,7 @@ def test_a_urdf_arms_torque_limit_is_one_per_joint_it_names():
 
 def test_a_urdf_arm_without_joints_named_is_checked_when_its_model_is_built():
     """
-    joints None (the URDF's own): the config cannot count them, the controller can.
+    With joints None (the URDF's own) the config cannot count them; the controller can.
 
     Before, the config took len(None): a TypeError instead of one line.
     """
