@@ -55,10 +55,9 @@ def paper():
 
 # --- gain validation -------------------------------------------------------------------
 
-VECTOR_GAINS = [(AbsmcGains, 'absmc', name) for name in ('lam', 'k1', 'h')] + [
-    (ComputedTorqueGains, 'computed_torque', 'kp'), (ComputedTorqueGains, 'computed_torque', 'kd'),
-    (SmcGains, 'smc', 'lam'), (SmcGains, 'smc', 'k'), (SmcGains, 'smc', 'boundary_layer'),
-    (PdGravityGains, 'pd_gravity', 'kp'), (PdGravityGains, 'pd_gravity', 'kd')]
+# Every diagonal gain of every law (a default of one value per joint of the paper arm).
+VECTOR_GAINS = [(law.gains, name, f.name) for name, law in LAWS.items()
+                for f in fields(law.gains) if isinstance(f.default, tuple) and len(f.default) == 2]
 
 
 @pytest.mark.parametrize('cls, section, name', VECTOR_GAINS)
