@@ -1,0 +1,68 @@
+"""
+What the mutation run of core/batch.py's new lanes found untested (docs/MUTATION.md, issue 25).
+
+The lanes' gains of any law ('law.gain'), their checks and messages, the run's checks
+(``checked_run``) and the lanes of an arm of a URDF (the law stacked over the joints,
+the controller's model as Pinocchio operators over the lanes).
+"""
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+from numpy.testing import assert_array_equal
+import pytest
+from twolink_ros.core.batch import Lanes
+from twolink_ros.core.controllers import LAWS
+from twolink_ros.core.errors import ConfigError
+from twolink_ros.formats.params_file import load_scenario
+
+PAPER = Path(__file__).resolve().parents[1] / 'config' / 'paper.yaml'
+
+
+@pytest.fixture(scope='module')
+def paper():
+    return load_scenario(PAPER)
+
+
+def _fields(size: int, **changes) -> dict:
+    """Return the four required fields of ``size`` neutral lanes of two joints, changed."""
+    fields = {'mass_scale': np.ones(size), 'pulse_amplitude': np.zeros((size, 2)),
+              'viscous_scale': np.ones(size), 'coulomb_scale': np.ones(size)}
+    return {**fields, **changes}
+
+
+def test_lanes_are_frozen(paper):
+    """Lanes are checked when built (and their gains by ``like``): a field set later skips it."""
+    lanes = Lanes.like(paper, 2)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        lanes.gains = {'absmc.k2': np.zeros((2, 2))}
+
+
+def test_lanes_built_without_gains_vary_none():
+    """The gains field may be left out: no gain varies (not a TypeError)."""
+    lanes = Lanes(**_fields(2))
+    assert lanes.gains == {} and len(lanes) == 2
+
+
+def test_a_gain_of_no_law_names_the_laws(paper):
+    """The whole line: the key and the laws whose gains a lane may vary."""
+    with pytest.raises(ConfigError) as err:
+        Lanes.like(paper, 1, gains={'lqr.k': 1.0})
+    assert str(err.value) == (f"gains: 'lqr.k' is no gain of a law (law.gain, a law of "
+                              f'{sorted(LAWS)})')
+
+
+def test_a_lane_field_of_the_wrong_size_is_one_line():
+    """Every field has one value per lane: the field, the count and the shape given."""
+    with pytest.raises(ConfigError) as err:
+        Lanes(**_fields(2, viscous_scale=[1.0]))
+    assert str(err.value) == 'viscous_scale: expected 2 values, got shape (1,)'
+
+
+def test_a_latency_of_no_whole_period_names_the_first_such_value():
+    """1 is whole (and odd), 2.5 is not: the message gives 2.5, the first not whole."""
+    with pytest.raises(ConfigError) as err:
+        Lanes(**_fields(3, latency=[1.0, 2.5, 0.5]))
+    assert str(err.value) == ('latency: every value must be a whole number of control '
+                              'periods, got 2.5')
