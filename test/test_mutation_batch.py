@@ -12,7 +12,8 @@ from pathlib import Path
 import numpy as np
 from numpy.testing import assert_array_equal
 import pytest
-from twolink_ros.core.batch import Lanes
+from twolink_ros.core import batch
+from twolink_ros.core.batch import Lanes, simulate_batch
 from twolink_ros.core.controllers import LAWS
 from twolink_ros.core.errors import ConfigError
 from twolink_ros.formats.params_file import load_scenario
@@ -66,3 +67,33 @@ def test_a_latency_of_no_whole_period_names_the_first_such_value():
         Lanes(**_fields(3, latency=[1.0, 2.5, 0.5]))
     assert str(err.value) == ('latency: every value must be a whole number of control '
                               'periods, got 2.5')
+
+
+def test_lanes_with_what_a_real_arm_adds_run_one_by_one(paper):
+    """Lanes without latency, payload or noise advance together; with any, one by one."""
+    assert not Lanes.like(paper, 2).real_arm
+    assert batch._loop_of(paper, Lanes.like(paper, 2)) is batch._Loop
+    for name in batch.REAL_ARM_FIELDS:
+        lanes = Lanes(**_fields(2, **{name: [0.0, 1.0]}))
+        assert lanes.real_arm is True, name
+        assert batch._loop_of(paper, lanes) is batch._LaneLoop, name
+
+
+def test_take_keeps_each_lanes_gains(paper):
+    """A subset of the lanes (a chunk) has the gains of the lanes it takes."""
+    lanes = Lanes.like(paper, 3, mass_scale=[1.0, 2.0, 3.0],
+                       gains={'absmc.k2': [4.0, 5.0, 6.0], 'absmc.phi_hat_limit': [7.0, 8.0, 9.0]})
+    part = lanes.take(slice(1, 3))
+    assert_array_equal(part.mass_scale, [2.0, 3.0])
+    assert sorted(part.gains) == ['absmc.k2', 'absmc.phi_hat_limit']
+    assert_array_equal(part.gains['absmc.k2'], [[5.0, 5.0], [6.0, 6.0]])
+    assert_array_equal(part.gains['absmc.phi_hat_limit'], [8.0, 9.0])
+
+
+def test_lanes_of_other_joints_than_the_arms_are_one_line(paper):
+    """Two joints of pulse amplitude per lane on a seven-joint arm: the whole line."""
+    panda = load_scenario(PAPER.parent / 'panda.yaml')
+    with pytest.raises(ConfigError) as err:
+        simulate_batch(panda, Lanes.like(paper, 2), duration=0.01)
+    assert str(err.value) == ('pulse_amplitude: expected 7 values per lane (one per joint '
+                              'of the arm), got 2')
