@@ -10,12 +10,13 @@ import dataclasses
 from pathlib import Path
 
 import numpy as np
-from numpy.testing import assert_array_equal
+from numpy.testing import assert_allclose, assert_array_equal
 import pytest
 from twolink_ros.core import batch
 from twolink_ros.core.batch import Lanes, simulate_batch
 from twolink_ros.core.controllers import LAWS
 from twolink_ros.core.errors import ConfigError
+from twolink_ros.core.simulation import simulate
 from twolink_ros.formats.params_file import load_scenario
 
 PAPER = Path(__file__).resolve().parents[1] / 'config' / 'paper.yaml'
@@ -97,3 +98,25 @@ def test_lanes_of_other_joints_than_the_arms_are_one_line(paper):
         simulate_batch(panda, Lanes.like(paper, 2), duration=0.01)
     assert str(err.value) == ('pulse_amplitude: expected 7 values per lane (one per joint '
                               'of the arm), got 2')
+
+
+@pytest.mark.parametrize('kind', ['absmc', 'stsmc'])
+def test_one_lane_of_a_urdf_arm_is_its_simulate(kind):
+    """
+    A batch of one lane (a chunk of one) of the Panda: Pinocchio's algorithms over one column.
+
+    Every use of the model (B x, B^-1 s, B a + C dq + g, g) at a mass scale not 1, so
+    each reaches the one-column path of ``_over_lanes``.
+    """
+    panda = load_scenario(PAPER.parent / 'panda.yaml')
+    sc = dataclasses.replace(panda, duration=0.05, plant=dataclasses.replace(
+        panda.plant, substeps=1, tip_force=(1.0, -2.0, 3.0)))
+    lanes = Lanes.like(sc, 1, mass_scale=1.4, viscous_scale=2.0, pulse_amplitude=0.0)
+    assert batch._loop_of(sc, lanes) is batch._ArmLoop
+    result = simulate_batch(sc, lanes, controller=kind, record=True, settle=0.02)
+    single = simulate(lanes.scenario(sc, 0), kind)
+    for name in ('q', 'v', 'tau', 'phi_hat', 'e1'):
+        assert result.series[name].shape == (51, 1, 7)
+        assert_allclose(result.series[name][:, 0], getattr(single, name), rtol=0.0, atol=1e-9,
+                        err_msg=name)
+    assert np.abs(result.series['tau']).max() > 0.1
