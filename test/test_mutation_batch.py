@@ -100,7 +100,7 @@ def test_lanes_of_other_joints_than_the_arms_are_one_line(paper):
                               'of the arm), got 2')
 
 
-@pytest.mark.parametrize('kind', ['absmc', 'stsmc'])
+@pytest.mark.parametrize('kind', ['absmc', 'stsmc', 'pd_gravity'])
 def test_one_lane_of_a_urdf_arm_is_its_simulate(kind):
     """
     A batch of one lane (a chunk of one) of the Panda: Pinocchio's algorithms over one column.
