@@ -1,0 +1,122 @@
+"""
+What the mutation run of core/batch.py's new lanes found untested (docs/MUTATION.md, issue 25).
+
+The lanes' gains of any law ('law.gain'), their checks and messages, the run's checks
+(``checked_run``) and the lanes of an arm of a URDF (the law stacked over the joints,
+the controller's model as Pinocchio operators over the lanes).
+"""
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+from numpy.testing import assert_allclose, assert_array_equal
+import pytest
+from twolink_ros.core import batch
+from twolink_ros.core.batch import Lanes, simulate_batch
+from twolink_ros.core.controllers import LAWS
+from twolink_ros.core.errors import ConfigError
+from twolink_ros.core.simulation import simulate
+from twolink_ros.formats.params_file import load_scenario
+
+PAPER = Path(__file__).resolve().parents[1] / 'config' / 'paper.yaml'
+
+
+@pytest.fixture(scope='module')
+def paper():
+    return load_scenario(PAPER)
+
+
+def _fields(size: int, **changes) -> dict:
+    """Return the four required fields of ``size`` neutral lanes of two joints, changed."""
+    fields = {'mass_scale': np.ones(size), 'pulse_amplitude': np.zeros((size, 2)),
+              'viscous_scale': np.ones(size), 'coulomb_scale': np.ones(size)}
+    return {**fields, **changes}
+
+
+def test_lanes_are_frozen(paper):
+    """Lanes are checked when built (and their gains by ``like``): a field set later skips it."""
+    lanes = Lanes.like(paper, 2)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        lanes.gains = {'absmc.k2': np.zeros((2, 2))}
+
+
+def test_lanes_built_without_gains_vary_none():
+    """The gains field may be left out: no gain varies (not a TypeError)."""
+    lanes = Lanes(**_fields(2))
+    assert lanes.gains == {} and len(lanes) == 2
+
+
+def test_a_gain_of_no_law_names_the_laws(paper):
+    """The whole line: the key and the laws whose gains a lane may vary."""
+    with pytest.raises(ConfigError) as err:
+        Lanes.like(paper, 1, gains={'lqr.k': 1.0})
+    assert str(err.value) == (f"gains: 'lqr.k' is no gain of a law (law.gain, a law of "
+                              f'{sorted(LAWS)})')
+
+
+def test_a_lane_field_of_the_wrong_size_is_one_line():
+    """Every field has one value per lane: the field, the count and the shape given."""
+    with pytest.raises(ConfigError) as err:
+        Lanes(**_fields(2, viscous_scale=[1.0]))
+    assert str(err.value) == 'viscous_scale: expected 2 values, got shape (1,)'
+
+
+def test_a_latency_of_no_whole_period_names_the_first_such_value():
+    """1 is whole (and odd), 2.5 is not: the message gives 2.5, the first not whole."""
+    with pytest.raises(ConfigError) as err:
+        Lanes(**_fields(3, latency=[1.0, 2.5, 0.5]))
+    assert str(err.value) == ('latency: every value must be a whole number of control '
+                              'periods, got 2.5')
+
+
+def test_lanes_with_what_a_real_arm_adds_run_one_by_one(paper):
+    """Lanes without latency, payload or noise advance together; with any, one by one."""
+    assert not Lanes.like(paper, 2).real_arm
+    assert batch._loop_of(paper, Lanes.like(paper, 2)) is batch._Loop
+    for name in batch.REAL_ARM_FIELDS:
+        lanes = Lanes(**_fields(2, **{name: [0.0, 1.0]}))
+        assert lanes.real_arm is True, name
+        assert batch._loop_of(paper, lanes) is batch._LaneLoop, name
+
+
+def test_take_keeps_each_lanes_gains(paper):
+    """A subset of the lanes (a chunk) has the gains of the lanes it takes."""
+    lanes = Lanes.like(paper, 3, mass_scale=[1.0, 2.0, 3.0],
+                       gains={'absmc.k2': [4.0, 5.0, 6.0], 'absmc.phi_hat_limit': [7.0, 8.0, 9.0]})
+    part = lanes.take(slice(1, 3))
+    assert_array_equal(part.mass_scale, [2.0, 3.0])
+    assert sorted(part.gains) == ['absmc.k2', 'absmc.phi_hat_limit']
+    assert_array_equal(part.gains['absmc.k2'], [[5.0, 5.0], [6.0, 6.0]])
+    assert_array_equal(part.gains['absmc.phi_hat_limit'], [8.0, 9.0])
+
+
+def test_lanes_of_other_joints_than_the_arms_are_one_line(paper):
+    """Two joints of pulse amplitude per lane on a seven-joint arm: the whole line."""
+    panda = load_scenario(PAPER.parent / 'panda.yaml')
+    with pytest.raises(ConfigError) as err:
+        simulate_batch(panda, Lanes.like(paper, 2), duration=0.01)
+    assert str(err.value) == ('pulse_amplitude: expected 7 values per lane (one per joint '
+                              'of the arm), got 2')
+
+
+@pytest.mark.parametrize('kind', ['absmc', 'stsmc', 'pd_gravity'])
+def test_one_lane_of_a_urdf_arm_is_its_simulate(kind):
+    """
+    A batch of one lane (a chunk of one) of the Panda: Pinocchio's algorithms over one column.
+
+    Every use of the model (B x, B^-1 s, B a + C dq + g, g) at a mass scale not 1, so
+    each reaches the one-column path of ``_over_lanes``.
+    """
+    panda = load_scenario(PAPER.parent / 'panda.yaml')
+    sc = dataclasses.replace(panda, duration=0.05, plant=dataclasses.replace(
+        panda.plant, substeps=1, tip_force=(1.0, -2.0, 3.0)))
+    lanes = Lanes.like(sc, 1, mass_scale=1.4, viscous_scale=2.0, pulse_amplitude=0.0)
+    assert batch._loop_of(sc, lanes) is batch._ArmLoop
+    result = simulate_batch(sc, lanes, controller=kind, record=True, settle=0.02)
+    single = simulate(lanes.scenario(sc, 0), kind)
+    for name in ('q', 'v', 'tau', 'phi_hat', 'e1'):
+        assert result.series[name].shape == (51, 1, 7)
+        assert_allclose(result.series[name][:, 0], getattr(single, name), rtol=0.0, atol=1e-9,
+                        err_msg=name)
+    assert np.abs(result.series['tau']).max() > 0.1
