@@ -9,6 +9,11 @@ from dataclasses import replace
 import pytest
 from support import ROOT
 from twolink_ros.analysis.paper import scenario_notes
+from twolink_ros.analysis.unknown_plant import unknown_to_controller
+from twolink_ros.core.errors import ConfigError
+from twolink_ros.core.model import Friction, UrdfArm
+from twolink_ros.core.plant import PlantConfig
+from twolink_ros.core.real_arm import ArmPhysics
 from twolink_ros.formats.params_file import load_scenario
 
 PAPER = load_scenario(ROOT / 'config' / 'paper.yaml')
@@ -22,3 +27,23 @@ def test_the_report_names_the_engine_that_integrates():
         'control rate 1000 Hz with zero-order hold, 10 RK4 substeps per period (ours).')
     assert scenario_notes(mujoco)[2].endswith(
         'control rate 1000 Hz with zero-order hold, 2 MuJoCo RK4 substeps per period (ours).')
+
+
+def test_one_value_of_armature_or_static_friction_is_one_per_joint():
+    """The plant's physics holds a value per joint; the report names each joint's."""
+    pytest.importorskip('mujoco')
+    plant = replace(PAPER.plant, engine='mujoco', friction=Friction((0.0, 0.0), (0.1, 0.1)),
+                    physics=ArmPhysics(armature=0.05, static_friction=0.2))
+    assert plant.physics.armature == (0.05, 0.05)
+    assert plant.physics.static_friction == (0.2, 0.2)
+    assert unknown_to_controller(replace(PAPER, plant=plant)) == [
+        'engine mujoco', 'armature 0.05, 0.05 kg m^2',
+        'Stribeck friction 0.2, 0.2 N m at 0.01 rad/s']
+
+
+def test_a_tip_force_of_four_axes_on_a_urdf_arm_is_one_line():
+    arm = UrdfArm(str(ROOT / 'urdf' / 'twolink.urdf'), ('joint1', 'joint2'))
+    with pytest.raises(ConfigError) as err:
+        PlantConfig(urdf_arm=arm, tip_force=(1.0, 2.0, 3.0, 4.0))
+    assert str(err.value) == ('tip_force: expected (x, y, z) or (x, y) [N] in the base frame, '
+                              'got (1.0, 2.0, 3.0, 4.0)')
