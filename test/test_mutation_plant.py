@@ -5,6 +5,7 @@ docs/MUTATION.md lists the mutants each test kills.
 """
 
 from dataclasses import replace
+import sys
 
 import pytest
 from support import ROOT
@@ -47,3 +48,12 @@ def test_a_tip_force_of_four_axes_on_a_urdf_arm_is_one_line():
         PlantConfig(urdf_arm=arm, tip_force=(1.0, 2.0, 3.0, 4.0))
     assert str(err.value) == ('tip_force: expected (x, y, z) or (x, y) [N] in the base frame, '
                               'got (1.0, 2.0, 3.0, 4.0)')
+
+
+def test_the_mujoco_engine_without_mujoco_is_one_line(monkeypatch):
+    """A Python where mujoco cannot import: the line says what to install."""
+    monkeypatch.setitem(sys.modules, 'mujoco', None)
+    with pytest.raises(ConfigError) as err:
+        replace(PAPER.plant, engine='mujoco')
+    assert str(err.value) == ("engine: mujoco needs the Python package 'mujoco' (pip install "
+                              'mujoco; requirements.txt has it)')
