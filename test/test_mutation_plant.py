@@ -13,7 +13,7 @@ from twolink_ros.analysis.paper import scenario_notes
 from twolink_ros.analysis.unknown_plant import unknown_to_controller
 from twolink_ros.core.errors import ConfigError
 from twolink_ros.core.model import Friction, UrdfArm
-from twolink_ros.core.plant import PlantConfig
+from twolink_ros.core.plant import make_plant, PlantConfig, UrdfPlant
 from twolink_ros.core.real_arm import ArmPhysics
 from twolink_ros.formats.params_file import load_scenario
 
@@ -57,3 +57,17 @@ def test_the_mujoco_engine_without_mujoco_is_one_line(monkeypatch):
         replace(PAPER.plant, engine='mujoco')
     assert str(err.value) == ("engine: mujoco needs the Python package 'mujoco' (pip install "
                               'mujoco; requirements.txt has it)')
+
+
+def test_state_lists_are_the_state_as_lists_of_floats():
+    """What the plant node publishes: (q, dq) of the paper arm and of an arm of a URDF."""
+    start = {'initial_position': (0.3, -0.2), 'initial_velocity': (0.5, 1.5)}
+    paper = make_plant(replace(PAPER.plant, **start))
+    urdf = UrdfPlant(UrdfArm(str(ROOT / 'urdf' / 'twolink.urdf'), ('joint1', 'joint2')).load(),
+                     **start)
+    for plant in (paper, urdf):
+        assert plant.state_lists() == ([0.3, -0.2], [0.5, 1.5])
+        plant.step(0.0, 1e-3, (1.0, -1.0))
+        q, v = plant.state_lists()
+        assert (q, v) == (plant.q.tolist(), plant.v.tolist()) and q != [0.3, -0.2]
+        assert all(type(x) is float for x in q + v)
