@@ -7,6 +7,7 @@ docs/MUTATION.md lists the mutants each test kills.
 from dataclasses import replace
 import sys
 
+import numpy as np
 import pytest
 from support import ROOT
 from twolink_ros.analysis.paper import scenario_notes
@@ -71,3 +72,21 @@ def test_state_lists_are_the_state_as_lists_of_floats():
         q, v = plant.state_lists()
         assert (q, v) == (plant.q.tolist(), plant.v.tolist()) and q != [0.3, -0.2]
         assert all(type(x) is float for x in q + v)
+
+
+def test_a_planar_tip_force_on_an_arm_of_a_urdf_has_no_z():
+    """(x, y) is (x, y, 0) in the base frame: the Panda feels a z force, so it tells."""
+    panda = UrdfArm(str(ROOT / 'urdf' / 'panda.urdf'), None).load()
+    q, v, tau_d = np.full(panda.n, 0.3), np.zeros(panda.n), np.zeros(panda.n)
+    planar, spatial = UrdfPlant(panda, tip_force=(1.0, 2.0)), UrdfPlant(panda)
+    z = UrdfPlant(panda).lumped_disturbance(q, v, tau_d, (0.0, 0.0, 1.0))
+    assert np.abs(z).max() > 0.1  # [N m] per N
+    np.testing.assert_array_equal(planar.lumped_disturbance(q, v, tau_d, (0.5, 0.5)),
+                                  spatial.lumped_disturbance(q, v, tau_d, (1.5, 2.5, 0.0)))
+
+
+def test_a_urdf_plant_with_friction_of_other_joints_is_one_line():
+    twolink = UrdfArm(str(ROOT / 'urdf' / 'twolink.urdf'), ('joint1', 'joint2')).load()
+    with pytest.raises(ConfigError) as err:
+        UrdfPlant(twolink, Friction((0.1,), (0.1,)))
+    assert str(err.value) == 'friction.viscous: expected 2 values, got 1'
