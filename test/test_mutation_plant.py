@@ -85,8 +85,15 @@ def test_a_planar_tip_force_on_an_arm_of_a_urdf_has_no_z():
                                   spatial.lumped_disturbance(q, v, tau_d, (1.5, 2.5, 0.0)))
 
 
-def test_a_urdf_plant_with_friction_of_other_joints_is_one_line():
+@pytest.mark.parametrize('given, text', [
+    ({'friction': Friction((0.1,), (0.1,))}, 'friction.viscous: expected 2 values, got 1'),
+    ({'tip_force': (1.0, 2.0, 3.0, 4.0)}, 'tip_force: expected 3 values, got 4'),
+    ({'initial_position': (1.0,)}, 'initial_position: expected 2 values, got 1'),
+    ({'initial_velocity': (1.0,)}, 'initial_velocity: expected 2 values, got 1'),
+    ({'substeps': 0}, 'substeps: must be >= 1, <= 1000, got 0'),
+    ({'substeps': 2.5}, 'substeps: expected an integer, got 2.5')])
+def test_a_bad_argument_of_a_urdf_plant_is_one_line_naming_it(given, text):
     twolink = UrdfArm(str(ROOT / 'urdf' / 'twolink.urdf'), ('joint1', 'joint2')).load()
     with pytest.raises(ConfigError) as err:
-        UrdfPlant(twolink, Friction((0.1,), (0.1,)))
-    assert str(err.value) == 'friction.viscous: expected 2 values, got 1'
+        UrdfPlant(twolink, **given)
+    assert str(err.value) == text
