@@ -11,7 +11,8 @@ import math
 
 import numpy as np
 import pytest
-from twolink_ros.core.metrics import compute_metrics, convergence_time
+from twolink_ros.core.metrics import compute_metrics, convergence_time, tracking_threshold
+from twolink_ros.core.references import QuinticReference
 
 T = [1.0, 1.5, 2.0, 2.5, 3.0]
 E1 = [[0.1, 0.3], [-0.02, 0.2], [0.004, 0.1], [-0.001, 0.05], [0.002, 0.01]]
@@ -75,3 +76,11 @@ def test_metrics_are_frozen():
         run.phi_hat_mse_min = 0.0
     with pytest.raises(FrozenInstanceError):
         run.joints[0].peak_torque = 0.0
+
+
+def test_a_reference_that_does_not_move_has_no_tracking_threshold():
+    """The reason, which ``twolink sweep`` shows after ``--threshold:``, is one line."""
+    still = QuinticReference(start=(0.3, 0.3), goal=(0.3, 0.3))
+    with pytest.raises(ValueError, match=r'^the reference does not move: no tracking '
+                                         r'threshold follows from it$'):
+        tracking_threshold(still)

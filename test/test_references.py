@@ -198,12 +198,28 @@ def test_references_keep_floats_and_tuples_of_two_floats():
                 assert all(type(v) is float for v in getattr(ref, name)), name
 
 
-@pytest.mark.parametrize('ref, name', [(SineReference(), 'amplitude'),
-                                       (QuinticReference(), 'goal')])
+@pytest.mark.parametrize('ref, name', [
+    (SineReference(), 'amplitude'), (QuinticReference(), 'goal'),
+    (WaypointReference([0.0, 1.0], [[0.0, 0.0], [1.0, 1.0]]), 'times')])
 def test_reference_configs_are_frozen(ref, name):
     """A sine reference caches its arrays (``_arrays``): no assignment may bypass that."""
     with pytest.raises(FrozenInstanceError):
         setattr(ref, name, getattr(ref, name))
+
+
+def test_waypoints_are_copied_and_compared_by_identity():
+    """The lists given are copied (a caller's later change moves nothing); references of
+    equal arrays compare and hash by identity, without numpy's ambiguous-truth error."""
+    times, positions = [0.0, 1.0], [[0.0, 0.0], [1.0, 1.0]]
+    ref = WaypointReference(times, positions)
+    before = ref.sample(0.5)
+    times[1], positions[1][0] = 4.0, 9.0
+    after = ref.sample(0.5)
+    assert np.array_equal(before.q, after.q) and np.array_equal(before.v, after.v)
+    assert isinstance(ref.times, np.ndarray) and ref.times.dtype == float
+    twin = WaypointReference([0.0, 1.0], [[0.0, 0.0], [1.0, 1.0]])
+    assert ref == ref and ref != twin
+    assert len({ref, twin}) == 2
 
 
 def test_waypoint_shape_error_gives_both_shapes():
