@@ -208,8 +208,12 @@ def test_reference_configs_are_frozen(ref, name):
 
 
 def test_waypoints_are_copied_and_compared_by_identity():
-    """The lists given are copied (a caller's later change moves nothing); references of
-    equal arrays compare and hash by identity, without numpy's ambiguous-truth error."""
+    """
+    Copy the waypoints given, and compare and hash by identity.
+
+    A caller's later change to its lists moves nothing; two references of equal arrays
+    compare without numpy's ambiguous-truth error.
+    """
     times, positions = [0.0, 1.0], [[0.0, 0.0], [1.0, 1.0]]
     ref = WaypointReference(times, positions)
     before = ref.sample(0.5)
