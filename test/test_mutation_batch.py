@@ -1,9 +1,10 @@
 """
-What the mutation run of core/batch.py's new lanes found untested (docs/MUTATION.md, issue 25).
+What the mutation runs of core/batch.py found untested (docs/MUTATION.md, issue 25).
 
 The lanes' gains of any law ('law.gain'), their checks and messages, the run's checks
 (``checked_run``) and the lanes of an arm of a URDF (the law stacked over the joints,
-the controller's model as Pinocchio operators over the lanes).
+the controller's model as Pinocchio operators over the lanes); then the paper lanes'
+loop, the metrics, the chunks of a sweep and the lanes run one by one.
 """
 
 import dataclasses
@@ -16,10 +17,14 @@ from twolink_ros.core import batch
 from twolink_ros.core.batch import Lanes, simulate_batch
 from twolink_ros.core.controllers import LAWS
 from twolink_ros.core.errors import ConfigError
+from twolink_ros.core.model import UrdfArm
 from twolink_ros.core.simulation import simulate
 from twolink_ros.formats.params_file import load_scenario
 
 PAPER = Path(__file__).resolve().parents[1] / 'config' / 'paper.yaml'
+RESULT_FIELDS = ('max_abs_error', 'max_error_after_settle', 'rms_error_after_settle',
+                 'convergence_time', 'peak_torque', 'saturated_fraction', 'torque_variation',
+                 'phi_hat_final', 'finite')
 
 
 @pytest.fixture(scope='module')
@@ -120,3 +125,26 @@ def test_one_lane_of_a_urdf_arm_is_its_simulate(kind):
         assert_allclose(result.series[name][:, 0], getattr(single, name), rtol=0.0, atol=1e-9,
                         err_msg=name)
     assert np.abs(result.series['tau']).max() > 0.1
+
+
+def test_a_chunk_keeps_no_series_and_has_the_batchs_metrics(paper):
+    """``run_chunk`` (a task of a sweep) records nothing: a chunk's memory does not grow."""
+    sc = dataclasses.replace(paper, duration=0.05)
+    lanes = Lanes.like(sc, 2, mass_scale=[1.0, 1.5])
+    chunk = batch.run_chunk(sc, lanes, 'absmc', 1, 0.02, 0.005)
+    assert chunk.series == {}
+    whole = simulate_batch(sc, lanes, substeps=1, settle=0.02)
+    for name in RESULT_FIELDS:
+        assert_array_equal(getattr(chunk, name), getattr(whole, name), err_msg=name)
+
+
+def test_a_urdf_plant_or_controller_model_takes_the_urdf_chunk(paper):
+    """Lanes per chunk: the paper arm's unless plant or controller model is of a URDF."""
+    arm = UrdfArm(str(PAPER.parents[1] / 'urdf' / 'twolink.urdf'), paper.joints)
+    plant = dataclasses.replace(paper, plant=dataclasses.replace(paper.plant, urdf_arm=arm))
+    model = dataclasses.replace(paper, controller=dataclasses.replace(paper.controller,
+                                                                      urdf_arm=arm))
+    assert batch.default_chunk(paper) == batch.DEFAULT_CHUNK['paper']
+    for scenario in (plant, model):
+        assert batch.of_a_urdf(scenario)
+        assert batch.default_chunk(scenario) == batch.DEFAULT_CHUNK['urdf']
