@@ -148,3 +148,15 @@ def test_a_urdf_plant_or_controller_model_takes_the_urdf_chunk(paper):
     for scenario in (plant, model):
         assert batch.of_a_urdf(scenario)
         assert batch.default_chunk(scenario) == batch.DEFAULT_CHUNK['urdf']
+
+
+def test_chunks_are_at_most_chunk_lanes_in_order_and_as_even_as_can_be():
+    """10 lanes by 4: three chunks (3, 4, 3); a whole count exactly; fewer lanes: one chunk."""
+    assert batch.chunk_bounds(10, 4) == [(0, 3), (3, 7), (7, 10)]
+    assert batch.chunk_bounds(8, 4) == [(0, 4), (4, 8)]
+    assert batch.chunk_bounds(4, 2.0) == [(0, 2), (2, 4)]
+    assert batch.chunk_bounds(1, 4) == [(0, 1)]
+    for chunk in (0, 1.5, -2):
+        with pytest.raises(ConfigError) as err:
+            batch.chunk_bounds(4, chunk)
+        assert str(err.value) == f'chunk: must be an integer >= 1, got {chunk}'
