@@ -160,3 +160,49 @@ def test_chunks_are_at_most_chunk_lanes_in_order_and_as_even_as_can_be():
         with pytest.raises(ConfigError) as err:
             batch.chunk_bounds(4, chunk)
         assert str(err.value) == f'chunk: must be an integer >= 1, got {chunk}'
+
+
+def _mixed(scenario):
+    """Return ``scenario`` with its controller's model from urdf/twolink.urdf (lane by lane)."""
+    arm = UrdfArm(str(PAPER.parents[1] / 'urdf' / 'twolink.urdf'), scenario.joints,
+                  gravity=(9.81, 0.0, 0.0))
+    mixed = dataclasses.replace(scenario, controller=dataclasses.replace(
+        scenario.controller, urdf_arm=arm))
+    assert batch._loop_of(mixed) is batch._LaneLoop
+    return mixed
+
+
+def test_a_diverging_lane_run_lane_by_lane_is_nan_from_where_it_diverged_as_batched(paper):
+    """
+    A lane that diverges at step 8 (mass scale 100, no torque bound), one by one.
+
+    ``closed_loop`` refuses the non-finite state; the rest of the lane is NaN, as
+    batched (the closed form's lanes: the same arm), and the other lane is its own.
+    (At step 7, 1e238 rad/s, the two models' torques differ: not compared.)
+    """
+    sc = dataclasses.replace(paper, duration=0.03, controller=dataclasses.replace(
+        paper.controller, torque_limit=(1e12, 1e12)))
+    lanes = Lanes.like(paper, 2, mass_scale=[1.0, 100.0])
+    one_by_one = simulate_batch(_mixed(sc), lanes, substeps=2, settle=0.01, record=True)
+    batched = simulate_batch(sc, lanes, substeps=2, settle=0.01, record=True)
+    assert_array_equal(one_by_one.finite, [True, False])
+    for name in RESULT_FIELDS:
+        assert_allclose(getattr(one_by_one, name)[0], getattr(batched, name)[0], rtol=0.0,
+                        atol=1e-9, err_msg=name)
+    for name in ('max_abs_error', 'rms_error_after_settle', 'phi_hat_final'):
+        assert np.isnan(getattr(one_by_one, name)[1]).all(), name
+    assert np.isinf(one_by_one.convergence_time[1]).all()
+    for name in ('q', 'v', 'e1'):
+        assert np.isnan(one_by_one.series[name][8:, 1]).all(), name
+        assert np.isnan(batched.series[name][8:, 1]).all(), name
+        assert np.isfinite(one_by_one.series[name][:8, 1]).all(), name
+        assert_allclose(one_by_one.series[name][:7], batched.series[name][:7], rtol=1e-9,
+                        atol=1e-9, err_msg=name)
+
+
+def test_progress_of_lanes_run_one_by_one_goes_through_the_run_once(paper):
+    """Lane i's step k is at (i n + k) / B of the n steps: one pass, never back, below n."""
+    sc = _mixed(dataclasses.replace(paper, duration=0.45))
+    calls = []
+    simulate_batch(sc, Lanes.like(sc, 2), progress=lambda k, n: calls.append((k, n)))
+    assert calls == [(0, 451), (100, 451), (200, 451), (225, 451), (325, 451), (425, 451)]
