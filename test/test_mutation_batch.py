@@ -192,6 +192,7 @@ def test_a_diverging_lane_run_lane_by_lane_is_nan_from_where_it_diverged_as_batc
     for name in ('max_abs_error', 'rms_error_after_settle', 'phi_hat_final'):
         assert np.isnan(getattr(one_by_one, name)[1]).all(), name
     assert np.isinf(one_by_one.convergence_time[1]).all()
+    assert_array_equal(one_by_one.series['t'], batched.series['t'])
     for name in ('q', 'v', 'e1'):
         assert np.isnan(one_by_one.series[name][8:, 1]).all(), name
         assert np.isnan(batched.series[name][8:, 1]).all(), name
@@ -206,3 +207,18 @@ def test_progress_of_lanes_run_one_by_one_goes_through_the_run_once(paper):
     calls = []
     simulate_batch(sc, Lanes.like(sc, 2), progress=lambda k, n: calls.append((k, n)))
     assert calls == [(0, 451), (100, 451), (200, 451), (225, 451), (325, 451), (425, 451)]
+
+
+def test_the_shared_inputs_are_made_once_per_window(paper, monkeypatch):
+    """31 steps in windows of 7: five windows, each made once (not one per step)."""
+    made = []
+    shared = batch._Shared
+
+    def counted(scenario, k0, k1):
+        made.append((k0, k1))
+        return shared(scenario, k0, k1)
+
+    monkeypatch.setattr(batch, 'SHARED_WINDOW', 7)
+    monkeypatch.setattr(batch, '_Shared', counted)
+    simulate_batch(dataclasses.replace(paper, duration=0.03), Lanes.like(paper, 1))
+    assert made == [(0, 7), (7, 14), (14, 21), (21, 28), (28, 31)]
