@@ -222,3 +222,13 @@ def test_the_shared_inputs_are_made_once_per_window(paper, monkeypatch):
     monkeypatch.setattr(batch, '_Shared', counted)
     simulate_batch(dataclasses.replace(paper, duration=0.03), Lanes.like(paper, 1))
     assert made == [(0, 7), (7, 14), (14, 21), (21, 28), (28, 31)]
+
+
+def test_a_urdf_lane_is_finite_only_with_both_positions_and_velocities_finite():
+    """A lane whose velocity overflowed first (its position still finite) is not finite."""
+    q = np.zeros((2, 3))
+    v = np.array([[0.0, np.inf, 0.0], [0.0, 0.0, np.nan]])
+    q[1, 0] = np.inf
+    assert_array_equal(batch._UrdfLanes(q, v, None, 1).finite(), [False, False, False])
+    assert_array_equal(batch._UrdfLanes(np.zeros((2, 3)), v, None, 1).finite(),
+                       [True, False, False])
