@@ -232,3 +232,33 @@ def test_a_urdf_lane_is_finite_only_with_both_positions_and_velocities_finite():
     assert_array_equal(batch._UrdfLanes(q, v, None, 1).finite(), [False, False, False])
     assert_array_equal(batch._UrdfLanes(np.zeros((2, 3)), v, None, 1).finite(),
                        [True, False, False])
+
+
+def test_a_lane_run_lane_by_lane_whose_velocity_alone_overflowed_is_not_finite(paper,
+                                                                                monkeypatch):
+    """
+    The lane's plant (the real one) has its velocity overflow at step 5, its position not.
+
+    RK4 can do so (only the last stage's acceleration infinite); the controller refuses
+    the state and the lane is not finite, as ``_PaperLanes.finite`` flags it batched.
+    """
+    make_plant = batch.make_plant
+
+    class Overflowing:
+        def __init__(self, plant):
+            self.plant, self.steps = plant, 0
+
+        def __getattr__(self, name):
+            return getattr(self.plant, name)
+
+        def step(self, *args):
+            self.plant.step(*args)
+            self.steps += 1
+            if self.steps == 5:
+                self.plant.x[2] = np.inf  # (q1, q2, dq1, dq2)
+
+    monkeypatch.setattr(batch, 'make_plant', lambda config: Overflowing(make_plant(config)))
+    result = simulate_batch(_mixed(dataclasses.replace(paper, duration=0.02)),
+                            Lanes.like(paper, 1), record=True)
+    assert np.isfinite(result.series['q'][:, 0]).all(axis=1).tolist() == [True] * 5 + [False] * 16
+    assert_array_equal(result.finite, [False])
