@@ -17,6 +17,7 @@ from twolink_ros.core import batch
 from twolink_ros.core.batch import Lanes, simulate_batch
 from twolink_ros.core.controllers import LAWS
 from twolink_ros.core.errors import ConfigError
+from twolink_ros.core.metrics import convergence_time
 from twolink_ros.core.model import UrdfArm
 from twolink_ros.core.simulation import simulate
 from twolink_ros.formats.params_file import load_scenario
@@ -262,3 +263,16 @@ def test_a_lane_run_lane_by_lane_whose_velocity_alone_overflowed_is_not_finite(p
                             Lanes.like(paper, 1), record=True)
     assert np.isfinite(result.series['q'][:, 0]).all(axis=1).tolist() == [True] * 5 + [False] * 16
     assert_array_equal(result.finite, [False])
+
+
+def test_an_error_of_exactly_the_tolerance_is_outside_it(paper):
+    """|e1| = tolerance is not below it: convergence comes a step later, as in ``metrics``."""
+    sc = dataclasses.replace(paper, duration=0.1, plant=dataclasses.replace(
+        paper.plant, initial_position=(0.05, -0.04)))
+    lanes = Lanes.like(sc, 1)
+    e = np.abs(simulate_batch(sc, lanes, record=True).series['e1'][:, 0, 0])
+    j = 10
+    assert e[j] > e[j + 1:].max()  # the case: no later error as large
+    run = simulate_batch(sc, lanes, tolerance=float(e[j]), record=True)
+    assert run.convergence_time[0, 0] == run.series['t'][j + 1] == convergence_time(
+        run.series['t'], run.series['e1'][:, 0, 0], e[j])
