@@ -235,8 +235,8 @@ def test_a_urdf_lane_is_finite_only_with_both_positions_and_velocities_finite():
                        [True, False, False])
 
 
-def test_a_lane_run_lane_by_lane_whose_velocity_alone_overflowed_is_not_finite(paper,
-                                                                                monkeypatch):
+def test_a_lane_run_lane_by_lane_whose_velocity_alone_overflowed_is_not_finite(
+        paper, monkeypatch):
     """
     The lane's plant (the real one) has its velocity overflow at step 5, its position not.
 
